@@ -1,0 +1,25 @@
+# Two commands: `make demo` and `make test`. Each creates .venv on first use.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[test,service]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/grfsim relax --n 3000 --steps 2000 --device cpu --json out/demo.json
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python bench/step.py --device cpu
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

@@ -1,0 +1,146 @@
+"""A body: particles and their materials, in the user's units (plain numpy data).
+
+Shapes: ``position`` (n, dim), ``velocity`` (n, dim), ``radius`` (n,). Every material
+constant is either a float (the same for every particle, passed to kernels as a scalar)
+or an array of shape (n,).  Units are the user's: length, mass, time of their choosing;
+stiffness is force/length, damping force*time/length, ``beta`` is per D0 (non-dimensional).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .errors import InputError
+
+MATERIAL_FIELDS = ("k_c", "k_t", "c_c", "c_t", "beta")
+Scalar = float | np.ndarray
+
+
+def _as_field(name: str, value, n: int, *, positive: bool, allow_zero: bool = False):
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        v = float(arr)
+        if not np.isfinite(v):
+            raise InputError(name, f"must be finite, got {v}")
+        if positive and (v < 0 or (v == 0 and not allow_zero)):
+            raise InputError(name, f"must be {'>= 0' if allow_zero else '> 0'}, got {v}")
+        return v
+    if arr.shape != (n,):
+        raise InputError(name, f"must be a scalar or an array of shape ({n},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(name, "must be finite everywhere")
+    if positive:
+        bad = arr < 0 if allow_zero else arr <= 0
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise InputError(name, f"must be {'>= 0' if allow_zero else '> 0'}; particle {k} has {arr[k]}")
+    if np.all(arr == arr[0]):
+        return float(arr[0])  # uniform: pass as a scalar
+    return arr
+
+
+@dataclass
+class Body:
+    """Particles with per-particle radius, attraction radius, mass and material.
+
+    ``attraction_radius`` may be given directly (array, R >= r) or as ``attraction_ratio``
+    (lambda, R = lambda * r; default 1.5). ``attraction_ratio = 1`` means no tensile band.
+    """
+
+    position: np.ndarray
+    radius: Scalar
+    mass: Scalar
+    k_c: Scalar
+    k_t: Scalar = 0.0
+    c_c: Scalar = 0.0
+    c_t: Scalar = 0.0
+    beta: Scalar = 50.0
+    attraction_ratio: float | None = 1.5
+    attraction_radius: np.ndarray | None = None
+    velocity: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        pos = np.asarray(self.position, dtype=np.float64)
+        if pos.ndim != 2 or pos.shape[1] not in (2, 3):
+            raise InputError("position", f"must have shape (n, 2) or (n, 3), got {pos.shape}")
+        n = pos.shape[0]
+        if n == 0:
+            raise InputError("position", "the scene is empty (0 particles)")
+        if not np.all(np.isfinite(pos)):
+            k = int(np.argmax(~np.all(np.isfinite(pos), axis=1)))
+            raise InputError("position", f"must be finite; particle {k} is {pos[k]}")
+        self.position = pos
+        if self.velocity is None:
+            self.velocity = np.zeros_like(pos)
+        vel = np.asarray(self.velocity, dtype=np.float64)
+        if vel.shape != pos.shape:
+            raise InputError("velocity", f"must have shape {pos.shape}, got {vel.shape}")
+        if not np.all(np.isfinite(vel)):
+            raise InputError("velocity", "must be finite")
+        self.velocity = vel
+        r = np.broadcast_to(np.asarray(self.radius, dtype=np.float64), (n,)).copy()
+        if not np.all(np.isfinite(r)) or np.any(r <= 0):
+            k = int(np.argmax(~(np.isfinite(r) & (r > 0))))
+            raise InputError("radius", f"must be > 0 and finite; particle {k} has {r[k]}")
+        self.radius = r
+        self.mass = _as_field("mass", self.mass, n, positive=True)
+        self.k_c = _as_field("k_c", self.k_c, n, positive=True)
+        self.k_t = _as_field("k_t", self.k_t, n, positive=True, allow_zero=True)
+        self.c_c = _as_field("c_c", self.c_c, n, positive=True, allow_zero=True)
+        self.c_t = _as_field("c_t", self.c_t, n, positive=True, allow_zero=True)
+        self.beta = _as_field("beta", self.beta, n, positive=True)
+        if self.attraction_radius is not None:
+            R = np.broadcast_to(np.asarray(self.attraction_radius, dtype=np.float64), (n,)).copy()
+            if np.any(~np.isfinite(R)) or np.any(R < r * (1 - 1e-12)):
+                k = int(np.argmax(~(np.isfinite(R) & (R >= r * (1 - 1e-12)))))
+                raise InputError("attraction_radius", f"must be >= radius; particle {k} has R={R[k]} < r={r[k]}")
+            ratio = R / r
+            if np.allclose(ratio, ratio[0], rtol=1e-12, atol=0):
+                self.attraction_ratio, self.attraction_radius = float(ratio[0]), None
+            else:
+                self.attraction_radius, self.attraction_ratio = R, None
+        else:
+            lam = 1.5 if self.attraction_ratio is None else float(self.attraction_ratio)
+            if not np.isfinite(lam) or lam < 1:
+                raise InputError("attraction_ratio", f"must be >= 1 (R >= r), got {lam}")
+            self.attraction_ratio = lam
+
+    @property
+    def n(self) -> int:
+        return self.position.shape[0]
+
+    @property
+    def dim(self) -> int:
+        return self.position.shape[1]
+
+    def attraction_radii(self) -> np.ndarray:
+        if self.attraction_radius is not None:
+            return self.attraction_radius
+        return self.attraction_ratio * self.radius
+
+    def masses(self) -> np.ndarray:
+        return np.broadcast_to(np.asarray(self.mass, dtype=np.float64), (self.n,))
+
+    def material(self, name: str) -> Scalar:
+        return getattr(self, name)
+
+    @property
+    def has_tension(self) -> bool:
+        k_t_zero = np.all(np.asarray(self.k_t) == 0)
+        no_range = self.attraction_radius is None and self.attraction_ratio == 1.0
+        return not (k_t_zero or no_range)
+
+    def with_state(self, position: np.ndarray, velocity: np.ndarray) -> "Body":
+        return replace(self, position=np.asarray(position), velocity=np.asarray(velocity),
+                       meta=dict(self.meta))
+
+
+def series(a, b):
+    """Pair constant of two particles in series, 1/k = 1/a + 1/b (0 if either is 0)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where((a > 0) & (b > 0), a * b / (a + b), 0.0)
+    return out

@@ -1,0 +1,23 @@
+"""Errors grfsim raises on purpose: each names the field or setting to change."""
+
+
+class GrfsimError(Exception):
+    """Base class of grfsim's own errors."""
+
+
+class InputError(GrfsimError, ValueError):
+    """Bad input: names the field and the limit it broke."""
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        super().__init__(f"{field}: {message}")
+
+
+class InstabilityError(GrfsimError, RuntimeError):
+    """A run went numerically unstable; says at which step, the likely cause, and what to change."""
+
+    def __init__(self, step: int, reason: str, advice: str):
+        self.step = step
+        self.reason = reason
+        self.advice = advice
+        super().__init__(f"unstable at step {step}: {reason}. {advice}")

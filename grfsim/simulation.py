@@ -1,0 +1,467 @@
+"""A simulation holds a device, a state, the banded force, walls and a neighbour list, and
+advances them with RK2 (Heun, SPEC section 3).
+
+The host side is plain: it converts a ``Body`` (user units) to non-dimensional device
+arrays, launches the two fused RK2 stages per step, rebuilds the neighbour list on the skin
+rule (re-sorting the state by grid cell), samples diagnostics and watches for instability.
+Results come back in the user's units and in the body's original particle order.
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from .bands import BandedForce
+from .body import MATERIAL_FIELDS, Body
+from .errors import InputError, InstabilityError
+from .kernels import BAND_TAIL, MAX_SLOTS, KernelSpec, engine_kernels
+from .units import Units, units_for
+
+_warp_ready = False
+
+
+def init_warp():
+    global _warp_ready
+    if not _warp_ready:
+        wp.config.log_level = 30
+        wp.init()
+        _warp_ready = True
+
+
+def resolve_device(device: str | None = "auto") -> str:
+    """``auto`` picks ``cuda:0`` when Warp sees a GPU, else ``cpu``."""
+    init_warp()
+    if device in (None, "auto"):
+        return "cuda:0" if wp.is_cuda_available() else "cpu"
+    if device == "cuda":
+        device = "cuda:0"
+    if device != "cpu" and not device.startswith("cuda:"):
+        raise InputError("device", f"must be 'auto', 'cpu' or 'cuda:N', got {device!r}")
+    if device.startswith("cuda") and not wp.is_cuda_available():
+        raise InputError("device", f"{device} requested but Warp sees no CUDA device")
+    return device
+
+
+@dataclass
+class Wall:
+    """A rigid plane ``(x - point(t)) . normal = 0`` moving at ``velocity``; ``normal`` points
+    into the particles.  Contact is compression-only spring-dashpot with the particle's k_c
+    (and c_c) in series with the wall's ``stiffness`` (None: rigid) and ``damping``."""
+
+    point: tuple
+    normal: tuple
+    velocity: tuple | None = None
+    stiffness: float | None = None
+    damping: float = 0.0
+
+    def __post_init__(self):
+        self.point = np.asarray(self.point, dtype=np.float64)
+        n = np.asarray(self.normal, dtype=np.float64)
+        ln = float(np.linalg.norm(n))
+        if not np.isfinite(ln) or ln == 0:
+            raise InputError("wall.normal", "must be a non-zero finite vector")
+        self.normal = n / ln
+        self.velocity = np.zeros_like(self.point) if self.velocity is None else np.asarray(self.velocity, float)
+        if self.stiffness is not None and not (self.stiffness > 0):
+            raise InputError("wall.stiffness", f"must be > 0 (or None for rigid), got {self.stiffness}")
+        if not (self.damping >= 0):
+            raise InputError("wall.damping", f"must be >= 0, got {self.damping}")
+
+
+@dataclass
+class Diagnostics:
+    """One sample, in the user's units."""
+
+    step: int
+    time: float
+    kinetic: float
+    elastic: float
+    momentum: list
+    max_speed: float
+    contacts: int
+    wall_forces: list = field(default_factory=list)  # force ON each wall, averaged over the two RK2 stages
+    rebuilds: int = 0
+
+    @property
+    def total(self) -> float:
+        return self.kinetic + self.elastic
+
+    def as_dict(self) -> dict:
+        d = dict(self.__dict__)
+        d["total"] = self.total
+        return d
+
+
+class Simulation:
+    """Advance a body under the banded force with RK2.
+
+    Parameters: ``force`` (default: banded bilinear, with the tensile band when the body has
+    one, damping when any damping constant is non-zero); ``walls``; ``device`` ('auto',
+    'cpu', 'cuda:N'); ``precision`` ('float32' | 'float64'); ``steps_per_period`` (dt_bar =
+    2 pi / steps_per_period); ``skin`` (neighbour buffer, in D0).
+    """
+
+    def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
+                 device: str | None = "auto", precision: str = "float32", steps_per_period: float = 50,
+                 skin: float = 0.3, energy_growth_tolerance: float = 0.5):
+        if precision not in ("float32", "float64"):
+            raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
+        if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period)
+                and steps_per_period > 0):
+            raise InputError("integrator.steps_per_period", f"must be > 0 (dt > 0), got {steps_per_period}")
+        if not (skin > 0):
+            raise InputError("skin", f"must be > 0, got {skin}")
+        self.device = resolve_device(device)
+        self.body = body
+        self.dim = body.dim
+        self.precision = precision
+        self.steps_per_period = float(steps_per_period)
+        self.walls = list(walls)
+        for w in self.walls:
+            if w.point.shape != (self.dim,) or w.normal.shape != (self.dim,) or w.velocity.shape != (self.dim,):
+                raise InputError("wall", f"point, normal and velocity must have {self.dim} components")
+        damped = any(np.any(np.asarray(body.material(c)) > 0) for c in ("c_c", "c_t"))
+        if force is None:
+            force = BandedForce.bilinear(tension=body.has_tension)
+            if not damped:
+                force = force.without_damping()
+        self.force = force
+        self.units = units_for(body, [w.stiffness for w in self.walls], uses_tension="k_t" in force.fields)
+        self.dt = 2.0 * math.pi / self.steps_per_period  # non-dimensional
+        self.skin = float(skin)
+        self.energy_growth_tolerance = energy_growth_tolerance
+        self._build(body)
+
+    # ---- set-up -------------------------------------------------------------------------
+    def _nondim(self, name, value):
+        u = self.units
+        scale = {"mass": u.m0, "k_c": u.stiffness, "k_t": u.stiffness, "c_c": u.damping,
+                 "c_t": u.damping, "beta": 1.0}[name]
+        return np.asarray(value, dtype=np.float64) / scale
+
+    def _build(self, body: Body):
+        u, dev = self.units, self.device
+        uniform = frozenset(f for f in ("mass",) + MATERIAL_FIELDS if np.ndim(body.material(f)) == 0)
+        laws = []
+        for b in self.force.bands:
+            def ref(x, kind):
+                if x is None:
+                    return None
+                if isinstance(x, str):
+                    return ("f", x)
+                return ("v", float(x) / (u.stiffness if kind == "k" else u.damping))
+            laws.append((ref(b.k, "k"), ref(b.c, "c")))
+        wall_damped = any(w.damping > 0 for w in self.walls) and np.any(np.asarray(body.c_c) > 0)
+        self.spec = KernelSpec(dim=self.dim, dtype=self.precision,
+                               edges=tuple((e.base, e.scale) for e in self.force.edges), laws=tuple(laws),
+                               uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
+                               n_walls=len(self.walls), wall_damping=bool(wall_damped))
+        self.k = engine_kernels(self.spec)
+        k = self.k
+        np_dtype = np.float64 if self.precision == "float64" else np.float32
+        n = body.n
+        self.n = n
+        self._np_dtype = np_dtype
+
+        def arr(a, dtype=None):
+            return wp.array(np.ascontiguousarray(a, dtype=np_dtype), dtype=dtype or k.scalar, device=dev)
+
+        self.x = wp.array(np.ascontiguousarray(body.position / u.D0, dtype=np_dtype), dtype=k.vec, device=dev)
+        self.v = wp.array(np.ascontiguousarray(body.velocity / u.velocity, dtype=np_dtype), dtype=k.vec, device=dev)
+        self.x1 = wp.zeros_like(self.x)
+        self.v1 = wp.zeros_like(self.v)
+        self.a1 = wp.zeros_like(self.v)
+        self.x_build = wp.zeros_like(self.x)
+        self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=dev)  # sorted slot -> particle
+        m = k.Material()
+        m.radius = arr(body.radius / u.D0)
+        if body.attraction_ratio is not None:
+            m.ratio = k.scalar(body.attraction_ratio)
+            m.attraction = arr(np.zeros(1))
+        else:
+            m.ratio = k.scalar(0.0)
+            m.attraction = arr(body.attraction_radius / u.D0)
+        for f in ("mass",) + MATERIAL_FIELDS:
+            val = self._nondim(f, body.material(f))
+            if val.ndim == 0:
+                setattr(m, f, arr(np.zeros(1)))
+                setattr(m, f + "0", k.scalar(float(val)))
+            else:
+                setattr(m, f, arr(val))
+                setattr(m, f + "0", k.scalar(0.0))
+        self.mat = m
+        self._per_particle = [name for name in ("radius", "attraction") + ("mass",) + MATERIAL_FIELDS
+                              if getattr(m, name).shape[0] == n]
+        # walls (non-dimensional)
+        nw = max(len(self.walls), 1)
+        self.wall_point = wp.array(np.array([w.point / u.D0 for w in self.walls] or [np.zeros(self.dim)], np_dtype),
+                                   dtype=k.vec, device=dev)
+        self.wall_normal = wp.array(np.array([w.normal for w in self.walls] or [np.zeros(self.dim)], np_dtype),
+                                    dtype=k.vec, device=dev)
+        self.wall_vel = wp.array(np.array([w.velocity / u.velocity for w in self.walls] or [np.zeros(self.dim)],
+                                          np_dtype), dtype=k.vec, device=dev)
+        self.wall_inv_k = arr([0.0 if w.stiffness is None else u.stiffness / w.stiffness for w in self.walls] or [0.0])
+        self.wall_c = arr([w.damping / u.damping for w in self.walls] or [0.0])
+        self.wall_force = wp.zeros(2 * nw, dtype=k.vec, device=dev)
+        self._wall_force_sum = np.zeros((nw, self.dim))
+        self._wall_force_steps = 0
+        # neighbour list: hash grid of cell size = the largest reach of any pair
+        R = body.attraction_radii()
+        top = self.force.edges[-1]
+        rmax, Rmax = float(np.max(body.radius)) / u.D0, float(np.max(R)) / u.D0
+        reach = top.scale * (2 * rmax if top.base == "contact" else 2 * Rmax if top.base == "attraction" else 0.0)
+        beta_min = float(np.min(self._nondim("beta", body.beta)))
+        # pair beta is a series value, >= beta_min / 2: the widest tail is 6 / (beta_min / 2)
+        self.max_reach = reach + BAND_TAIL / (beta_min / 2.0) + self.skin
+        self.grid_points = wp.zeros(n, dtype=wp.vec3, device=dev)
+        cells = max(1, int(round((n * 2) ** (1.0 / self.dim))))
+        cells = min(cells, 1024 if self.dim == 2 else 256)
+        self.grid = wp.HashGrid(cells, cells, cells if self.dim == 3 else 1, device=dev)
+        self.counts = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.nbr_start = wp.zeros(n + 1, dtype=wp.int32, device=dev)
+        self.nbr = wp.zeros(max(16 * n, 1), dtype=wp.int32, device=dev)
+        self.coincident = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.maxima = wp.zeros((3, MAX_SLOTS), dtype=k.scalar, device=dev)
+        self.perm = wp.zeros(n, dtype=wp.int32, device=dev)
+        self._scratch_vec = wp.zeros_like(self.x)
+        self._scratch_s = wp.zeros(n, dtype=k.scalar, device=dev)
+        self._scratch_i = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.step_count = 0
+        self.t = 0.0  # non-dimensional time
+        self.rebuilds = 0
+        self._steps_to_check = 0
+        self._last_E = None
+        self._E_ref = None
+        self._wall_work = 0.0
+        self.rebuild()
+        self._check_start()
+
+    # ---- neighbours -----------------------------------------------------------------------
+    def _gather(self, a, kind):
+        """Permute a per-particle array into cell order (in place, via a scratch buffer)."""
+        k, dev = self.k, self.device
+        scratch = {"vec": self._scratch_vec, "s": self._scratch_s, "i": self._scratch_i}[kind]
+        kern = {"vec": k.gather_vec, "s": k.gather_scalar, "i": k.gather_int}[kind]
+        wp.launch(kern, self.n, inputs=[a, self.perm, scratch], device=dev)
+        wp.copy(a, scratch)
+
+    def rebuild(self):
+        """Sort the state by grid cell, then build the full (CSR) neighbour list."""
+        k, dev, n = self.k, self.device, self.n
+        wp.launch(k.to_grid_points, n, inputs=[self.x, self.grid_points], device=dev)
+        self.grid.build(self.grid_points, float(self.max_reach))
+        wp.launch(k.cell_order, n, inputs=[self.grid.id, self.perm], device=dev)
+        for a in (self.x, self.v, self.a1):
+            self._gather(a, "vec")
+        self._gather(self.ids, "i")
+        for name in self._per_particle:
+            self._gather(getattr(self.mat, name), "s")
+        wp.launch(k.to_grid_points, n, inputs=[self.x, self.grid_points], device=dev)
+        self.grid.build(self.grid_points, float(self.max_reach))
+        self.coincident.zero_()
+        wp.launch(k.count_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
+                                                 float(self.max_reach), k.scalar(self.skin), self.counts,
+                                                 self.coincident], device=dev)
+        wp.utils.array_scan(self.counts, self.nbr_start[:n], inclusive=False)
+        last = self.nbr_start[n - 1: n].numpy()[0] + self.counts[n - 1: n].numpy()[0]
+        self.nbr_start[n: n + 1].fill_(int(last))
+        coincident = int(self.coincident.numpy()[0])
+        if coincident:
+            pid = int(self.ids.numpy()[coincident - 1])
+            raise InstabilityError(self.step_count, f"particle {pid} sits on top of another particle (same centre)",
+                                   "Move one of them: the direction between coincident centres is undefined.")
+        if last > self.nbr.shape[0]:
+            self.nbr = wp.zeros(int(last * 1.25) + 16, dtype=wp.int32, device=dev)
+        wp.launch(k.fill_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
+                                                float(self.max_reach), k.scalar(self.skin), self.nbr_start,
+                                                self.nbr], device=dev)
+        wp.copy(self.x_build, self.x)
+        self.n_pairs_listed = int(last)
+        self.rebuilds += 1
+        self._steps_to_check = 0
+
+    def _maybe_rebuild(self):
+        """Skin rule: rebuild once any particle has moved half the skin since the last build.
+
+        The maxima are read every few steps; the gap is chosen so that a particle moving at
+        the largest speed and acceleration seen could cover at most half the remaining
+        margin before the next look."""
+        if self._steps_to_check > 0:
+            self._steps_to_check -= 1
+            return
+        self.maxima.zero_()
+        wp.launch(self.k.motion_maxima, self.n, inputs=[self.x, self.x_build, self.v, self.a1, self.maxima],
+                  device=self.device)
+        mx = self.maxima.numpy().max(axis=1)
+        disp, vmax, amax = math.sqrt(mx[0]), math.sqrt(mx[1]), math.sqrt(mx[2])
+        if not all(map(math.isfinite, (disp, vmax, amax))):
+            self._raise_unstable("positions or velocities became non-finite")
+        if disp > 0.5 * self.skin:
+            self.rebuild()
+            disp = 0.0
+        margin = 0.5 * (0.5 * self.skin - disp)
+        dt = self.dt
+        # largest K with vmax K dt + amax (K dt)^2 / 2 <= margin
+        if amax > 0:
+            K = (-vmax + math.sqrt(vmax * vmax + 2 * amax * margin)) / (amax * dt)
+        else:
+            K = margin / (vmax * dt) if vmax > 0 else 1e9
+        self._steps_to_check = int(max(0, min(K - 1, 1000)))
+
+    # ---- stepping ---------------------------------------------------------------------------
+    def _stage_inputs(self):
+        return [self.x, self.v, self.nbr_start, self.nbr, self.mat, self.wall_point, self.wall_normal,
+                self.wall_vel, self.wall_inv_k, self.wall_c, self.wall_force]
+
+    def step(self, n_steps: int = 1):
+        """Advance ``n_steps`` RK2 steps."""
+        k, dev, dt = self.k, self.device, self.k.scalar(self.dt)
+        outs = [self.x1, self.v1, self.a1]
+        track_walls = bool(self.walls)
+        for _ in range(int(n_steps)):
+            self._maybe_rebuild()
+            ins = self._stage_inputs()
+            t = self.k.scalar(self.t)
+            wp.launch(k.rk2_stage1, self.n, inputs=ins + [t, dt] + outs, device=dev)
+            wp.launch(k.rk2_stage2, self.n, inputs=ins + [t, dt] + outs, device=dev)
+            self.t += self.dt
+            self.step_count += 1
+        if track_walls:
+            # the force arrays accumulate over all steps since the last read: average per step
+            wf = self.wall_force.numpy().reshape(2, -1, self.dim)
+            self._wall_force_sum += 0.5 * (wf[0] + wf[1])
+            self._wall_force_steps += int(n_steps)
+            self.wall_force.zero_()
+
+    # ---- diagnostics and the stability guard -----------------------------------------------------
+    def diagnostics(self) -> Diagnostics:
+        k, dev, u = self.k, self.device, self.units
+        sums = wp.zeros(4, dtype=wp.float64, device=dev)
+        mom = wp.zeros(3, dtype=wp.float64, device=dev)
+        vmax2 = wp.zeros(1, dtype=wp.float64, device=dev)
+        min_gap = wp.full(1, 1e300, dtype=wp.float64, device=dev)
+        wp.launch(k.diagnostics, self.n, inputs=[self.x, self.v, self.nbr_start, self.nbr, self.mat,
+                                                 self.wall_point, self.wall_normal, self.wall_vel, self.wall_inv_k,
+                                                 k.scalar(self.t), sums, mom, vmax2, min_gap], device=dev)
+        s = sums.numpy()
+        self._min_gap = float(min_gap.numpy()[0])
+        wall_forces = []
+        if self.walls:
+            steps = max(self._wall_force_steps, 1)
+            wall_forces = (self._wall_force_sum / steps * u.force).tolist()
+            self._wall_force_sum[:] = 0
+            self._wall_force_steps = 0
+        return Diagnostics(step=self.step_count, time=self.t / u.omega0, kinetic=float(s[0]) * u.energy,
+                           elastic=float(s[1] + s[2]) * u.energy,
+                           momentum=(mom.numpy()[: self.dim] * u.m0 * u.velocity).tolist(),
+                           max_speed=math.sqrt(float(vmax2.numpy()[0])) * u.velocity, contacts=int(round(s[3])),
+                           wall_forces=wall_forces, rebuilds=self.rebuilds)
+
+    def _check_start(self):
+        d = self.diagnostics()
+        self._start_overlap = 1.0 - self._min_gap if self._min_gap < 1e299 else 0.0
+        self._E_ref = d.total / self.units.energy
+        self._E_scale = (abs(d.kinetic) + abs(d.elastic)) / self.units.energy
+        self._last_d = d
+
+    def _likely_causes(self) -> tuple[str, str]:
+        causes, advice = [], []
+        if self.steps_per_period < 20:
+            causes.append(f"steps per period ({self.steps_per_period:g}) too low for the stiffest pair")
+            advice.append("raise integrator.steps_per_period (50 is the default)")
+        beta = float(np.max(self._nondim("beta", self.body.beta))) / 2.0
+        if "k_t" in self.force.fields:
+            # The band edge at R_i + R_j turns k_t (R - r) into 0 over ~1/beta: an extra
+            # stiffness of about k_t (lam - 1)(r_i + r_j) beta / sqrt(pi).
+            lam = float(np.max(self.body.attraction_radii() / self.body.radius))
+            k_edge = (lam - 1.0) * 2 * float(np.max(self.body.radius)) / self.units.D0 * beta / math.sqrt(math.pi)
+            if k_edge > 1.0:
+                causes.append(f"the band is too sharp for the step (beta*D0 = {2 * beta:g} makes the band edge "
+                              f"about {k_edge:.0f}x stiffer than k_t)")
+                advice.append("lower material.beta or raise integrator.steps_per_period")
+        if self._start_overlap > 0.5:
+            causes.append(f"overlapping particles at start (largest overlap {self._start_overlap:.0%} of r_i + r_j)")
+            advice.append("start from a body with smaller overlaps (lower fill.o_max) or add damping")
+        if not causes:
+            causes.append("steps per period too low for the stiffest pair, or a band too sharp for the step")
+            advice.append("raise integrator.steps_per_period or lower material.beta")
+        return "; ".join(causes), "Change: " + "; ".join(advice) + "."
+
+    def _raise_unstable(self, what: str):
+        cause, advice = self._likely_causes()
+        raise InstabilityError(self.step_count, f"{what} (likely cause: {cause})", advice)
+
+    def check(self, d: Diagnostics):
+        """The stability guard: non-finite values, or energy grown without external work."""
+        u = self.units
+        if not all(math.isfinite(v) for v in (d.kinetic, d.elastic, d.max_speed)):
+            self._raise_unstable("energy or speed became non-finite")
+        if d.max_speed / u.velocity * self.dt > 0.5:
+            self._raise_unstable(f"a particle moved {d.max_speed / u.velocity * self.dt:.2f} D0 in one step")
+        E = d.total / u.energy
+        if self.walls:
+            # work done by the walls on the particles since the last sample: -F_on_wall . v_wall dt
+            dt_s = (self.step_count - self._last_d.step) * self.dt
+            for w, f in zip(self.walls, d.wall_forces):
+                self._wall_work += -float(np.dot(np.asarray(f) / u.force, w.velocity / u.velocity)) * dt_s
+        # energy may only fall (damping) or grow by the walls' work; allow a fraction of its scale
+        expected = self._E_ref + self._wall_work
+        scale = max(abs(expected), self._E_scale, self.n * 1e-6)
+        if E > expected + self.energy_growth_tolerance * scale:
+            self._raise_unstable(f"energy grew from {self._E_ref * u.energy:.4g} to {d.total:.4g} "
+                                 f"with no external work to explain it")
+        self._last_d = d
+
+    def run(self, steps: int, sample_every: int | None = None, progress=None, callback=None) -> list[Diagnostics]:
+        """Run ``steps`` steps, sampling diagnostics every ``sample_every`` steps (checked by
+        the stability guard). ``progress(done, total)`` and ``callback(diag)`` are optional."""
+        if steps < 0:
+            raise InputError("steps", f"must be >= 0, got {steps}")
+        sample_every = int(sample_every or max(1, steps // 20))
+        out = []
+        done = 0
+        while done < steps:
+            n = min(sample_every, steps - done)
+            self.step(n)
+            done += n
+            d = self.diagnostics()
+            self.check(d)
+            out.append(d)
+            if callback:
+                callback(d)
+            if progress:
+                progress(done, steps)
+        return out
+
+    # ---- results, in user units and original order ------------------------------------------------
+    def _unsort(self, a: wp.array, scale: float) -> np.ndarray:
+        ids = self.ids.numpy()
+        out = np.empty((self.n,) + a.shape[1:] + ((self.dim,) if a.dtype == self.k.vec else ()))
+        out[ids] = a.numpy().astype(np.float64) * scale
+        return out
+
+    def positions(self) -> np.ndarray:
+        """(n, dim) positions in the user's length unit, original particle order."""
+        return self._unsort(self.x, self.units.D0)
+
+    def velocities(self) -> np.ndarray:
+        return self._unsort(self.v, self.units.velocity)
+
+    @property
+    def time(self) -> float:
+        return self.t / self.units.omega0
+
+    def to_body(self) -> Body:
+        return self.body.with_state(self.positions(), self.velocities())
+
+    def bytes_per_particle(self) -> float:
+        arrays = [self.x, self.v, self.x1, self.v1, self.a1, self.x_build, self.ids, self.grid_points, self.counts,
+                  self.nbr_start, self.nbr, self.perm, self._scratch_vec, self._scratch_s, self._scratch_i]
+        arrays += [getattr(self.mat, nm) for nm in self._per_particle]
+        total = sum(a.capacity for a in arrays)
+        total += self.n * 16  # hash grid: sorted keys + indices (2 x int32 x 2 for radix sort)
+        return total / self.n

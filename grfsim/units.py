@@ -1,0 +1,76 @@
+"""Non-dimensional units of SPEC section 2 (thesis eq. 13).
+
+D0 = min(2 r_i), m0 = min(m_i), omega0 = sqrt(2 max(k_ij) / m0) over every pair stiffness
+(compressive, tensile and wall contacts).  Time is t_bar = omega0 t, so one period of the
+stiffest pair of lightest particles is 2 pi and dt_bar = 2 pi / steps_per_period.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .body import Body, series
+
+
+@dataclass(frozen=True)
+class Units:
+    D0: float  # length
+    m0: float  # mass
+    omega0: float  # 1/time
+
+    @property
+    def time(self) -> float:
+        return 1.0 / self.omega0
+
+    @property
+    def velocity(self) -> float:
+        return self.D0 * self.omega0
+
+    @property
+    def force(self) -> float:
+        return self.m0 * self.omega0**2 * self.D0
+
+    @property
+    def stiffness(self) -> float:
+        return self.m0 * self.omega0**2
+
+    @property
+    def damping(self) -> float:
+        return self.m0 * self.omega0
+
+    @property
+    def energy(self) -> float:
+        return self.force * self.D0
+
+    def as_dict(self) -> dict:
+        return {"D0": self.D0, "m0": self.m0, "omega0": self.omega0}
+
+
+def _largest_pair(values) -> float:
+    """Largest series combination over distinct pairs: series is increasing in both
+    arguments, so it is the series of the two largest values."""
+    a = np.atleast_1d(np.asarray(values, dtype=np.float64))
+    if a.size == 1:
+        return float(a[0]) / 2.0
+    top = np.partition(a, -2)[-2:]
+    return float(series(top[0], top[1]))
+
+
+def stiffest_pair(body: Body, wall_stiffness: list[float | None] = (), uses_tension: bool = True) -> float:
+    """max k_ij over particle pairs (k_c, k_t) and particle-wall contacts (user units)."""
+    k = _largest_pair(body.k_c)
+    if uses_tension:
+        k = max(k, _largest_pair(body.k_t))
+    kc_max = float(np.max(body.k_c))
+    for kw in wall_stiffness:
+        k = max(k, kc_max if kw is None else float(series(kc_max, kw)))
+    return k
+
+
+def units_for(body: Body, wall_stiffness: list[float | None] = (), uses_tension: bool = True) -> Units:
+    D0 = float(2.0 * np.min(body.radius))
+    m0 = float(np.min(body.masses()))
+    k = stiffest_pair(body, wall_stiffness, uses_tension)
+    return Units(D0=D0, m0=m0, omega0=math.sqrt(2.0 * k / m0))
