@@ -255,7 +255,7 @@ class Simulation:
         wp.launch(k.to_grid_points, n, inputs=[self.x, self.grid_points], device=dev)
         self.grid.build(self.grid_points, float(self.max_reach))
         wp.launch(k.cell_order, n, inputs=[self.grid.id, self.perm], device=dev)
-        for a in (self.x, self.v, self.a1):
+        for a in (self.x, self.v):  # a1 is rewritten by stage 1 before it is read
             self._gather(a, "vec")
         self._gather(self.ids, "i")
         for name in self._per_particle:
@@ -323,13 +323,13 @@ class Simulation:
         outs = [self.x1, self.v1, self.a1]
         track_walls = bool(self.walls)
         for _ in range(int(n_steps)):
-            self._maybe_rebuild()
             ins = self._stage_inputs()
             t = self.k.scalar(self.t)
             wp.launch(k.rk2_stage1, self.n, inputs=ins + [t, dt] + outs, device=dev)
             wp.launch(k.rk2_stage2, self.n, inputs=ins + [t, dt] + outs, device=dev)
             self.t += self.dt
             self.step_count += 1
+            self._maybe_rebuild()  # after the step: a1 then holds this step's accelerations
         if track_walls:
             # the force arrays accumulate over all steps since the last read: average per step
             wf = self.wall_force.numpy().reshape(2, -1, self.dim)
@@ -373,15 +373,19 @@ class Simulation:
         if self.steps_per_period < 20:
             causes.append(f"steps per period ({self.steps_per_period:g}) too low for the stiffest pair")
             advice.append("raise integrator.steps_per_period (50 is the default)")
-        beta = float(np.max(self._nondim("beta", self.body.beta))) / 2.0
-        if "k_t" in self.force.fields:
+        if "k_t" in self.force.fields and self.body.has_tension:
             # The band edge at R_i + R_j turns k_t (R - r) into 0 over ~1/beta: an extra
-            # stiffness of about k_t (lam - 1)(r_i + r_j) beta / sqrt(pi).
+            # (negative) stiffness of about k_t (lam - 1)(r_i + r_j) beta / sqrt(pi).  Name it when
+            # the step resolves that edge's time scale with fewer than ~12 steps.
+            beta = float(np.max(self._nondim("beta", self.body.beta))) / 2.0
             lam = float(np.max(self.body.attraction_radii() / self.body.radius))
-            k_edge = (lam - 1.0) * 2 * float(np.max(self.body.radius)) / self.units.D0 * beta / math.sqrt(math.pi)
-            if k_edge > 1.0:
-                causes.append(f"the band is too sharp for the step (beta*D0 = {2 * beta:g} makes the band edge "
-                              f"about {k_edge:.0f}x stiffer than k_t)")
+            rs = 2 * float(np.max(self.body.radius)) / self.units.D0
+            k_t = float(np.max(self._nondim("k_t", self.body.k_t))) / 2.0
+            k_edge = k_t * (lam - 1.0) * rs * beta / math.sqrt(math.pi)
+            steps_edge = 2 * math.pi / (math.sqrt(2 * k_edge) * self.dt) if k_edge > 0 else math.inf
+            if steps_edge < 12:
+                causes.append(f"the band is too sharp for the step (beta*D0 = {2 * beta:g}: the tensile band's "
+                              f"edge is resolved by only {steps_edge:.1f} steps per period)")
                 advice.append("lower material.beta or raise integrator.steps_per_period")
         if self._start_overlap > 0.5:
             causes.append(f"overlapping particles at start (largest overlap {self._start_overlap:.0%} of r_i + r_j)")

@@ -1,0 +1,73 @@
+"""The ``grfsim`` command line."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from . import __version__
+
+
+def _relax(args) -> int:
+    from .errors import GrfsimError
+    from .io import write_json
+    from .progress import progress_bar
+    from .simulation import Simulation
+    from .synthetic import dense_random_body
+
+    body = dense_random_body(args.n, args.dimension, seed=args.seed)
+    t0 = time.perf_counter()
+    try:
+        sim = Simulation(body, device=args.device, precision=args.precision,
+                         steps_per_period=args.steps_per_period)
+        setup = time.perf_counter() - t0
+        with progress_bar(args.steps, "relax") as bar:
+            t1 = time.perf_counter()
+            diags = sim.run(args.steps, sample_every=max(1, args.steps // 10), progress=bar)
+            wall = time.perf_counter() - t1
+    except GrfsimError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"grfsim {__version__}: {body.n} particles ({args.dimension}D) relaxing under the banded bilinear "
+          f"force on {sim.device}, {args.precision}")
+    print(f"units: D0={sim.units.D0:.4g}  m0={sim.units.m0:.4g}  omega0={sim.units.omega0:.4g}  "
+          f"dt={sim.dt / sim.units.omega0:.4g} ({args.steps_per_period:g} steps per period)")
+    print(f"{'step':>7} {'time':>9} {'kinetic':>11} {'elastic':>11} {'total':>11} {'|p|':>9} "
+          f"{'max speed':>10} {'contacts':>8}")
+    for d in diags:
+        p = sum(c * c for c in d.momentum) ** 0.5
+        print(f"{d.step:7d} {d.time:9.3f} {d.kinetic:11.4e} {d.elastic:11.4e} {d.total:11.4e} {p:9.2e} "
+              f"{d.max_speed:10.3e} {d.contacts:8d}")
+    rate = body.n * args.steps / wall
+    print(f"{args.steps} steps in {wall:.2f} s ({rate:.3g} particle-steps/s; set-up and compile {setup:.2f} s; "
+          f"{sim.rebuilds} neighbour rebuilds)")
+    if args.json:
+        write_json(args.json, {"command": "relax", "n": body.n, "dimension": args.dimension, "device": sim.device,
+                               "precision": args.precision, "units": sim.units.as_dict(), "steps": args.steps,
+                               "wall_time_s": wall, "particle_steps_per_s": rate, "rebuilds": sim.rebuilds,
+                               "diagnostics": [d.as_dict() for d in diags]})
+        print(f"wrote {args.json}")
+    return 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="grfsim", description="Graduated random fill and the Boscovich banded force.")
+    p.add_argument("--version", action="version", version=f"grfsim {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("relax", help="relax a dense random body under the banded force and print diagnostics")
+    r.add_argument("--n", type=int, default=3000)
+    r.add_argument("--dimension", type=int, choices=(2, 3), default=2)
+    r.add_argument("--steps", type=int, default=2000)
+    r.add_argument("--steps-per-period", type=float, default=50)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--device", default="auto")
+    r.add_argument("--precision", choices=("float32", "float64"), default="float32")
+    r.add_argument("--json", help="write the results as JSON to this path")
+    r.set_defaults(func=_relax)
+    args = p.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

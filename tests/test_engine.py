@@ -1,0 +1,217 @@
+"""Engine tests (CPU): each compares with theory or an independent reference."""
+import math
+
+import numpy as np
+import pytest
+
+import grfsim
+from grfsim import Body, InputError, InstabilityError, Simulation
+from conftest import lattice_body_arrays, random_body_arrays
+
+
+def pair_body(D, v_rel=0.0, *, dim=2, k_c=2.0, k_t=0.0, c_c=0.0, c_t=0.0, beta=4000.0, ratio=1.0, r=0.5):
+    x = np.zeros((2, dim))
+    x[1, 0] = D
+    v = np.zeros((2, dim))
+    v[0, 0], v[1, 0] = 0.5 * v_rel, -0.5 * v_rel
+    return Body(position=x, velocity=v, radius=r, mass=1.0, k_c=k_c, k_t=k_t, c_c=c_c, c_t=c_t, beta=beta,
+                attraction_ratio=ratio)
+
+
+def test_head_on_collision_matches_damped_oscillator():
+    """Two equal particles, compression band only, linear spring-dashpot.
+
+    Pair constants are series values: k = k_c/2 = 1, c = c_c/2; reduced mass mu = 1/2.
+    Theory: w_n = sqrt(k/mu), zeta = c/(2 sqrt(k mu)), contact time pi/w_d, restitution
+    exp(-pi zeta/sqrt(1-zeta^2)), largest overlap v0 exp(-zeta w_n t_m) sin(w_d t_m)/w_d.
+    Tolerance 0.5%: the erf band smooths the contact edge over ~1/beta_pair = 5e-4 D0,
+    about 1.5% of the 0.035 D0 overlap over a sliver of the contact, and RK2 at 200 steps
+    per period has phase error of order (w dt)^2/24 ~ 4e-5; contact crossings are linearly
+    interpolated between steps.
+    """
+    zeta = 0.1
+    k, mu = 1.0, 0.5
+    c = 2 * zeta * math.sqrt(k * mu)
+    v0 = 0.05
+    body = pair_body(1.0 + 0.01, v_rel=v0, c_c=2 * c, dim=2)
+    sim = Simulation(body, device="cpu", precision="float64", steps_per_period=200)
+    rs = 1.0
+    times, gaps, vrel = [0.0], [0.01], [-v0]
+    for _ in range(400):
+        sim.step(1)
+        x, v = sim.positions(), sim.velocities()
+        times.append(sim.time)
+        gaps.append(x[1, 0] - x[0, 0] - rs)
+        vrel.append(v[1, 0] - v[0, 0])
+    g = np.array(gaps)
+    t = np.array(times)
+    inside = np.where(g < 0)[0]
+    i0, i1 = inside[0], inside[-1]
+    t_in = t[i0 - 1] + (t[i0] - t[i0 - 1]) * g[i0 - 1] / (g[i0 - 1] - g[i0])
+    t_out = t[i1] + (t[i1 + 1] - t[i1]) * (-g[i1]) / (g[i1 + 1] - g[i1])
+    wn = math.sqrt(k / mu)
+    wd = wn * math.sqrt(1 - zeta**2)
+    tc = math.pi / wd
+    e = math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
+    tm = math.atan(math.sqrt(1 - zeta**2) / zeta) / wd
+    overlap = v0 * math.exp(-zeta * wn * tm) * math.sin(wd * tm) / wd
+    assert abs((t_out - t_in) / tc - 1) < 5e-3
+    assert abs(vrel[-1] / v0 / e - 1) < 5e-3
+    assert abs(-g.min() / overlap - 1) < 5e-3
+
+
+def test_momentum_conserved_free_body():
+    """Newton's third law: pair forces are computed from both sides bit-for-bit opposite, so a
+    free body's momentum changes only by rounding in the per-particle sums."""
+    x, r = random_body_arrays(1000, seed=3, packing=0.75)
+    rng = np.random.default_rng(3)
+    v = rng.normal(0, 0.05, x.shape)
+    body = Body(position=x, velocity=v, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5,
+                beta=50.0)
+    sim = Simulation(body, device="cpu", precision="float64")
+    p0 = np.array(sim.diagnostics().momentum)
+    scale = float(np.sum(np.pi * r**2 * np.linalg.norm(v, axis=1)))
+    ds = sim.run(10_000, sample_every=2_000)
+    drift = max(np.linalg.norm(np.array(d.momentum) - p0) for d in ds)
+    assert drift < 1e-11 * scale, (drift, scale)
+    assert ds[-1].contacts > 0 and sim.rebuilds > 1  # the body did move and touch
+
+
+def _energy_drift(spp, T=30.0):
+    x, r = lattice_body_arrays(8, 8, seed=5, jitter=0.05, spacing=1.85)
+    rng = np.random.default_rng(5)
+    v = rng.normal(0, 0.02, x.shape)
+    body = Body(position=x, velocity=v, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, beta=50.0)
+    sim = Simulation(body, device="cpu", precision="float64", steps_per_period=spp)
+    e0 = sim.diagnostics().total
+    steps = int(round(T * sim.units.omega0 / sim.dt))
+    d = sim.run(steps, sample_every=steps)[-1]
+    return abs(d.total - e0) / (abs(d.kinetic) + 1e-300), d
+
+
+def test_energy_drift_order_rk2():
+    """No damping: RK2's energy error after a fixed time falls at least as dt^2."""
+    drifts = [_energy_drift(spp)[0] for spp in (25, 50, 100)]
+    orders = [math.log2(drifts[i] / drifts[i + 1]) for i in range(2)]
+    assert all(o > 1.8 for o in orders), (drifts, orders)
+
+
+def test_tensile_band_pulls_and_range_ends():
+    k_t = 1.5
+    beta = 400.0  # pair beta 200: edges smoothed over ~0.005 D0
+    # inside the tensile band: D between r_i + r_j = 1 and R_i + R_j = 1.5
+    D = 1.2
+    sim = Simulation(pair_body(D, k_t=k_t, ratio=1.5, beta=beta), device="cpu", precision="float64")
+    sim.step(1)
+    v = sim.velocities()
+    a_expected = (k_t / 2) * (D - 1.0) / 1.0  # pair k_t in series, mass 1
+    # after one step v ~ a dt (a changes by O(dt^2) over the step)
+    a_meas = v[0, 0] / sim.time
+    assert v[0, 0] > 0 and v[1, 0] < 0
+    assert abs(a_meas / a_expected - 1) < 1e-3
+    # outside the attraction range plus 6/beta_pair the force is exactly zero
+    sim = Simulation(pair_body(1.5 + 6 / 200 + 1e-3, k_t=k_t, ratio=1.5, beta=beta), device="cpu",
+                     precision="float64")
+    sim.step(5)
+    assert np.all(sim.velocities() == 0.0)
+
+
+def test_skin_does_not_change_results():
+    x, r = random_body_arrays(300, seed=7, packing=0.7)
+    body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)
+    a = Simulation(body, device="cpu", precision="float64", skin=0.05)
+    b = Simulation(body, device="cpu", precision="float64", skin=0.8)
+    a.step(300)
+    b.step(300)
+    assert a.rebuilds > b.rebuilds >= 1
+    np.testing.assert_allclose(a.positions(), b.positions(), rtol=0, atol=1e-9)
+
+
+def test_2d_and_3d_agree_on_a_planar_problem():
+    x, r = random_body_arrays(200, seed=9, packing=0.7)
+    kw = dict(radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)
+    b2 = Body(position=x, **kw)
+    b3 = Body(position=np.c_[x, np.zeros(len(x))], **kw)
+    s2 = Simulation(b2, device="cpu", precision="float64")
+    s3 = Simulation(b3, device="cpu", precision="float64")
+    s2.step(200)
+    s3.step(200)
+    p3 = s3.positions()
+    assert np.all(p3[:, 2] == 0)
+    np.testing.assert_allclose(s2.positions(), p3[:, :2], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("field,kwargs", [
+    ("radius", dict(radius=-1.0)),
+    ("attraction_radius", dict(attraction_radius=[0.5, 0.5])),
+    ("mass", dict(mass=0.0)),
+    ("position", dict(position=[[0.0, 0.0], [np.nan, 1.0]])),
+    ("position", dict(position=np.zeros((0, 2)))),
+    ("k_c", dict(k_c=-1.0)),
+    ("beta", dict(beta=0.0)),
+])
+def test_bad_body_input_names_the_field(field, kwargs):
+    base = dict(position=[[0.0, 0.0], [3.0, 0.0]], radius=1.0, mass=1.0, k_c=1.0)
+    base.update(kwargs)
+    with pytest.raises(InputError) as e:
+        Body(**base)
+    assert e.value.field == field
+
+
+@pytest.mark.parametrize("spp", [0, -5, float("nan"), float("inf")])
+def test_bad_time_step_names_the_field(spp):
+    with pytest.raises(InputError, match="steps_per_period"):
+        Simulation(pair_body(2.0), device="cpu", steps_per_period=spp)
+
+
+def test_two_particles_at_the_same_point_is_a_clear_error():
+    with pytest.raises(InstabilityError, match="same centre"):
+        Simulation(pair_body(0.0), device="cpu")
+
+
+def _finite_or_clear(body, **kw):
+    try:
+        sim = Simulation(body, device="cpu", **kw)
+        ds = sim.run(300, sample_every=50)
+    except InstabilityError as e:
+        assert "Change:" in str(e)
+        return None
+    assert all(np.isfinite(d.total) for d in ds)
+    assert np.all(np.isfinite(sim.positions()))
+    return ds
+
+
+def test_extreme_stiffness_ratio():
+    x, r = lattice_body_arrays(6, 6, seed=1)
+    k = np.where(np.arange(len(r)) % 2 == 0, 1.0, 1e6)
+    _finite_or_clear(Body(position=x, radius=r, mass=np.pi * r**2, k_c=k, k_t=k / 3, c_c=0.1, c_t=0.1, beta=50.0))
+
+
+def test_extreme_band_sharpness():
+    x, r = lattice_body_arrays(6, 6, seed=1)
+    _finite_or_clear(Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.1, c_t=0.1,
+                          beta=1e4))
+
+
+def test_extreme_radius_ratio():
+    x, r = lattice_body_arrays(6, 6, seed=1)
+    x = np.vstack([x, [[5 * 1.9 + 2.0 + 50.0, 2.5 * 1.9]]])
+    r = np.append(r, 50.0)  # ratio 50-100 to the others, just touching the edge of the lattice
+    ds = _finite_or_clear(Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.1, c_t=0.1,
+                               beta=50.0))
+    assert ds is None or ds[-1].contacts >= 0
+
+
+def test_unstable_step_is_caught_with_advice():
+    """At 3 steps per period an undamped overlapping body blows up: the guard must say so."""
+    x, r = random_body_arrays(100, seed=2, packing=0.9)
+    body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, beta=50.0)
+    sim = Simulation(body, device="cpu", steps_per_period=3)
+    with pytest.raises(InstabilityError) as e:
+        sim.run(2000, sample_every=10)
+    assert "steps per period" in str(e.value) and "steps_per_period" in str(e.value)
+
+
+def test_float32_default_and_auto_device():
+    sim = Simulation(pair_body(2.0))
+    assert sim.precision == "float32" and sim.device == grfsim.resolve_device("auto")
