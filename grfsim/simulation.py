@@ -218,18 +218,22 @@ class Simulation:
         # pair beta is a series value, >= beta_min / 2: the widest tail is 6 / (beta_min / 2)
         self.max_reach = reach + BAND_TAIL / (beta_min / 2.0) + self.skin
         self.grid_points = wp.zeros(n, dtype=wp.vec3, device=dev)
-        cells = max(1, int(round((n * 2) ** (1.0 / self.dim))))
-        cells = min(cells, 1024 if self.dim == 2 else 256)
-        self.grid = wp.HashGrid(cells, cells, cells if self.dim == 3 else 1, device=dev)
+        # Hash grid cells of the largest reach; as many as the body's extent needs, at most
+        # ~2 per particle (beyond that the hash wraps: still correct, a little slower).
+        extent = np.ptp(body.position, axis=0) / u.D0 if n > 1 else np.zeros(self.dim)
+        dims = [max(1, int(math.ceil(e / self.max_reach)) + 1) for e in extent]
+        while np.prod(dims) > max(2 * n, 8):
+            dims = [max(1, (d + 1) // 2) for d in dims]
+        dims += [1] * (3 - self.dim)
+        self.grid_dims = tuple(dims)
+        self.grid = wp.HashGrid(*dims, device=dev)
         self.counts = wp.zeros(n, dtype=wp.int32, device=dev)
         self.nbr_start = wp.zeros(n + 1, dtype=wp.int32, device=dev)
-        self.nbr = wp.zeros(max(16 * n, 1), dtype=wp.int32, device=dev)
+        self.nbr = wp.zeros(1, dtype=wp.int32, device=dev)  # sized at the first build
         self.coincident = wp.zeros(1, dtype=wp.int32, device=dev)
         self.maxima = wp.zeros((3, MAX_SLOTS), dtype=k.scalar, device=dev)
         self.perm = wp.zeros(n, dtype=wp.int32, device=dev)
-        self._scratch_vec = wp.zeros_like(self.x)
         self._scratch_s = wp.zeros(n, dtype=k.scalar, device=dev)
-        self._scratch_i = wp.zeros(n, dtype=wp.int32, device=dev)
         self.step_count = 0
         self.t = 0.0  # non-dimensional time
         self.rebuilds = 0
@@ -244,7 +248,8 @@ class Simulation:
     def _gather(self, a, kind):
         """Permute a per-particle array into cell order (in place, via a scratch buffer)."""
         k, dev = self.k, self.device
-        scratch = {"vec": self._scratch_vec, "s": self._scratch_s, "i": self._scratch_i}[kind]
+        # x1 and counts are free during a rebuild: they serve as scratch for vectors and ints
+        scratch = {"vec": self.x1, "s": self._scratch_s, "i": self.counts}[kind]
         kern = {"vec": k.gather_vec, "s": k.gather_scalar, "i": k.gather_int}[kind]
         wp.launch(kern, self.n, inputs=[a, self.perm, scratch], device=dev)
         wp.copy(a, scratch)
@@ -275,7 +280,7 @@ class Simulation:
             raise InstabilityError(self.step_count, f"particle {pid} sits on top of another particle (same centre)",
                                    "Move one of them: the direction between coincident centres is undefined.")
         if last > self.nbr.shape[0]:
-            self.nbr = wp.zeros(int(last * 1.25) + 16, dtype=wp.int32, device=dev)
+            self.nbr = wp.zeros(int(last * 1.2) + 16, dtype=wp.int32, device=dev)
         wp.launch(k.fill_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
                                                 float(self.max_reach), k.scalar(self.skin), self.nbr_start,
                                                 self.nbr], device=dev)
@@ -464,8 +469,9 @@ class Simulation:
 
     def bytes_per_particle(self) -> float:
         arrays = [self.x, self.v, self.x1, self.v1, self.a1, self.x_build, self.ids, self.grid_points, self.counts,
-                  self.nbr_start, self.nbr, self.perm, self._scratch_vec, self._scratch_s, self._scratch_i]
+                  self.nbr_start, self.nbr, self.perm, self._scratch_s]
         arrays += [getattr(self.mat, nm) for nm in self._per_particle]
         total = sum(a.capacity for a in arrays)
-        total += self.n * 16  # hash grid: sorted keys + indices (2 x int32 x 2 for radix sort)
+        # hash grid: cell and point ids, doubled for the radix sort, and cell starts/ends
+        total += self.n * 16 + 8 * int(np.prod(self.grid_dims))
         return total / self.n

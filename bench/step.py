@@ -1,0 +1,100 @@
+"""Particle-steps per second of one RK2 step of the banded force (and of a compression-only
+Hookean scene), and device bytes per particle.
+
+    python bench/step.py [--device cpu|cuda:0] [--dimension 2|3] [--n N ...] [--scene banded|hookean ...]
+                         [--steps S] [--json PATH]
+
+The body is dense and random (radii 0.5-1, packing ~0.8 in 2D / 0.6 in 3D, R = 1.5 r for the
+banded scene, R = r for Hookean), its centres in random order as a GRF fill leaves them; it
+is relaxed for a few steps before timing so the rebuild rate is that of a moving dense body.
+The time includes neighbour rebuilds (counted in the output).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+import warp as wp  # noqa: E402
+
+from grfsim import Simulation  # noqa: E402
+from grfsim.synthetic import dense_random_body  # noqa: E402
+
+
+def device_name(device: str) -> str:
+    if device.startswith("cuda"):
+        return wp.get_device(device).name
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "cpu"
+
+
+def commit() -> str:
+    try:
+        return subprocess.check_output(["git", "rev-parse", "--short", "HEAD"], text=True,
+                                       cwd=os.path.dirname(__file__)).strip()
+    except Exception:
+        return "unknown"
+
+
+def measure(device, dim, n, scene, steps, warmup, precision="float32"):
+    packing = 0.8 if dim == 2 else 0.6
+    body = dense_random_body(n, dim, packing=packing, tension=(scene == "banded"), seed=1)
+    sim = Simulation(body, device=device, precision=precision)
+    sim.step(warmup)
+    wp.synchronize_device(device)
+    r0 = sim.rebuilds
+    t0 = time.perf_counter()
+    sim.step(steps)
+    wp.synchronize_device(device)
+    dt = time.perf_counter() - t0
+    return {"device": device, "device_name": device_name(device), "dimension": dim, "n": n, "scene": scene,
+            "precision": precision, "steps": steps, "seconds": dt, "particle_steps_per_s": n * steps / dt,
+            "rebuilds": sim.rebuilds - r0, "neighbours_per_particle": sim.n_pairs_listed / n,
+            "bytes_per_particle": sim.bytes_per_particle(), "commit": commit()}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--dimension", type=int, nargs="+", default=[2])
+    p.add_argument("--n", type=int, nargs="+")
+    p.add_argument("--scene", nargs="+", default=["banded", "hookean"], choices=["banded", "hookean"])
+    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--warmup", type=int, default=20)
+    p.add_argument("--precision", default="float32")
+    p.add_argument("--json")
+    a = p.parse_args(argv)
+    wp.config.log_level = 30
+    wp.init()
+    cuda = a.device.startswith("cuda")
+    sizes = a.n or ([1_000_000, 4_000_000, 16_000_000] if cuda else [10_000, 100_000, 1_000_000])
+    results = []
+    print(f"{'dim':>3} {'scene':>8} {'n':>10} {'particle-steps/s':>17} {'rebuilds':>8} {'nbrs':>5} {'B/particle':>10}")
+    for dim in a.dimension:
+        for scene in a.scene:
+            for n in sizes:
+                steps = a.steps or (200 if cuda else max(10, int(3e7 // n)))
+                r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision)
+                results.append(r)
+                print(f"{dim:>3} {scene:>8} {n:>10} {r['particle_steps_per_s']:>17.3e} {r['rebuilds']:>8} "
+                      f"{r['neighbours_per_particle']:>5.1f} {r['bytes_per_particle']:>10.1f}", flush=True)
+    out = {"results": results}
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(out, f, indent=2)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
