@@ -58,7 +58,19 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32"):
     sim.step(steps)
     wp.synchronize_device(device)
     dt = time.perf_counter() - t0
-    return {"device": device, "device_name": device_name(device), "dimension": dim, "n": n, "scene": scene,
+    # where the time goes: a rebuild on its own, and steps with no rebuild check
+    t1 = time.perf_counter()
+    for _ in range(3):
+        sim.rebuild()
+    wp.synchronize_device(device)
+    t_rebuild = (time.perf_counter() - t1) / 3
+    sim._steps_to_check = 10**9
+    k = max(5, steps // 4)
+    t1 = time.perf_counter()
+    sim.step(k)
+    wp.synchronize_device(device)
+    t_step = (time.perf_counter() - t1) / k
+    return {"rebuild_seconds": t_rebuild, "step_only_particle_steps_per_s": n / t_step,"device": device, "device_name": device_name(device), "dimension": dim, "n": n, "scene": scene,
             "precision": precision, "steps": steps, "seconds": dt, "particle_steps_per_s": n * steps / dt,
             "rebuilds": sim.rebuilds - r0, "neighbours_per_particle": sim.n_pairs_listed / n,
             "bytes_per_particle": sim.bytes_per_particle(), "commit": commit()}
@@ -71,7 +83,7 @@ def main(argv=None):
     p.add_argument("--n", type=int, nargs="+")
     p.add_argument("--scene", nargs="+", default=["banded", "hookean"], choices=["banded", "hookean"])
     p.add_argument("--steps", type=int, default=None)
-    p.add_argument("--warmup", type=int, default=20)
+    p.add_argument("--warmup", type=int, default=50)
     p.add_argument("--precision", default="float32")
     p.add_argument("--json")
     a = p.parse_args(argv)
@@ -80,14 +92,16 @@ def main(argv=None):
     cuda = a.device.startswith("cuda")
     sizes = a.n or ([1_000_000, 4_000_000, 16_000_000] if cuda else [10_000, 100_000, 1_000_000])
     results = []
-    print(f"{'dim':>3} {'scene':>8} {'n':>10} {'particle-steps/s':>17} {'rebuilds':>8} {'nbrs':>5} {'B/particle':>10}")
+    print(f"{'dim':>3} {'scene':>8} {'n':>10} {'particle-steps/s':>17} {'step only':>10} {'rebuilds':>8} "
+          f"{'rebuild s':>9} {'nbrs':>5} {'B/particle':>10}")
     for dim in a.dimension:
         for scene in a.scene:
             for n in sizes:
                 steps = a.steps or (200 if cuda else max(10, int(3e7 // n)))
                 r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision)
                 results.append(r)
-                print(f"{dim:>3} {scene:>8} {n:>10} {r['particle_steps_per_s']:>17.3e} {r['rebuilds']:>8} "
+                print(f"{dim:>3} {scene:>8} {n:>10} {r['particle_steps_per_s']:>17.3e} "
+                      f"{r['step_only_particle_steps_per_s']:>10.3e} {r['rebuilds']:>8} {r['rebuild_seconds']:>9.4f} "
                       f"{r['neighbours_per_particle']:>5.1f} {r['bytes_per_particle']:>10.1f}", flush=True)
     out = {"results": results}
     if a.json:

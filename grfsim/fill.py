@@ -1,0 +1,336 @@
+"""The fill stage: graduated random fill (GRF) and the close-pack (CP) comparison body.
+
+``grf(...)`` returns a ``Fill`` (positions, radii, statistics) that is a deterministic
+function of its parameters and seed, the same on every device and for every batch size;
+``make_body(fill, material)`` derives the per-particle properties (SPEC section 4).
+
+Rejection counting: ``total`` (the thesis's: k never resets) or ``consecutive`` (reset at
+every acceptance).  Sampling: ``bbox`` (the thesis's: trials uniform in the region's
+bounding box, a centre outside the region is a rejection) or ``region`` (draws outside the
+region are skipped and not counted: uniform inside the region, for thin or hollow shapes).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from .body import Body
+from .errors import InputError
+from .kernels.fill import fill_kernels, stream_kernel
+from .regions import Region, make_region
+from .simulation import resolve_device
+
+_MASK64 = (1 << 64) - 1
+
+
+def splitmix64(x):
+    """numpy / int version of the stream's hash (uint64 arithmetic, wrapping)."""
+    x = np.asarray(x, dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        z = x + np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+def stream_key(seed: int) -> np.uint64:
+    return splitmix64(np.uint64(int(seed) & _MASK64))
+
+
+def trial_points(seed: int, t0: int, count: int, lo, hi) -> np.ndarray:
+    """Trials t0 .. t0+count-1 of the stream (numpy): (count, dim) float64 in [lo, hi]."""
+    lo = np.asarray(lo, dtype=np.float64)
+    w = np.asarray(hi, dtype=np.float64) - lo
+    dim = len(lo)
+    t = np.arange(t0, t0 + count, dtype=np.uint64)
+    key = stream_key(seed)
+    out = np.empty((count, dim))
+    with np.errstate(over="ignore"):
+        for a in range(dim):
+            h = splitmix64(key + t * np.uint64(dim) + np.uint64(a))
+            u = (h >> np.uint64(11)).astype(np.float64) * 1.1102230246251565e-16
+            out[:, a] = lo[a] + u * w[a]
+    return out
+
+
+def trial_points_device(seed: int, t0: int, count: int, lo, hi, device="cpu") -> np.ndarray:
+    """The same trials from the Warp kernel (to show that the device stream is the numpy one)."""
+    lo = np.asarray(lo, dtype=np.float64)
+    w = np.asarray(hi, dtype=np.float64) - lo
+    kern, vec = stream_kernel(len(lo))
+    out = wp.zeros(count, dtype=vec, device=device)
+    wp.launch(kern, count, inputs=[wp.uint64(int(stream_key(seed))), wp.int64(t0), vec(*lo), vec(*w), out],
+              device=device)
+    return out.numpy().astype(np.float64)
+
+
+def radii_table(r1: float, alpha: float, count: int) -> np.ndarray:
+    """r_1 = r1, r_i = alpha * r_{i-1} (sequential products, as the one-at-a-time loop)."""
+    return np.cumprod(np.r_[float(r1), np.full(max(count - 1, 0), float(alpha))])
+
+
+@dataclass
+class Fill:
+    """A filled body's geometry and its statistics."""
+
+    position: np.ndarray  # (n, dim) float64
+    radius: np.ndarray  # (n,)
+    region: Region
+    stats: dict = field(default_factory=dict)
+    rejections_before: np.ndarray | None = None  # total rejections before particle i was accepted
+
+    @property
+    def n(self) -> int:
+        return len(self.radius)
+
+
+def _check_params(region: Region, r1, alpha, o_max, max_rejections, rejection_count, sampling):
+    if not (isinstance(r1, (int, float)) and math.isfinite(r1) and r1 > 0):
+        raise InputError("fill.r1", f"must be a finite number > 0, got {r1!r}")
+    if not (isinstance(alpha, (int, float)) and 0 < alpha <= 1):
+        raise InputError("fill.alpha", f"must satisfy 0 < alpha <= 1, got {alpha!r}")
+    if not (isinstance(o_max, (int, float)) and 0 <= o_max < 1):
+        raise InputError("fill.o_max", f"must satisfy 0 <= o_max < 1, got {o_max!r}")
+    if not (isinstance(max_rejections, (int, np.integer)) and max_rejections >= 0):
+        raise InputError("fill.max_rejections", f"must be an integer >= 0, got {max_rejections!r}")
+    if rejection_count not in ("total", "consecutive"):
+        raise InputError("fill.rejection_count", f"must be 'total' or 'consecutive', got {rejection_count!r}")
+    if sampling not in ("bbox", "region"):
+        raise InputError("fill.sampling", f"must be 'bbox' or 'region', got {sampling!r}")
+    if region.inradius < r1:
+        raise InputError("fill.region", f"is too small for the first particle: it holds a ball of radius "
+                                        f"{region.inradius:.4g} at most, and r1 = {r1:g}")
+
+
+def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_rejections: int, seed: int = 0, *,
+        rejection_count: str = "total", sampling: str = "bbox", device: str | None = "auto",
+        batch: int | None = None, batch_accepts: int = 512, progress=None) -> Fill:
+    """Graduated random fill (SPEC section 4).
+
+    ``batch`` fixes the number of trials evaluated at once (default: adapted to the
+    acceptance rate); ``batch_accepts`` caps the particles accepted per batch.  Neither
+    changes the result.  ``progress(k, M)`` is called after each batch.
+    """
+    if isinstance(region, dict):
+        region = make_region(region)
+    _check_params(region, r1, alpha, o_max, max_rejections, rejection_count, sampling)
+    device = resolve_device(device)
+    dim = region.dim
+    k = fill_kernels(dim, region.kind, sampling == "region", rejection_count == "consecutive")
+    vec = k.vec
+    keep = 1.0 - float(o_max)
+    # cell grid over the bounding box, cells no smaller than the largest interaction distance
+    h = max(2.0 * r1 * keep, 1e-300)
+    ext = region.hi - region.lo
+    while np.prod(np.maximum(np.ceil(ext / h), 1)) > 2**26:
+        h *= 2.0
+    dims = [int(max(1, math.ceil(e / h))) for e in ext] + [1] * (3 - dim)
+    head = wp.full(int(np.prod(dims)), -1, dtype=wp.int32, device=device)
+    amax = int(batch_accepts)
+    cap = 4096
+    pos = wp.zeros(cap, dtype=vec, device=device)
+    nxt = wp.zeros(cap, dtype=wp.int32, device=device)
+    rej_at = wp.zeros(cap, dtype=wp.int64, device=device)
+    rad_np = radii_table(r1, alpha, cap)
+    rad = wp.array(rad_np, dtype=wp.float64, device=device)
+    st = wp.zeros(5, dtype=wp.int64, device=device)  # n, k, total rejections, stopped, trials
+    consumed = wp.zeros(1, dtype=wp.int32, device=device)
+    q = wp.array(region.params, dtype=wp.float64, device=device)
+    key = wp.uint64(int(stream_key(seed)))
+    lo, w = vec(*region.lo), vec(*ext)
+    glo = vec(*region.lo)
+    bmax = batch or (1 << 22 if device.startswith("cuda") else 1 << 16)
+    bsize = batch or 64
+    bufs = {}
+
+    def buffers(nb):
+        if bufs.get("n", 0) < nb:
+            bufs["n"] = nb
+            for name in ("need", "cand", "slot", "counted", "cprefix", "list"):
+                bufs[name] = wp.zeros(nb, dtype=wp.int32, device=device)
+        return bufs
+
+    t0, n, total_trials = 0, 0, 0
+    log = []  # (draws, trials, n, seconds)
+    start = time.perf_counter()
+    while True:
+        if n + amax + 1 > cap:
+            new = max(2 * cap, n + amax + 1)
+            pos, nxt, rej_at = (_grow(a, new, device) for a in (pos, nxt, rej_at))
+            rad_np = radii_table(r1, alpha, new)
+            rad = wp.array(rad_np, dtype=wp.float64, device=device)
+            cap = new
+        nb = int(bsize)
+        b = buffers(nb)
+        wp.launch(k.evaluate_trials, nb, inputs=[key, wp.int64(t0), lo, w, q, len(region.params), glo, h,
+                                                 wp.vec3i(*dims), head, nxt, pos, rad, keep, n, amax,
+                                                 b["need"], b["cand"], b["counted"]], device=device)
+        wp.utils.array_scan(b["cand"][:nb], b["slot"][:nb], inclusive=False)
+        wp.utils.array_scan(b["counted"][:nb], b["cprefix"][:nb], inclusive=False)
+        wp.launch(k.compact, nb, inputs=[b["cand"], b["slot"], b["list"]], device=device)
+        wp.launch(k.scan_candidates, 1, inputs=[key, wp.int64(t0), lo, w, nb, b["slot"], b["cand"], b["list"],
+                                                b["cprefix"], b["counted"], b["need"], glo, h, wp.vec3i(*dims),
+                                                head, nxt, pos, rad, rej_at, keep, n, amax,
+                                                wp.int64(int(max_rejections)), st, consumed], device=device)
+        s = st.numpy()
+        used = int(consumed.numpy()[0])
+        accepted = int(s[0]) - n
+        n, total_trials = int(s[0]), int(s[4])
+        t0 += used
+        log.append((t0, total_trials, n, time.perf_counter() - start))
+        if progress:
+            progress(int(s[1]), int(max_rejections))
+        if s[3]:
+            break
+        if batch is None:
+            # aim for about a quarter of the accept cap per batch
+            rate = accepted / max(used, 1)
+            target = 0.25 * amax / max(rate, 1.0 / bmax)
+            bsize = int(min(bmax, max(64, min(target, 8 * bsize))))
+    seconds = time.perf_counter() - start
+    position = pos.numpy()[:n].astype(np.float64).reshape(n, dim)
+    radius = rad_np[:n].copy()
+    rejections_before = rej_at.numpy()[:n].copy()
+    stats = fill_stats(region, radius, rejections_before, int(s[2]), int(s[1]), total_trials, t0, seconds, r1)
+    stats.update({"seed": int(seed), "device": device, "rejection_count": rejection_count, "sampling": sampling,
+                  "r1": float(r1), "alpha": float(alpha), "o_max": float(o_max),
+                  "max_rejections": int(max_rejections), "batches": len(log),
+                  "rate_log": [list(x) for x in _thin(log, 64)]})
+    return Fill(position=position, radius=radius, region=region, stats=stats, rejections_before=rejections_before)
+
+
+def _grow(a: wp.array, new: int, device) -> wp.array:
+    out = wp.zeros(new, dtype=a.dtype, device=device)
+    wp.copy(out, a, count=a.shape[0])
+    return out
+
+
+def _thin(rows, m):
+    if len(rows) <= m:
+        return rows
+    idx = np.unique(np.linspace(0, len(rows) - 1, m).astype(int))
+    return [rows[i] for i in idx]
+
+
+def fill_stats(region: Region, radius, rejections_before, rejections, k_final, trials, draws, seconds, r1) -> dict:
+    n = len(radius)
+    vol = np.pi * radius**2 if region.dim == 2 else 4.0 / 3.0 * np.pi * radius**3
+    top = max(int(rejections), 1)
+    ks = np.unique(np.round(np.logspace(0, math.log10(top), 40)).astype(np.int64))
+    accepted = np.searchsorted(np.asarray(rejections_before), ks, side="right")
+    return {"n": n, "packing_fraction": float(np.sum(vol) / region.measure),
+            "rn_over_r1": float(radius[-1] / r1) if n else float("nan"), "rejections": int(rejections),
+            "k_final": int(k_final), "trials": int(trials), "draws": int(draws), "seconds": float(seconds),
+            "trials_per_s": float(trials / seconds) if seconds > 0 else float("nan"),
+            "acceptance_curve": {"rejections": ks.tolist(), "accepted": accepted.tolist()}}
+
+
+# ---- close pack -----------------------------------------------------------------------------------
+def _hex_points(region: Region, r: float) -> np.ndarray:
+    """Hexagonal rows (2D) or ABC-stacked hexagonal layers (3D) of spacing 2r, centred on the
+    region's bounding-box centre, kept where the centre lies inside the region."""
+    c = 0.5 * (region.lo + region.hi)
+    half = 0.5 * (region.hi - region.lo)
+    dy = math.sqrt(3.0) * r
+    ny = int(half[1] // dy) + 1
+    nx = int(half[0] // (2 * r)) + 2
+    rows = []
+    if region.dim == 2:
+        for j in range(-ny, ny + 1):
+            off = r if j % 2 else 0.0
+            xs = c[0] + off + 2 * r * np.arange(-nx, nx + 1)
+            rows.append(np.c_[xs, np.full_like(xs, c[1] + j * dy)])
+        p = np.vstack(rows)
+    else:
+        dz = 2.0 * math.sqrt(2.0 / 3.0) * r
+        nz = int(half[2] // dz) + 1
+        for l in range(-nz, nz + 1):
+            shift = [(0.0, 0.0), (r, r / math.sqrt(3.0)), (2 * r, 2 * r / math.sqrt(3.0))][l % 3]
+            for j in range(-ny - 1, ny + 2):
+                off = r if j % 2 else 0.0
+                xs = c[0] + off + shift[0] + 2 * r * np.arange(-nx - 1, nx + 2)
+                ys = np.full_like(xs, c[1] + j * dy + shift[1])
+                rows.append(np.c_[xs, ys, np.full_like(xs, c[2] + l * dz)])
+        p = np.vstack(rows)
+    return p[region.contains(p)]
+
+
+def close_pack(region: Region | dict, *, radius: float | None = None, count: int | None = None) -> Fill:
+    """The CP body: equal particles in a hexagonal packing, of the given radius or with the
+    radius chosen (by bisection) to give a particle count as close as possible to ``count``."""
+    if isinstance(region, dict):
+        region = make_region(region)
+    if (radius is None) == (count is None):
+        raise InputError("fill", "close_pack needs exactly one of 'radius' and 'count'")
+    start = time.perf_counter()
+    if radius is not None:
+        if not (radius > 0) or radius > region.inradius:
+            raise InputError("fill.radius", f"must be > 0 and fit the region (<= {region.inradius:.4g}), got {radius}")
+        r = float(radius)
+    else:
+        if not (isinstance(count, (int, np.integer)) and count >= 1):
+            raise InputError("fill.count", f"must be an integer >= 1, got {count!r}")
+        # bisection on r: the count falls (not strictly) as r grows
+        frac = 0.9069 if region.dim == 2 else 0.7405
+        unit = math.pi if region.dim == 2 else 4.0 / 3.0 * math.pi
+        guess = (frac * region.measure / (count * unit)) ** (1.0 / region.dim)
+        lo_r, hi_r = guess * 0.5, min(guess * 2.0, region.inradius)
+        best = None
+        for _ in range(60):
+            mid = 0.5 * (lo_r + hi_r)
+            m = len(_hex_points(region, mid))
+            if best is None or abs(m - count) < abs(best[1] - count):
+                best = (mid, m)
+            if m > count:
+                lo_r = mid
+            elif m < count:
+                hi_r = mid
+            else:
+                break
+        r = best[0]
+    p = _hex_points(region, r)
+    radii = np.full(len(p), r)
+    stats = {"n": len(p), "radius": r, "packing_fraction": float(np.sum(
+        np.pi * radii**2 if region.dim == 2 else 4 / 3 * np.pi * radii**3) / region.measure),
+        "seconds": time.perf_counter() - start, "method": "close_pack"}
+    return Fill(position=p, radius=radii, region=region, stats=stats)
+
+
+# ---- derived per-particle properties ------------------------------------------------------------
+def make_body(fill: Fill, *, density: float = 1.0, k_c: float = 62.83, k_t: float = 20.94,
+              c_c: float | str = "critical_middle", c_t: float | str = "critical_middle", beta: float = 50.0,
+              attraction_ratio: float = 1.5, stiffness_law: str = "constant", r_ref: float | None = None) -> Body:
+    """Body from a fill (SPEC section 4): mass = density * volume; stiffness the same for all
+    (``constant``) or ``proportional_to_mass`` (k_i = k * m_i / m_ref, m_ref the mass of a
+    particle of radius ``r_ref``, default the largest); damping given or ``critical_middle``:
+    c = 2 sqrt(k m) for the middle particle (index n/2 in fill order)."""
+    dim = fill.position.shape[1]
+    r = fill.radius
+    if not (density > 0):
+        raise InputError("material.density", f"must be > 0, got {density}")
+    m = density * (np.pi * r**2 if dim == 2 else 4.0 / 3.0 * np.pi * r**3)
+    if stiffness_law == "constant":
+        kc, kt = float(k_c), float(k_t)
+    elif stiffness_law == "proportional_to_mass":
+        rr = float(r_ref if r_ref is not None else np.max(r))
+        m_ref = density * (np.pi * rr**2 if dim == 2 else 4.0 / 3.0 * np.pi * rr**3)
+        kc, kt = k_c * m / m_ref, k_t * m / m_ref
+    else:
+        raise InputError("material.stiffness_law", f"must be 'constant' or 'proportional_to_mass', got {stiffness_law!r}")
+    mid = len(r) // 2
+
+    def damping(name, value, k):
+        if value == "critical_middle":
+            km = float(np.atleast_1d(k)[mid] if np.ndim(k) else k)
+            return 2.0 * math.sqrt(km * float(m[mid]))
+        if isinstance(value, str) or not (value >= 0):
+            raise InputError(f"material.{name}", f"must be a number >= 0 or 'critical_middle', got {value!r}")
+        return float(value)
+
+    return Body(position=fill.position, radius=r, mass=m, k_c=kc, k_t=kt, c_c=damping("c_c", c_c, kc),
+                c_t=damping("c_t", c_t, kt), beta=beta, attraction_ratio=attraction_ratio,
+                meta={"fill": fill.stats})

@@ -1,0 +1,278 @@
+"""Kernels of the graduated random fill (SPEC section 4), exact and device-independent.
+
+Trial t takes its coordinates from a counter-based stream keyed by (seed, t): splitmix64
+of (splitmix64(seed) + t * dim + axis), 53 bits -> u in [0, 1), x = lo + u * (hi - lo).
+All fill arithmetic is float64 in a module compiled with ``fuse_fp = False`` (no FMA
+contraction), so CPU, CUDA and numpy evaluate every test with the same IEEE operations.
+
+A batch of B consecutive trials is evaluated in parallel against the particles placed
+before the batch (``evaluate_trials``): for each trial, ``need`` is the smallest number a of
+particles accepted earlier in the batch such that the trial, carrying radius r[i0 + a],
+overlaps no earlier particle by more than O_max (radii only shrink, so the test is
+monotone in a).  A serial scan (``scan_candidates``) then walks the few candidate trials in
+order, accepting trial t when a >= need[t] and it clears the particles accepted in this
+batch, and counts rejections (the gaps between candidates in bulk) exactly as the
+one-at-a-time loop does.
+"""
+import functools
+
+import warp as wp
+
+wp.config.log_level = 30
+
+BIG = 1 << 30
+_OPTS = {"fuse_fp": False, "enable_backward": False}
+
+
+def _module(name: str) -> str:
+    """A named Warp module compiled without FMA contraction (exact, device-independent)."""
+    wp.get_module(name).options.update(_OPTS)
+    return name
+
+
+@wp.func
+def splitmix64(x: wp.uint64) -> wp.uint64:
+    z = x + wp.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> wp.uint64(30))) * wp.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> wp.uint64(27))) * wp.uint64(0x94D049BB133111EB)
+    return z ^ (z >> wp.uint64(31))
+
+
+@functools.lru_cache(maxsize=None)
+def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
+    """Kernels for one (dimension, region kind, sampling, rejection counting) variant."""
+    d = wp.float64
+    vec = wp.types.vector(dim, d)
+    module = _module(f"grfsim_fill_{dim}_{kind}_{int(sampling_region)}_{int(consecutive)}")
+
+    def kernel(f):
+        return wp.kernel(f, module=module)
+
+    @wp.func
+    def trial_point(key: wp.uint64, t: wp.int64, lo: vec, w: vec) -> vec:
+        x = vec()
+        for a in range(wp.static(dim)):
+            h = splitmix64(key + wp.uint64(t) * wp.uint64(wp.static(dim)) + wp.uint64(a))
+            u = d(h >> wp.uint64(11)) * d(1.1102230246251565e-16)  # 2^-53
+            x[a] = lo[a] + u * w[a]
+        return x
+
+    @wp.func
+    def inside(x: vec, q: wp.array(dtype=d), nq: int) -> bool:
+        # same operation order as regions.Region.contains (numpy)
+        if wp.static(kind == 0):  # disk
+            dx = x[0] - q[0]
+            dy = x[1] - q[1]
+            return dx * dx + dy * dy <= q[2] * q[2]
+        elif wp.static(kind == 3):  # sphere
+            dx = x[0] - q[0]
+            dy = x[1] - q[1]
+            dz = x[2] - q[2]
+            return dx * dx + dy * dy + dz * dz <= q[3] * q[3]
+        elif wp.static(kind == 1 or kind == 4):  # rectangle, box
+            ok = bool(True)
+            for a in range(wp.static(dim)):
+                if x[a] < q[a] or x[a] > q[wp.static(dim) + a]:
+                    ok = bool(False)
+            return ok
+        elif wp.static(kind == 5):  # cylinder along z
+            dx = x[0] - q[0]
+            dy = x[1] - q[1]
+            return dx * dx + dy * dy <= q[2] * q[2] and x[2] >= q[3] and x[2] <= q[4]
+        else:  # polygon, even-odd rule
+            m = nq // 2
+            c = bool(False)
+            for e in range(m):
+                xa = q[2 * e]
+                ya = q[2 * e + 1]
+                e2 = (e + 1) % m
+                xb = q[2 * e2]
+                yb = q[2 * e2 + 1]
+                if (ya > x[1]) != (yb > x[1]):
+                    xc = xa + (x[1] - ya) * (xb - xa) / (yb - ya)
+                    if x[0] < xc:
+                        c = not c
+            return c
+
+    @wp.func
+    def cell_of(x: vec, glo: vec, h: d, dims: wp.vec3i) -> wp.vec3i:
+        c = wp.vec3i(0, 0, 0)
+        for a in range(wp.static(dim)):
+            ia = int((x[a] - glo[a]) / h)
+            c[a] = wp.clamp(ia, 0, dims[a] - 1)
+        return c
+
+    @wp.func
+    def cell_index(c: wp.vec3i, dims: wp.vec3i) -> int:
+        return (c[2] * dims[1] + c[1]) * dims[0] + c[0]
+
+    @wp.func
+    def clears(x: vec, r: d, j_from: int, glo: vec, h: d, dims: wp.vec3i, head: wp.array(dtype=wp.int32),
+               nxt: wp.array(dtype=wp.int32), pos: wp.array(dtype=vec), rad: wp.array(dtype=d), keep: d) -> bool:
+        """True if no particle j >= j_from overlaps x (radius r) beyond O_max:
+        D^2 >= ((1 - O_max)(r + r_j))^2 for all j (keep = 1 - O_max)."""
+        c = cell_of(x, glo, h, dims)
+        ok = bool(True)
+        zr = int(0)
+        if wp.static(dim == 3):
+            zr = 1
+        for oz in range(-zr, zr + 1):
+            for oy in range(-1, 2):
+                for ox in range(-1, 2):
+                    cx = c[0] + ox
+                    cy = c[1] + oy
+                    cz = c[2] + oz
+                    if ok and cx >= 0 and cy >= 0 and cz >= 0 and cx < dims[0] and cy < dims[1] and cz < dims[2]:
+                        j = head[cell_index(wp.vec3i(cx, cy, cz), dims)]
+                        while j >= 0:
+                            if j >= j_from:
+                                dv = pos[j] - x
+                                D2 = wp.dot(dv, dv)
+                                lim = keep * (r + rad[j])
+                                if D2 < lim * lim:
+                                    ok = bool(False)
+                                    j = -1
+                            if j >= 0:
+                                j = nxt[j]
+        return ok
+
+    @kernel
+    def evaluate_trials(key: wp.uint64, t0: wp.int64, lo: vec, w: vec, q: wp.array(dtype=d), nq: int,
+                        glo: vec, h: d, dims: wp.vec3i, head: wp.array(dtype=wp.int32),
+                        nxt: wp.array(dtype=wp.int32), pos: wp.array(dtype=vec), rad: wp.array(dtype=d),
+                        keep: d, i0: int, amax: int,
+                        need: wp.array(dtype=wp.int32), cand: wp.array(dtype=wp.int32),
+                        counted: wp.array(dtype=wp.int32)):
+        b = wp.tid()
+        x = trial_point(key, t0 + wp.int64(b), lo, w)
+        nd = int(BIG)
+        inr = inside(x, q, nq)
+        if inr:
+            # fails even with the smallest radius this batch can give it: never accepted here
+            if clears(x, rad[i0 + amax], 0, glo, h, dims, head, nxt, pos, rad, keep):
+                if clears(x, rad[i0], 0, glo, h, dims, head, nxt, pos, rad, keep):
+                    nd = 0
+                else:
+                    lo_a = int(0)  # fails at lo_a, passes at hi_a
+                    hi_a = amax
+                    while hi_a - lo_a > 1:
+                        mid = (lo_a + hi_a) // 2
+                        if clears(x, rad[i0 + mid], 0, glo, h, dims, head, nxt, pos, rad, keep):
+                            hi_a = mid
+                        else:
+                            lo_a = mid
+                    nd = hi_a
+        need[b] = nd
+        cand[b] = 0
+        if nd <= amax:
+            cand[b] = 1
+        counted[b] = 1
+        if wp.static(sampling_region):
+            if not inr:
+                counted[b] = 0  # draws outside the region are not trials
+
+    @kernel
+    def compact(flag: wp.array(dtype=wp.int32), slot: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int32)):
+        b = wp.tid()
+        if flag[b] == 1:
+            out[slot[b]] = b
+
+    @wp.func
+    def rejections(gap: wp.int64, st: wp.array(dtype=wp.int64), max_rej: wp.int64) -> bool:
+        """Count ``gap`` rejections; returns True if the fill stops among them.
+        st: [n, k, total rejections, stopped, trials]"""
+        k = st[1]
+        stop = bool(False)
+        if gap > wp.int64(0):
+            if k + gap <= max_rej:
+                st[1] = k + gap
+                st[2] = st[2] + gap
+                st[4] = st[4] + gap
+            else:
+                used = max_rej - k + wp.int64(1)  # the last of these is the rejection that stops the fill
+                st[1] = max_rej
+                st[2] = st[2] + used
+                st[4] = st[4] + used
+                st[3] = wp.int64(1)
+                stop = bool(True)
+        return stop
+
+    @kernel
+    def scan_candidates(key: wp.uint64, t0: wp.int64, lo: vec, w: vec, nb: int,
+                        flag_slot: wp.array(dtype=wp.int32), flag: wp.array(dtype=wp.int32),
+                        cand_list: wp.array(dtype=wp.int32), counted_prefix: wp.array(dtype=wp.int32),
+                        counted: wp.array(dtype=wp.int32), need: wp.array(dtype=wp.int32),
+                        glo: vec, h: d, dims: wp.vec3i, head: wp.array(dtype=wp.int32),
+                        nxt: wp.array(dtype=wp.int32), pos: wp.array(dtype=vec), rad: wp.array(dtype=d),
+                        rej_at: wp.array(dtype=wp.int64), keep: d, i0: int, amax: int, max_rej: wp.int64,
+                        st: wp.array(dtype=wp.int64), consumed: wp.array(dtype=wp.int32)):
+        ncand = flag_slot[nb - 1] + flag[nb - 1]
+        total_counted = counted_prefix[nb - 1] + counted[nb - 1]
+        prev_counted = int(0)  # counted trials before the current position
+        done = int(nb)
+        stopped = bool(False)
+        for c in range(ncand):
+            if not stopped:
+                b = cand_list[c]
+                # every counted trial between the previous candidate and this one is a rejection
+                gap = wp.int64(counted_prefix[b] - prev_counted)
+                if rejections(gap, st, max_rej):
+                    stopped = bool(True)
+                    done = b
+                if not stopped:
+                    n = int(st[0])
+                    a = n - i0
+                    if a > amax - 1:
+                        done = b  # radii beyond this batch's table: finish here, resume at b
+                        stopped = bool(True)
+                    else:
+                        prev_counted = counted_prefix[b] + 1
+                        x = trial_point(key, t0 + wp.int64(b), lo, w)
+                        ok = need[b] <= a
+                        if ok:
+                            ok = clears(x, rad[n], i0, glo, h, dims, head, nxt, pos, rad, keep)
+                        if ok:
+                            pos[n] = x
+                            rej_at[n] = st[2]
+                            ci = cell_index(cell_of(x, glo, h, dims), dims)
+                            nxt[n] = head[ci]
+                            head[ci] = n
+                            st[0] = wp.int64(n + 1)
+                            st[4] = st[4] + wp.int64(1)
+                            if wp.static(consecutive):
+                                st[1] = wp.int64(0)
+                        else:
+                            if rejections(wp.int64(1), st, max_rej):
+                                stopped = bool(True)
+                                done = b + 1
+        if not stopped:
+            if rejections(wp.int64(total_counted - prev_counted), st, max_rej):
+                done = nb  # stopped inside the tail (exact index not needed)
+        consumed[0] = done
+
+    class K:
+        pass
+
+    k = K()
+    k.evaluate_trials, k.compact, k.scan_candidates = evaluate_trials, compact, scan_candidates
+    k.vec = vec
+    return k
+
+
+@functools.lru_cache(maxsize=None)
+def stream_kernel(dim: int):
+    """The trial stream alone (for tests and for looking at it)."""
+    d = wp.float64
+    vec = wp.types.vector(dim, d)
+
+    @wp.kernel(module=_module(f"grfsim_stream_{dim}"))
+    def stream(key: wp.uint64, t0: wp.int64, lo: vec, w: vec, out: wp.array(dtype=vec)):
+        b = wp.tid()
+        x = vec()
+        for a in range(wp.static(dim)):
+            h = splitmix64(key + wp.uint64(t0 + wp.int64(b)) * wp.uint64(wp.static(dim)) + wp.uint64(a))
+            u = d(h >> wp.uint64(11)) * d(1.1102230246251565e-16)
+            x[a] = lo[a] + u * w[a]
+        out[b] = x
+
+    return stream, vec

@@ -1,0 +1,141 @@
+"""Fill regions: disk, rectangle, polygon (2D); sphere, box, cylinder (3D).
+
+A region knows its bounding box, its area (2D) or volume (3D), whether points lie inside
+(numpy, float64, written so that the fill kernel's test is the same sequence of IEEE
+operations), and the numbers the fill kernel needs (``kind`` and a flat parameter list).
+A centre on the boundary counts as inside.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+
+KINDS = {"disk": 0, "rectangle": 1, "polygon": 2, "sphere": 3, "box": 4, "cylinder": 5}
+
+
+@dataclass
+class Region:
+    shape: str
+    dim: int
+    lo: np.ndarray
+    hi: np.ndarray
+    params: np.ndarray  # kernel parameters (float64)
+    measure: float  # area or volume
+    inradius: float  # radius of a ball that fits inside (for the "too small" check)
+
+    @property
+    def kind(self) -> int:
+        return KINDS[self.shape]
+
+    def contains(self, p: np.ndarray) -> np.ndarray:
+        """(m, dim) float64 points -> (m,) bool, the same arithmetic as the fill kernel."""
+        p = np.asarray(p, dtype=np.float64)
+        q = self.params
+        if self.shape == "disk":
+            dx, dy = p[:, 0] - q[0], p[:, 1] - q[1]
+            return dx * dx + dy * dy <= q[2] * q[2]
+        if self.shape == "sphere":
+            dx, dy, dz = p[:, 0] - q[0], p[:, 1] - q[1], p[:, 2] - q[2]
+            return dx * dx + dy * dy + dz * dz <= q[3] * q[3]
+        if self.shape in ("rectangle", "box"):
+            d = self.dim
+            return np.all((p >= q[:d]) & (p <= q[d:2 * d]), axis=1)
+        if self.shape == "cylinder":  # axis along z: centre (x, y), radius, z range
+            dx, dy = p[:, 0] - q[0], p[:, 1] - q[1]
+            return (dx * dx + dy * dy <= q[2] * q[2]) & (p[:, 2] >= q[3]) & (p[:, 2] <= q[4])
+        # polygon: even-odd crossing test over the edges (vertices in q, flattened)
+        v = q.reshape(-1, 2)
+        x, y = p[:, 0], p[:, 1]
+        inside = np.zeros(len(p), dtype=bool)
+        m = len(v)
+        for e in range(m):
+            xa, ya = v[e]
+            xb, yb = v[(e + 1) % m]
+            crosses = (ya > y) != (yb > y)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                xc = xa + (y - ya) * (xb - xa) / (yb - ya)
+            inside ^= crosses & (x < xc)
+        return inside
+
+
+def _vec(name, v, d):
+    a = np.asarray(v, dtype=np.float64)
+    if a.shape != (d,) or not np.all(np.isfinite(a)):
+        raise InputError(name, f"must be {d} finite numbers, got {v!r}")
+    return a
+
+
+def _positive(name, v):
+    if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+        raise InputError(name, f"must be a finite number > 0, got {v!r}")
+    return float(v)
+
+
+def _segments_cross(p1, p2, p3, p4) -> bool:
+    def orient(a, b, c):
+        return np.sign((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    d1, d2 = orient(p3, p4, p1), orient(p3, p4, p2)
+    d3, d4 = orient(p1, p2, p3), orient(p1, p2, p4)
+    if d1 * d2 < 0 and d3 * d4 < 0:
+        return True
+
+    def on(a, b, c):  # c collinear with a-b and within its box
+        return (min(a[0], b[0]) <= c[0] <= max(a[0], b[0])) and (min(a[1], b[1]) <= c[1] <= max(a[1], b[1]))
+
+    return bool((d1 == 0 and on(p3, p4, p1)) or (d2 == 0 and on(p3, p4, p2)) or
+                (d3 == 0 and on(p1, p2, p3)) or (d4 == 0 and on(p1, p2, p4)))
+
+
+def make_region(spec: dict, prefix: str = "fill.region") -> Region:
+    """Build a region from its scene-document dict (``shape`` and its fields)."""
+    if not isinstance(spec, dict) or "shape" not in spec:
+        raise InputError(prefix, "must be a table with a 'shape'")
+    shape = spec["shape"]
+    if shape not in KINDS:
+        raise InputError(f"{prefix}.shape", f"must be one of {sorted(KINDS)}, got {shape!r}")
+    if shape == "disk":
+        c, r = _vec(f"{prefix}.center", spec.get("center", [0, 0]), 2), _positive(f"{prefix}.radius", spec.get("radius"))
+        return Region(shape, 2, c - r, c + r, np.r_[c, r], math.pi * r * r, r)
+    if shape == "sphere":
+        c, r = _vec(f"{prefix}.center", spec.get("center", [0, 0, 0]), 3), _positive(f"{prefix}.radius", spec.get("radius"))
+        return Region(shape, 3, c - r, c + r, np.r_[c, r], 4 / 3 * math.pi * r**3, r)
+    if shape in ("rectangle", "box"):
+        d = 2 if shape == "rectangle" else 3
+        lo, hi = _vec(f"{prefix}.min", spec.get("min"), d), _vec(f"{prefix}.max", spec.get("max"), d)
+        if np.any(hi <= lo):
+            raise InputError(f"{prefix}.max", f"must exceed min in every axis (min={lo.tolist()}, max={hi.tolist()})")
+        return Region(shape, d, lo, hi, np.r_[lo, hi], float(np.prod(hi - lo)), float(np.min(hi - lo)) / 2)
+    if shape == "cylinder":
+        c = _vec(f"{prefix}.center", spec.get("center", [0, 0]), 2)
+        r = _positive(f"{prefix}.radius", spec.get("radius"))
+        h = _positive(f"{prefix}.height", spec.get("height"))
+        z0 = float(spec.get("z_min", 0.0))
+        lo, hi = np.r_[c - r, z0], np.r_[c + r, z0 + h]
+        return Region(shape, 3, lo, hi, np.r_[c, r, z0, z0 + h], math.pi * r * r * h, min(r, h / 2))
+    # polygon
+    v = np.asarray(spec.get("vertices"), dtype=np.float64)
+    name = f"{prefix}.vertices"
+    if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3 or not np.all(np.isfinite(v)):
+        raise InputError(name, "must be at least 3 finite [x, y] vertices")
+    m = len(v)
+    if np.any(np.all(v == np.roll(v, -1, axis=0), axis=1)):
+        raise InputError(name, "has repeated consecutive vertices (a degenerate edge)")
+    area = 0.5 * float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+    span = float(np.max(np.ptp(v, axis=0)))
+    if abs(area) <= 1e-12 * span * span:
+        raise InputError(name, "encloses no area (degenerate polygon)")
+    for a in range(m):
+        for b in range(a + 1, m):
+            if b == a + 1 or (a == 0 and b == m - 1):
+                continue  # neighbouring edges share a vertex
+            if _segments_cross(v[a], v[(a + 1) % m], v[b], v[(b + 1) % m]):
+                raise InputError(name, f"is self-intersecting (edges {a} and {b} cross)")
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    # a crude inradius bound: area / half-perimeter is the inradius of a tangential polygon
+    perim = float(np.sum(np.linalg.norm(np.roll(v, -1, axis=0) - v, axis=1)))
+    return Region(shape, 2, lo, hi, v.ravel().copy(), abs(area), 2 * abs(area) / perim)
