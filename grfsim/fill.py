@@ -108,7 +108,7 @@ def _check_params(region: Region, r1, alpha, o_max, max_rejections, rejection_co
 
 def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_rejections: int, seed: int = 0, *,
         rejection_count: str = "total", sampling: str = "bbox", device: str | None = "auto",
-        batch: int | None = None, batch_accepts: int = 512, progress=None) -> Fill:
+        batch: int | None = None, batch_accepts: int = 4096, progress=None) -> Fill:
     """Graduated random fill (SPEC section 4).
 
     ``batch`` fixes the number of trials evaluated at once (default: adapted to the
@@ -189,7 +189,7 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
         if batch is None:
             # aim for about a quarter of the accept cap per batch
             rate = accepted / max(used, 1)
-            target = 0.25 * amax / max(rate, 1.0 / bmax)
+            target = 0.5 * amax / max(rate, 1.0 / bmax)
             bsize = int(min(bmax, max(64, min(target, 8 * bsize))))
     seconds = time.perf_counter() - start
     position = pos.numpy()[:n].astype(np.float64).reshape(n, dim)

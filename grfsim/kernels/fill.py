@@ -116,12 +116,13 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
         zr = int(0)
         if wp.static(dim == 3):
             zr = 1
-        for oz in range(-zr, zr + 1):
-            for oy in range(-1, 2):
-                for ox in range(-1, 2):
-                    cx = c[0] + ox
-                    cy = c[1] + oy
-                    cz = c[2] + oz
+        # visit the trial's own cell first (offsets 0, 1, -1): most conflicts are found there
+        for iz in range(2 * zr + 1):
+            for iy in range(3):
+                for ix in range(3):
+                    cx = c[0] + ix - 3 * (ix // 2)
+                    cy = c[1] + iy - 3 * (iy // 2)
+                    cz = c[2] + iz - 3 * (iz // 2)
                     if ok and cx >= 0 and cy >= 0 and cz >= 0 and cx < dims[0] and cy < dims[1] and cz < dims[2]:
                         j = head[cell_index(wp.vec3i(cx, cy, cz), dims)]
                         while j >= 0:

@@ -1,0 +1,107 @@
+"""Graduated random fill throughput: trials per second early and late in the fill, and total time.
+
+    python bench/fill.py [--device cpu|cuda:0] [--case thesis|large2d|large3d|scaling ...] [--json PATH]
+
+thesis:  r1 = 1, O_max = 0.285, alpha = 0.999925, M = 1e5, in a disk of radius 58 (~5,000 particles).
+large2d: ~1e6 disks (alpha = 0.5^(1/1e6), O_max = 0.285) in a disk sized for them, M = 1e8 on CUDA (1e7 on CPU).
+large3d: ~1e6 spheres in a sphere, the same way.
+scaling: the 2D case at three sizes (n x M scaled together) to show cost linear in n + M.
+"Early" is the first 10% of trials, "late" the last 50%.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+import warp as wp  # noqa: E402
+
+from grfsim.fill import grf  # noqa: E402
+from step import commit, device_name  # noqa: E402
+
+
+def rates(log):
+    """log rows (draws, trials, n, seconds) -> trials/s over the first 10% and last 50% of trials."""
+    total = log[-1][1]
+
+    def rate(a, b):
+        rows = [r for r in log if a * total <= r[1] <= b * total]
+        if len(rows) < 2:
+            rows = log[:2] if a == 0.0 else log[-2:]
+        if len(rows) < 2:
+            return float("nan")
+        return (rows[-1][1] - rows[0][1]) / max(rows[-1][3] - rows[0][3], 1e-12)
+
+    return rate(0.0, 0.1), rate(0.5, 1.0)
+
+
+def case_params(case, device, scale=1.0):
+    cuda = device.startswith("cuda")
+    if case == "thesis":
+        return dict(region={"shape": "disk", "center": [0, 0], "radius": 58.0}, r1=1.0, alpha=0.999925, o_max=0.285,
+                    max_rejections=100_000)
+    n = int(1_000_000 * scale)
+    M = int((1e8 if cuda else 1e7) * scale)
+    alpha = 0.5 ** (1.0 / n)
+    # radii fall geometrically from 1 to 0.5: <r^2> = 0.75 / (2 ln 2), <r^3> = 0.875 / (3 ln 2);
+    # regions sized for n at the nominal packing GRF reaches with O_max = 0.285
+    if case == "large3d":
+        R = (n * (0.875 / (3 * math.log(2))) / 0.6) ** (1 / 3)
+        return dict(region={"shape": "sphere", "center": [0, 0, 0], "radius": R}, r1=1.0, alpha=alpha, o_max=0.285,
+                    max_rejections=M)
+    R = math.sqrt(n * (0.75 / (2 * math.log(2))) / 0.93)
+    return dict(region={"shape": "disk", "center": [0, 0], "radius": R}, r1=1.0, alpha=alpha, o_max=0.285,
+                max_rejections=M)
+
+
+def run(case, device, scale=1.0, seed=0):
+    p = case_params(case, device, scale)
+    grf(**{**p, "max_rejections": 1000}, seed=seed, device=device)  # compile and warm up
+    wp.synchronize_device(device)
+    f = grf(**p, seed=seed, device=device)
+    early, late = rates(f.stats["rate_log"])
+    return {"case": case, "scale": scale, "device": device, "device_name": device_name(device),
+            "dimension": f.position.shape[1], "n": f.n, "max_rejections": p["max_rejections"],
+            "trials": f.stats["trials"], "seconds": f.stats["seconds"], "trials_per_s": f.stats["trials_per_s"],
+            "trials_per_s_early": early, "trials_per_s_late": late, "batches": f.stats["batches"],
+            "packing_fraction": f.stats["packing_fraction"], "rn_over_r1": f.stats["rn_over_r1"],
+            "commit": commit()}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--case", nargs="+", default=["thesis", "large2d", "large3d", "scaling"])
+    ap.add_argument("--scale", type=float, default=1.0, help="multiplies n and M of the large cases")
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    wp.config.log_level = 30
+    wp.init()
+    results = []
+    print(f"{'case':>8} {'dim':>3} {'n':>9} {'M':>10} {'trials':>11} {'s':>8} {'trials/s':>10} {'early':>10} "
+          f"{'late':>10} {'phi':>6}")
+    jobs = []
+    for c in a.case:
+        if c == "scaling":
+            jobs += [("large2d", a.scale * s) for s in (0.1, 0.3, 1.0)]
+        else:
+            jobs.append((c, a.scale))
+    for c, s in jobs:
+        r = run(c, a.device, s)
+        results.append(r)
+        print(f"{c:>8} {r['dimension']:>3} {r['n']:>9} {r['max_rejections']:>10} {r['trials']:>11} {r['seconds']:>8.2f} "
+              f"{r['trials_per_s']:>10.3e} {r['trials_per_s_early']:>10.3e} {r['trials_per_s_late']:>10.3e} "
+              f"{r['packing_fraction']:>6.3f}", flush=True)
+    out = {"results": results}
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(out, f, indent=2)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
