@@ -51,6 +51,42 @@ def _relax(args) -> int:
     return 0
 
 
+def _fill(args) -> int:
+    from .errors import GrfsimError
+    from .io import write_json
+    from .plots import plot_fill
+    from .progress import progress_bar
+    from .results import write_fill_result
+    from .scene import Scene
+    from .stages import fill
+    from .simulation import resolve_device
+
+    try:
+        scene = Scene.from_file(args.spec)
+        if scene.fill.method == "body":
+            raise GrfsimError("fill.method: 'body' starts from an earlier result; there is nothing to fill")
+        device = resolve_device(args.device or scene.device)
+        with progress_bar(getattr(scene.fill, "max_rejections", 0), "fill") as bar:
+            f, body = fill(scene, device=device, progress=bar)
+    except GrfsimError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    s = f.stats
+    print(f"{scene.fill.method} fill on {device}: n = {f.n}, packing fraction {s['packing_fraction']:.4f}"
+          + (f", r_n/r1 = {s['rn_over_r1']:.4f}, {s['trials']} trials ({s['rejections']} rejections) in "
+             f"{s['seconds']:.3f} s = {s['trials_per_s']:.3g} trials/s" if 'trials' in s else ""))
+    if args.out:
+        write_fill_result(args.out, body, s, f.rejections_before, scene.to_dict(), scene.seed, device)
+        print(f"wrote {args.out}")
+    if args.plot:
+        plot_fill(args.plot, f.position, f.radius, s, title=f"{scene.fill.method}: {f.n} particles")
+        print(f"wrote {args.plot}")
+    if args.json:
+        write_json(args.json, {"command": "fill", "device": device, "stats": s})
+        print(f"wrote {args.json}")
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="grfsim", description="Graduated random fill and the Boscovich banded force.")
     p.add_argument("--version", action="version", version=f"grfsim {__version__}")
@@ -65,6 +101,13 @@ def main(argv=None) -> int:
     r.add_argument("--precision", choices=("float32", "float64"), default="float32")
     r.add_argument("--json", help="write the results as JSON to this path")
     r.set_defaults(func=_relax)
+    f = sub.add_parser("fill", help="fill a region (GRF or close pack) from a scene document")
+    f.add_argument("spec", help="scene document (.toml or .json) with a 'fill' table")
+    f.add_argument("--out", help="write the body to this HDF5 file")
+    f.add_argument("--json", help="write the fill statistics as JSON to this path")
+    f.add_argument("--plot", help="draw the body and the acceptance curve (PNG or SVG)")
+    f.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: the scene's)")
+    f.set_defaults(func=_fill)
     args = p.parse_args(argv)
     return args.func(args)
 

@@ -1,0 +1,44 @@
+"""Pictures: a fill (disks coloured by radius, and its acceptance curve) and stress-strain
+curves.  matplotlib with the Agg backend (no screen needed)."""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import EllipseCollection  # noqa: E402
+
+from .io import atomic_path  # noqa: E402
+
+
+def plot_fill(path, position: np.ndarray, radius: np.ndarray, stats: dict | None = None, title: str = "") -> None:
+    """Disks coloured by radius (3D: projected on x-y) beside the acceptance curve."""
+    has_curve = bool(stats and stats.get("acceptance_curve"))
+    fig, axes = plt.subplots(1, 2 if has_curve else 1, figsize=(12 if has_curve else 6.5, 6))
+    ax = axes[0] if has_curve else axes
+    order = np.argsort(-position[:, 2]) if position.shape[1] == 3 else slice(None)
+    p, r = position[order, :2], radius[order]
+    coll = EllipseCollection(2 * r, 2 * r, np.zeros_like(r), units="xy", offsets=p, offset_transform=ax.transData,
+                             cmap="viridis", edgecolors="k", linewidths=0.1)
+    coll.set_array(r)
+    ax.add_collection(coll)
+    pad = float(r.max()) if len(r) else 1.0
+    ax.set_xlim(p[:, 0].min() - pad, p[:, 0].max() + pad)
+    ax.set_ylim(p[:, 1].min() - pad, p[:, 1].max() + pad)
+    ax.set_aspect("equal")
+    fig.colorbar(coll, ax=ax, label="radius", shrink=0.8)
+    ax.set_title(title or f"{len(r)} particles")
+    if has_curve:
+        c = stats["acceptance_curve"]
+        ax2 = axes[1]
+        ax2.semilogx(c["rejections"], c["accepted"], "k.-")
+        ax2.set_xlabel("rejections k")
+        ax2.set_ylabel("particles accepted")
+        ax2.set_title("acceptance against rejections (thesis fig. 3)")
+        ax2.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    suffix = str(path).rsplit(".", 1)[-1]
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130, format=suffix)
+    plt.close(fig)
