@@ -107,7 +107,8 @@ class Simulation:
 
     def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
                  device: str | None = "auto", precision: str = "float32", steps_per_period: float = 50,
-                 skin: float = 0.3, energy_growth_tolerance: float = 0.5):
+                 skin: float = 0.3, energy_growth_tolerance: float = 0.5, wall_groups: np.ndarray | None = None,
+                 drag: float | None = None):
         if precision not in ("float32", "float64"):
             raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
         if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period)
@@ -121,6 +122,12 @@ class Simulation:
         self.precision = precision
         self.steps_per_period = float(steps_per_period)
         self.walls = list(walls)
+        self.wall_groups = None
+        if wall_groups is not None:
+            g = np.asarray(wall_groups, dtype=np.int32)
+            if g.shape != (body.n,) or g.min() < 0 or 2 * (int(g.max()) + 1) > len(self.walls):
+                raise InputError("wall_groups", "need one group per particle, and walls 2g and 2g+1 for each group g")
+            self.wall_groups = g
         for w in self.walls:
             if w.point.shape != (self.dim,) or w.normal.shape != (self.dim,) or w.velocity.shape != (self.dim,):
                 raise InputError("wall", f"point, normal and velocity must have {self.dim} components")
@@ -132,9 +139,32 @@ class Simulation:
         self.force = force
         self.units = units_for(body, [w.stiffness for w in self.walls], uses_tension="k_t" in force.fields)
         self.dt = 2.0 * math.pi / self.steps_per_period  # non-dimensional
+        # RK2 is stable for overdamped decay only while rate * dt <= 2: keep rate * dt <= 1.
+        # Heavy damping (the thesis code's damping ratio of hundreds) needs a smaller step
+        # than the stiffness rule gives.
+        self.drag = 0.0 if drag is None else float(drag) / self.units.omega0
+        rate = self._largest_damping_rate()
+        self.dt_limited_by = "stiffness"
+        if rate * self.dt > 1.0:
+            self.dt = 1.0 / rate
+            self.dt_limited_by = "damping"
         self.skin = float(skin)
         self.energy_growth_tolerance = energy_growth_tolerance
         self._build(body)
+
+    @property
+    def effective_steps_per_period(self) -> float:
+        return 2.0 * math.pi / self.dt
+
+    def _largest_damping_rate(self) -> float:
+        """Largest velocity-decay rate (non-dimensional).  A pair dashpot decays the relative
+        velocity at c_ij (1/m_i + 1/m_j) <= (c_max / 2)(2 / m0) = c_max / m0 (series values are
+        at most half the larger constant); a wall contact at c_iw / m_i <= c_max / m0."""
+        rate = self.drag
+        for name in ("c_c", "c_t"):
+            if name in self.force.fields or (name == "c_c" and self.walls):
+                rate = max(rate, float(np.max(self._nondim(name, self.body.material(name)))))  # masses in m0 >= 1
+        return rate
 
     # ---- set-up -------------------------------------------------------------------------
     def _nondim(self, name, value):
@@ -156,10 +186,12 @@ class Simulation:
                 return ("v", float(x) / (u.stiffness if kind == "k" else u.damping))
             laws.append((ref(b.k, "k"), ref(b.c, "c")))
         wall_damped = any(w.damping > 0 for w in self.walls) and np.any(np.asarray(body.c_c) > 0)
+        drag_on = self.drag > 0
         self.spec = KernelSpec(dim=self.dim, dtype=self.precision,
                                edges=tuple((e.base, e.scale) for e in self.force.edges), laws=tuple(laws),
                                uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
-                               n_walls=len(self.walls), wall_damping=bool(wall_damped))
+                               n_walls=len(self.walls), wall_damping=bool(wall_damped),
+                               wall_groups=self.wall_groups is not None, drag=drag_on)
         self.k = engine_kernels(self.spec)
         k = self.k
         np_dtype = np.float64 if self.precision == "float64" else np.float32
@@ -193,6 +225,9 @@ class Simulation:
             else:
                 setattr(m, f, arr(val))
                 setattr(m, f + "0", k.scalar(0.0))
+        m.drag = k.scalar(self.drag)
+        m.group = wp.array(self.wall_groups if self.wall_groups is not None else np.zeros(1, np.int32),
+                           dtype=wp.int32, device=dev)
         self.mat = m
         self._per_particle = [name for name in ("radius", "attraction") + ("mass",) + MATERIAL_FIELDS
                               if getattr(m, name).shape[0] == n]
@@ -263,6 +298,8 @@ class Simulation:
         for a in (self.x, self.v):  # a1 is rewritten by stage 1 before it is read
             self._gather(a, "vec")
         self._gather(self.ids, "i")
+        if self.wall_groups is not None:
+            self._gather(self.mat.group, "i")
         for name in self._per_particle:
             self._gather(getattr(self.mat, name), "s")
         wp.launch(k.to_grid_points, n, inputs=[self.x, self.grid_points], device=dev)

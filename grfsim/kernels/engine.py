@@ -40,6 +40,8 @@ class KernelSpec:
     attraction: str  # "ratio" (R = lambda r) | "array"
     n_walls: int = 0
     wall_damping: bool = False
+    wall_groups: bool = False  # particle i meets only walls 2 g_i and 2 g_i + 1 (specimens side by side)
+    drag: bool = False  # background damping on absolute velocity (a cure accelerator)
 
     @property
     def damping(self) -> bool:
@@ -72,6 +74,8 @@ def material_struct(dtype_name: str):
         c_t0: s
         beta: wp.array(dtype=s)
         beta0: s
+        group: wp.array(dtype=wp.int32)  # wall group of each particle (wall_groups only)
+        drag: s  # background drag rate gamma: a -= gamma v (drag only)
 
     return Material
 
@@ -253,6 +257,9 @@ def engine_kernels(spec: KernelSpec):
     damping = spec.damping
     NW = spec.n_walls
     wall_damping = spec.wall_damping
+    grouped = spec.wall_groups
+    NWL = 2 if grouped else NW  # walls each particle looks at
+    drag = spec.drag
     tail = s(BAND_TAIL)
 
     @wp.func
@@ -304,7 +311,11 @@ def engine_kernels(spec: KernelSpec):
             cc = s(0.0)
             if wp.static(wall_damping):
                 cc = wp.static(own_c_c)(m.c_c, m.c_c0, i)
-            for w in range(wp.static(NW)):
+            w0 = int(0)
+            if wp.static(grouped):
+                w0 = 2 * m.group[i]
+            for wl in range(wp.static(NWL)):
+                w = w0 + wl
                 nw = wall_normal[w]
                 vw = wall_vel[w]
                 gap = wp.dot(xi - (wall_point[w] + vw * t), nw)
@@ -320,7 +331,10 @@ def engine_kernels(spec: KernelSpec):
                     if fn > s(0.0):
                         f = f + fn * nw
                         wp.atomic_add(wall_force, stage * wp.static(max(NW, 1)) + w, -fn * nw)
-        return f / wp.static(own_mass)(m.mass, m.mass0, i)
+        a = f / wp.static(own_mass)(m.mass, m.mass0, i)
+        if wp.static(drag):
+            a = a - m.drag * vi
+        return a
 
     @kernel
     def rk2_stage1(X: wp.array(dtype=vec), V: wp.array(dtype=vec), nbr_start: wp.array(dtype=wp.int32),
@@ -454,7 +468,11 @@ def engine_kernels(spec: KernelSpec):
         wp.atomic_add(sums, 3, d(0.5) * d(contacts))
         if wp.static(NW > 0):
             kc = wp.static(own_k_c)(m.k_c, m.k_c0, i)
-            for w in range(wp.static(NW)):
+            w0 = int(0)
+            if wp.static(grouped):
+                w0 = 2 * m.group[i]
+            for wl in range(wp.static(NWL)):
+                w = w0 + wl
                 gap = wp.dot(xi - (wall_point[w] + wall_vel[w] * t), wall_normal[w])
                 if gap < ri:
                     k = s(1.0) / (s(1.0) / kc + wall_inv_k[w])
