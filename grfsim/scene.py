@@ -131,7 +131,7 @@ class Cure(_Model):
     max_steps: int = Field(200_000, ge=0)
     ke_tolerance: float = Field(1e-8, gt=0, description="kinetic energy per particle, in m0 (D0 omega0)^2")
     speed_tolerance: float = Field(1e-5, gt=0, description="largest speed, in D0 omega0")
-    accelerator: Literal["none", "background", "fire"] = "background"
+    accelerator: Literal["none", "background"] = "background"
     background_damping: float = Field(0.05, ge=0, description="damping ratio of the absolute-velocity drag")
     check_every: int = Field(200, ge=1)
 

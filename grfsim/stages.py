@@ -2,10 +2,15 @@
 scene spec -> fill -> body -> cure -> cut -> specimens -> test -> curves -> isotropy report."""
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 from .body import Body
+from .errors import InputError
 from .fill import Fill, close_pack, grf, make_body
 from .regions import make_region
-from .scene import Scene
+from .scene import Cure, Cut, Integrator, Scene, Test
 
 
 def fill(scene: Scene, device: str | None = None, progress=None) -> tuple[Fill, Body]:
@@ -25,3 +30,263 @@ def fill(scene: Scene, device: str | None = None, progress=None) -> tuple[Fill, 
                      attraction_ratio=m.attraction_ratio, stiffness_law=m.stiffness_law,
                      r_ref=getattr(spec, "r1", None))
     return f, body
+
+
+# ---- cure -----------------------------------------------------------------------------------------
+def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device: str | None = "auto",
+         precision: str = "float32", progress=None) -> tuple[Body, dict]:
+    """Integrate with no external force until the kinetic energy per particle and the
+    largest speed are under their tolerances (non-dimensional: m0 (D0 omega0)^2 and D0 omega0),
+    or the step limit.  ``accelerator='background'`` adds a drag -gamma v on absolute velocity,
+    gamma = 2 zeta_b omega0: it damps the slow, long-wavelength modes that pair damping barely
+    touches, and vanishes at rest, so the equilibrium is the same."""
+    import time
+
+    from .simulation import Simulation
+    from .units import units_for
+
+    integrator = integrator or Integrator()
+    u = units_for(body)
+    drag = 2.0 * spec.background_damping * u.omega0 if spec.accelerator == "background" else None
+    sim = Simulation(body, device=device, precision=precision, steps_per_period=integrator.steps_per_period,
+                     skin=integrator.skin, drag=drag)
+    u = sim.units
+    t0 = time.perf_counter()
+    history = []
+    reason = "step_limit"
+    done = 0
+    d = sim.diagnostics()
+    while True:
+        ke = d.kinetic / body.n / (u.m0 * u.velocity**2)
+        vmax = d.max_speed / u.velocity
+        history.append({"step": done, "kinetic_per_particle": ke, "max_speed": vmax, "elastic": d.elastic})
+        # a body at rest but out of balance is not cured: judge only after it has moved
+        if done > 0 and ke < spec.ke_tolerance and vmax < spec.speed_tolerance:
+            reason = "tolerance"
+            break
+        # float32 rounding leaves a floor of speed noise: at rest to the precision available when
+        # the energy has met its tolerance and the speed has stopped falling within 10x of its own
+        if (done > 0 and ke < spec.ke_tolerance and vmax < 10 * spec.speed_tolerance and len(history) > 5
+                and min(h["max_speed"] for h in history[-6:-1]) <= vmax * 1.05):
+            reason = "rounding_floor"
+            break
+        if done >= spec.max_steps:
+            break
+        n = min(spec.check_every, spec.max_steps - done)
+        sim.step(n)
+        done += n
+        d = sim.diagnostics()
+        sim.check(d)
+        if progress:
+            progress(done, spec.max_steps)
+    out = sim.to_body()
+    result = {"cured": reason in ("tolerance", "rounding_floor"), "reason": reason, "steps": done,
+              "periods": done * sim.dt / (2 * math.pi), "kinetic_per_particle": history[-1]["kinetic_per_particle"],
+              "max_speed": history[-1]["max_speed"], "seconds": time.perf_counter() - t0,
+              "accelerator": spec.accelerator, "dt": sim.dt / u.omega0, "dt_limited_by": sim.dt_limited_by,
+              "units": u.as_dict(), "history": history}
+    return out, result
+
+
+# ---- cut ------------------------------------------------------------------------------------------
+def cut(body: Body, spec: Cut) -> list[Body]:
+    """Specimens: rotate the body by each angle about its (mass) centroid and keep the
+    particles whose centres lie in a width x height rectangle (3D: x depth box) centred there.
+    Specimen coordinates are the rotated ones, centred at the origin (load along y)."""
+    m = body.masses()
+    c = (body.position * m[:, None]).sum(axis=0) / m.sum()
+    out = []
+    for ang in spec.angles:
+        th = math.radians(ang)
+        rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+        p = body.position - c
+        q = p.copy()
+        q[:, :2] = p[:, :2] @ rot.T
+        v = body.velocity.copy()
+        v[:, :2] = body.velocity[:, :2] @ rot.T
+        keep = (np.abs(q[:, 0]) <= spec.width / 2) & (np.abs(q[:, 1]) <= spec.height / 2)
+        if body.dim == 3:
+            depth = spec.depth if spec.depth is not None else spec.width
+            keep &= np.abs(q[:, 2]) <= depth / 2
+        if keep.sum() < 2:
+            raise InputError("cut.width", f"the {ang} degree specimen holds {int(keep.sum())} particles: "
+                                          "cut.width and cut.height must fit inside the body")
+        out.append(subset(body, keep, q[keep], v[keep], {"angle": float(ang), "source_index": np.nonzero(keep)[0]}))
+    return out
+
+
+def subset(body: Body, keep: np.ndarray, position: np.ndarray, velocity: np.ndarray, meta: dict) -> Body:
+    def pick(v):
+        return v if np.ndim(v) == 0 else np.asarray(v)[keep]
+
+    return Body(position=position, velocity=velocity, radius=body.radius[keep], mass=pick(body.mass),
+                k_c=pick(body.k_c), k_t=pick(body.k_t), c_c=pick(body.c_c), c_t=pick(body.c_t),
+                beta=pick(body.beta), attraction_ratio=body.attraction_ratio,
+                attraction_radius=None if body.attraction_radius is None else body.attraction_radius[keep],
+                meta=meta)
+
+
+# ---- compression test -------------------------------------------------------------------------------
+def wave_speed(body: Body) -> float:
+    """A compression wave's speed, ~ spacing * sqrt(k_pair / m) (user units)."""
+    k = float(np.mean(body.k_c)) / 2.0
+    m = float(np.mean(body.masses()))
+    return 2.0 * float(np.mean(body.radius)) * math.sqrt(k / m)
+
+
+def _thesis_damping(body: Body, ratio: float) -> Body:
+    """The thesis code's heavy damping: c = 2 ratio sqrt(k m_mid) (a pair damping ratio ~ ratio)."""
+    mid = body.n // 2
+    m = float(body.masses()[mid])
+    cc = 2 * ratio * math.sqrt(float(np.atleast_1d(body.k_c)[mid if np.ndim(body.k_c) else 0]) * m)
+    ct = 2 * ratio * math.sqrt(float(np.atleast_1d(body.k_t)[mid if np.ndim(body.k_t) else 0]) * m)
+    from dataclasses import replace
+    return replace(body, c_c=cc, c_t=ct, meta=dict(body.meta))
+
+
+QUASI_STATIC_TRANSITS = 40  # the test lasts this many compression-wave transits of the specimen
+THESIS_DAMPING_RATIO = 150.0  # the thesis code's damping (several hundred at cure), halved at test
+
+
+def side_by_side(specimens: list[Body]) -> tuple[Body, np.ndarray]:
+    """One body holding the specimens in a row along x, far enough apart not to interact.
+    Returns it and the particle offsets of each specimen."""
+    reach = 4.0 * max(float(np.max(s.attraction_radii())) for s in specimens) + 1.0
+    x_off, parts = 0.0, []
+    for s in specimens:
+        p = s.position.copy()
+        p[:, 0] += x_off - float(np.min(p[:, 0] - s.radius))
+        x_off = float(np.max(p[:, 0] + s.radius)) + reach
+        parts.append(p)
+    base = specimens[0]
+
+    def cat(name):
+        vals = [getattr(s, name) for s in specimens]
+        if all(np.ndim(v) == 0 and v == vals[0] for v in vals):
+            return vals[0]
+        return np.concatenate([np.broadcast_to(v, (s.n,)) for v, s in zip(vals, specimens)])
+
+    body = Body(position=np.vstack(parts), velocity=np.vstack([s.velocity for s in specimens]),
+                radius=np.concatenate([s.radius for s in specimens]), mass=cat("mass"), k_c=cat("k_c"),
+                k_t=cat("k_t"), c_c=cat("c_c"), c_t=cat("c_t"), beta=cat("beta"),
+                attraction_ratio=base.attraction_ratio,
+                attraction_radius=None if base.attraction_radius is None else
+                np.concatenate([s.attraction_radii() for s in specimens]))
+    return body, np.cumsum([0] + [s.n for s in specimens])
+
+
+def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrator | None = None,
+                     device: str | None = "auto", precision: str = "float32", relax: Cure | None = None,
+                     progress=None) -> dict:
+    """Uniaxial compression of all specimens side by side in one simulation, each between its
+    own two rigid walls (bottom moving up, top moving down) to ``spec.strain``.
+
+    quasi_static: the walls move at strain * c / (2 * 40) each, c the compression-wave speed,
+    so the test lasts 40 wave transits of the specimen (the kinetic-to-work ratio reported
+    shows how quasi-static it was).  thesis: the thesis code's protocol, walls closing 6.7%
+    in 5 periods of the stiffest pair with damping 150 x critical.
+    Returns per-specimen curves (20%-particle strain, wall strain, stress, lateral strain,
+    Poisson's ratio) and run statistics."""
+    import time
+
+    from .simulation import Simulation, Wall
+    from .units import units_for
+
+    integrator = integrator or Integrator()
+    if spec.protocol == "thesis":
+        specimens = [_thesis_damping(s, THESIS_DAMPING_RATIO) for s in specimens]
+    body, offsets = side_by_side(specimens)
+    relax_result = None
+    if relax is not None:
+        # the cut frees the specimens' surfaces: let them settle before the walls come in
+        body, relax_result = cure(body, relax, integrator=integrator, device=device, precision=precision)
+    heights, info, walls = [], [], []
+    for g, s in enumerate(specimens):
+        p = body.position[offsets[g]:offsets[g + 1]]
+        r = s.radius
+        y_bot, y_top = float(np.min(p[:, 1] - r)), float(np.max(p[:, 1] + r))
+        heights.append(y_top - y_bot)
+        q = max(1, int(round(0.2 * s.n)))
+        order_y, order_x = np.argsort(p[:, 1]), np.argsort(p[:, 0])
+        I = {"bottom": order_y[:q], "top": order_y[-q:], "left": order_x[:q], "right": order_x[-q:],
+             "y_bot": y_bot, "y_top": y_top}
+        I["ref"] = (p[I["top"], 1].mean() - p[I["bottom"], 1].mean(), p[I["right"], 0].mean() - p[I["left"], 0].mean())
+        info.append(I)
+    groups = np.concatenate([np.full(s.n, g, dtype=np.int32) for g, s in enumerate(specimens)])
+    u0 = units_for(body)
+    if spec.wall_speed is not None:
+        duration = spec.strain * float(np.mean(heights)) / (2.0 * spec.wall_speed * u0.velocity)
+    elif spec.protocol == "thesis":
+        duration = (spec.strain / (2 * 10.0 / 300.0)) * 5 * 2 * math.pi / u0.omega0
+    else:
+        duration = QUASI_STATIC_TRANSITS * float(np.mean(heights)) / wave_speed(body)
+    c_wall = float(np.max(body.c_c))
+    for g, h in enumerate(heights):
+        vw = spec.strain * h / (2.0 * duration)  # each specimen reaches the target strain at the end
+        dim = body.dim
+        up = np.eye(dim)[1]
+        walls.append(Wall(point=up * info[g]["y_bot"], normal=up, velocity=up * vw, damping=c_wall))
+        walls.append(Wall(point=up * info[g]["y_top"], normal=-up, velocity=-up * vw, damping=c_wall))
+    sim = Simulation(body, walls=walls, wall_groups=groups, device=device, precision=precision,
+                     steps_per_period=integrator.steps_per_period, skin=integrator.skin)
+    steps = int(math.ceil(duration * sim.units.omega0 / sim.dt))
+    every = max(1, steps // spec.samples)
+    area = [(_width(s) if body.dim == 2 else _width(s) * _depth(s)) for s in specimens]
+    curves = [{k: [] for k in ("strain", "strain_wall", "stress", "lateral_strain", "poisson_ratio", "time")}
+              for _ in specimens]
+    work, ke_ratio = 0.0, []
+    t0 = time.perf_counter()
+    done, last_t = 0, 0.0
+    while done < steps:
+        n = min(every, steps - done)
+        sim.step(n)
+        done += n
+        d = sim.diagnostics()
+        sim.check(d)
+        x = sim.positions()
+        wf = np.asarray(d.wall_forces)
+        dt_s = d.time - last_t
+        last_t = d.time
+        for g, s in enumerate(specimens):
+            xs = x[offsets[g]:offsets[g + 1]]
+            I = info[g]
+            ytop, ybot = xs[I["top"], 1].mean(), xs[I["bottom"], 1].mean()
+            xl, xr = xs[I["left"], 0].mean(), xs[I["right"], 0].mean()
+            eps = 1.0 - (ytop - ybot) / I["ref"][0]
+            lat = (xr - xl) / I["ref"][1] - 1.0
+            closure = 2.0 * walls[2 * g].velocity[1] * d.time
+            fb, ft = wf[2 * g][1], wf[2 * g + 1][1]  # force ON the walls: bottom pushed down (<0), top up (>0)
+            stress = 0.5 * (ft - fb) / area[g]
+            c = curves[g]
+            c["strain"].append(eps)
+            c["strain_wall"].append(closure / heights[g])
+            c["stress"].append(stress)
+            c["lateral_strain"].append(lat)
+            c["poisson_ratio"].append(lat / eps if eps > 0 else float("nan"))
+            c["time"].append(d.time)
+            work += (-fb * walls[2 * g].velocity[1] + ft * walls[2 * g].velocity[1]) * dt_s
+        ke_ratio.append(d.kinetic / work if work > 0 else float("nan"))
+        if progress:
+            progress(done, steps)
+    seconds = time.perf_counter() - t0
+    kr = np.asarray(ke_ratio[len(ke_ratio) // 10:], dtype=float)
+    out = []
+    for g, s in enumerate(specimens):
+        c = {k: np.asarray(v) for k, v in curves[g].items()}
+        c["angle"] = s.meta.get("angle", float(g))
+        c["n"] = s.n
+        out.append(c)
+    return {"specimens": out, "protocol": spec.protocol, "steps": steps, "sample_every": every, "relax": relax_result,
+            "seconds": seconds, "duration": duration, "wall_speed": [w.velocity[1] for w in walls[::2]],
+            "kinetic_to_work_max": float(np.nanmax(kr)) if kr.size and np.isfinite(kr).any() else float("nan"),
+            "kinetic_to_work_final": float(ke_ratio[-1]) if ke_ratio else float("nan"),
+            "dt": sim.dt / sim.units.omega0, "dt_limited_by": sim.dt_limited_by,
+            "particle_steps_per_s": body.n * steps / seconds}
+
+
+def _width(s: Body) -> float:
+    return float(np.max(s.position[:, 0] + s.radius) - np.min(s.position[:, 0] - s.radius))
+
+
+def _depth(s: Body) -> float:
+    return float(np.max(s.position[:, 2] + s.radius) - np.min(s.position[:, 2] - s.radius))

@@ -1,0 +1,70 @@
+"""Isotropy measures: the isotropic deviation of the thesis (eq. 14, SPEC section 5) and
+the fabric tensor of the contacts (Satake), which needs no test."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def common_strain_grid(curves: list[tuple[np.ndarray, np.ndarray]], samples: int,
+                       lo: float = 0.0, hi: float | None = None) -> np.ndarray:
+    """N strains from ``lo`` to the smallest largest strain reached by every specimen."""
+    top = min(float(np.max(e)) for e, _ in curves)
+    hi = top if hi is None else min(hi, top)
+    return np.linspace(lo, hi, samples)
+
+
+def stress_at(strain: np.ndarray, stress: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """A specimen's stress at the grid strains (interpolated along the running-maximum
+    strain, so a strain measure that dithers by rounding still gives a function)."""
+    e = np.maximum.accumulate(np.asarray(strain, dtype=np.float64))
+    keep = np.r_[True, np.diff(e) > 0]
+    return np.interp(grid, e[keep], np.asarray(stress, dtype=np.float64)[keep])
+
+
+def isotropic_deviation(stresses: np.ndarray) -> np.ndarray:
+    """delta_r = (100/N) sum_s 2 |s_r - s_av| / (s_r + s_av) for an (l, N) array of the
+    stresses of l specimens at N common strains.  Returns (l,), in percent."""
+    s = np.asarray(stresses, dtype=np.float64)
+    av = s.mean(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        term = np.where(s + av != 0, 2.0 * np.abs(s - av) / (s + av), 0.0)
+    return 100.0 * term.mean(axis=1)
+
+
+def fabric_tensor(position: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, int]:
+    """F = <n (x) n> over contacts (D < r_i + r_j): (dim, dim) and the number of contacts.
+    Uses a cell grid, O(n)."""
+    x = np.asarray(position, dtype=np.float64)
+    r = np.asarray(radius, dtype=np.float64)
+    n, dim = x.shape
+    h = 2.0 * float(r.max())
+    cell = np.floor((x - x.min(axis=0)) / h).astype(np.int64)
+    key = {}
+    for i, c in enumerate(map(tuple, cell)):
+        key.setdefault(c, []).append(i)
+    F = np.zeros((dim, dim))
+    count = 0
+    offsets = np.array(np.meshgrid(*[[-1, 0, 1]] * dim)).reshape(dim, -1).T
+    for c, members in key.items():
+        mi = np.array(members)
+        cand = [key.get(tuple(np.add(c, o)), []) for o in offsets]
+        mj = np.array([j for lst in cand for j in lst])
+        d = x[mj][None, :, :] - x[mi][:, None, :]
+        D = np.linalg.norm(d, axis=-1)
+        touch = (D < r[mi][:, None] + r[mj][None, :]) & (mj[None, :] > mi[:, None])
+        if touch.any():
+            nv = d[touch] / D[touch][:, None]
+            F += nv.T @ nv
+            count += int(touch.sum())
+    if count:
+        F /= count
+    return F, count
+
+
+def fabric_anisotropy(F: np.ndarray) -> float:
+    """Deviatoric norm of the fabric, ||F - tr(F)/d I|| / (tr(F)/d): 0 for isotropic contacts."""
+    d = F.shape[0]
+    iso = np.trace(F) / d
+    if iso == 0:
+        return float("nan")
+    return float(np.linalg.norm(F - iso * np.eye(d)) / iso)
