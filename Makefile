@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/grfsim relax --n 3000 --steps 2000 --device cpu --json out/demo.json
+	$(BIN)/grfsim paper --scale small --device cpu --out out/paper --json out/demo.json
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -40,6 +40,10 @@ def device_name(device: str) -> str:
 
 
 def commit() -> str:
+    """The commit measured: $GRFSIM_COMMIT (set it where there is no git history, e.g. the GPU
+    machine), else git's."""
+    if os.environ.get("GRFSIM_COMMIT"):
+        return os.environ["GRFSIM_COMMIT"]
     try:
         return subprocess.check_output(["git", "rev-parse", "--short", "HEAD"], text=True,
                                        cwd=os.path.dirname(__file__)).strip()

@@ -1,10 +1,24 @@
-"""grfsim: graduated random fill bodies and the Boscovich banded force for DEM, on Warp."""
-from .bands import Band, BandedForce, Edge
-from .body import Body
-from .errors import GrfsimError, InputError, InstabilityError
-from .simulation import Diagnostics, Simulation, Wall, resolve_device
-from .units import Units, units_for
+"""grfsim: graduated random fill bodies and the Boscovich banded force for DEM, on Warp.
 
+    scene = grfsim.Scene.from_file("examples/paper_small.toml")
+    result = grfsim.run(scene, device="cpu")       # fill -> cure -> cut -> test -> isotropy
+    result.isotropic_deviation                     # {"0": ..., "30": ..., ...} in percent
+
+Each stage is also a function on plain data: ``fill(scene)``, ``cure(body, spec)``,
+``cut(body, spec)``, ``test(specimens, spec)`` (``grfsim.stages``)."""
 __version__ = "0.1.0"
+
+from .bands import Band, BandedForce, Edge  # noqa: E402
+from .body import Body  # noqa: E402
+from .errors import GrfsimError, InputError, InstabilityError  # noqa: E402
+from .simulation import Diagnostics, Simulation, Wall, resolve_device  # noqa: E402
+from .units import Units, units_for  # noqa: E402
+from .scene import Scene  # noqa: E402
+from .pipeline import Result, run  # noqa: E402
+from .stages import cure, cut  # noqa: E402
+from .stages import compression_test as test  # noqa: E402
+from .stages import fill  # noqa: E402  (the stage; the module stays importable as grfsim.fill)
+
 __all__ = ["Band", "BandedForce", "Body", "Diagnostics", "Edge", "GrfsimError", "InputError", "InstabilityError",
-           "Simulation", "Units", "Wall", "resolve_device", "units_for", "__version__"]
+           "Result", "Scene", "Simulation", "Units", "Wall", "cure", "cut", "fill", "resolve_device", "run", "test",
+           "units_for", "__version__"]

@@ -87,6 +87,101 @@ def _fill(args) -> int:
     return 0
 
 
+def _stage_bars():
+    """A progress bar per stage (on a terminal), as run()'s progress callback."""
+    import sys as _sys
+
+    from tqdm import tqdm
+
+    state = {"stage": None, "bar": None}
+    if not _sys.stderr.isatty():
+        return None, lambda: None
+
+    def update(stage, done, total):
+        if stage != state["stage"]:
+            if state["bar"] is not None:
+                state["bar"].close()
+            state["stage"] = stage
+            state["bar"] = tqdm(total=total, desc=stage, dynamic_ncols=True, leave=False)
+        state["bar"].n = done
+        state["bar"].refresh()
+
+    def close():
+        if state["bar"] is not None:
+            state["bar"].close()
+    return update, close
+
+
+def _run(args) -> int:
+    from .errors import GrfsimError
+    from .io import write_json
+    from .pipeline import run
+    from .scene import Scene
+
+    try:
+        scene = Scene.from_file(args.scene)
+        update, close = _stage_bars()
+        try:
+            res = run(scene, device=args.device, progress=update)
+        finally:
+            close()
+    except GrfsimError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"grfsim {__version__}: stages {' -> '.join(scene.stages)} on {res.device}: body of {res.body.n} particles")
+    for st, sec in res.seconds.items():
+        extra = ""
+        if st == "fill" and res.fill:
+            extra = f"  n = {res.fill['n']}, packing fraction {res.fill['packing_fraction']:.4f}"
+        if st == "cure":
+            c = res.cure
+            extra = f"  {c['reason']} after {c['steps']} steps ({c['periods']:.1f} periods)"
+        if st == "cut":
+            extra = "  specimens: " + ", ".join(f"{s.meta['angle']:g} deg {s.n}" for s in res.specimens)
+        if st == "test":
+            t = res.test
+            extra = (f"  {t['protocol']}, {t['steps']} steps, kinetic/work <= {t['kinetic_to_work_max']:.3g}, "
+                     f"kinetic/elastic <= {t['kinetic_to_elastic_max']:.3g}")
+        print(f"  {st:>8}: {sec:8.2f} s{extra}")
+    if res.isotropy and res.isotropy["isotropic_deviation"]:
+        print("isotropic deviation (%): " + ", ".join(f"{k} deg {v:.2f}" for k, v in
+                                                     res.isotropy["isotropic_deviation"].items()))
+    if res.isotropy:
+        print(f"fabric anisotropy: body {res.isotropy['fabric']['body']['anisotropy']:.4f}")
+    if args.out:
+        res.write(args.out)
+        print(f"wrote {args.out} and {args.out}.xdmf")
+    if args.json:
+        write_json(args.json, res.stress_strain())
+        print(f"wrote {args.json}")
+    if args.plot:
+        if res.test is None:
+            print("error: --plot needs a test stage", file=sys.stderr)
+            return 2
+        res.plot(args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _paper(args) -> int:
+    from .errors import GrfsimError
+    from .io import write_json
+    from .paper import paper
+
+    protocols = ["quasi_static", "thesis"] if args.protocol == "both" else [args.protocol]
+    try:
+        rep = paper(scale=args.scale, seeds=list(range(args.seeds)), protocols=protocols, device=args.device,
+                    out=args.out, jobs=args.jobs)
+    except GrfsimError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out}/ (paper.json, stress_strain_*.png/svg, one HDF5 + XDMF + JSON per body and protocol)")
+    if args.json:
+        write_json(args.json, rep)
+        print(f"wrote {args.json}")
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="grfsim", description="Graduated random fill and the Boscovich banded force.")
     p.add_argument("--version", action="version", version=f"grfsim {__version__}")
@@ -108,6 +203,22 @@ def main(argv=None) -> int:
     f.add_argument("--plot", help="draw the body and the acceptance curve (PNG or SVG)")
     f.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: the scene's)")
     f.set_defaults(func=_fill)
+    r = sub.add_parser("run", help="run a scene's stages (fill -> cure -> cut -> test) with a progress bar per stage")
+    r.add_argument("scene", help="scene document (.toml or .json)")
+    r.add_argument("--out", help="write the job's HDF5 here (and an XDMF sidecar beside it)")
+    r.add_argument("--json", help="write the stress-strain JSON here")
+    r.add_argument("--plot", help="write the stress-strain plot here (.png or .svg)")
+    r.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: the scene's)")
+    r.set_defaults(func=_run)
+    q = sub.add_parser("paper", help="the thesis experiment: GRF (several seeds) and CP bodies, cured, cut, tested")
+    q.add_argument("--scale", default="small", help="small (2 CPU cores, minutes), thesis, large (GPU), or a factor")
+    q.add_argument("--seeds", type=int, default=3, help="number of GRF seeds (0, 1, ...)")
+    q.add_argument("--protocol", choices=("quasi_static", "thesis", "both"), default="quasi_static")
+    q.add_argument("--device", default="auto")
+    q.add_argument("--out", default="out/paper", help="folder for the results")
+    q.add_argument("--jobs", type=int, default=None, help="processes (default: 2 on the CPU, 1 on CUDA)")
+    q.add_argument("--json", help="also write the report here")
+    q.set_defaults(func=_paper)
     args = p.parse_args(argv)
     return args.func(args)
 

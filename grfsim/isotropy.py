@@ -68,3 +68,69 @@ def fabric_anisotropy(F: np.ndarray) -> float:
     if iso == 0:
         return float("nan")
     return float(np.linalg.norm(F - iso * np.eye(d)) / iso)
+
+
+# ---- the isotropy report of a job -------------------------------------------------------------
+def windows_for(target_strain: float) -> dict[str, tuple[float, float]]:
+    """Strain windows of the thesis's curves, as fractions of the target strain (4%:
+    toe 0-0.5% where the walls first seat, linear 0.5-2%, large strain 2-4%)."""
+    e = float(target_strain)
+    return {"toe": (0.0, e / 8), "linear": (e / 8, e / 2), "large": (e / 2, e)}
+
+
+def deviation_on(curves: list[tuple[np.ndarray, np.ndarray]], lo: float, hi: float, samples: int):
+    """delta_r over strains lo..hi (clipped to what every specimen reached); None when the
+    window is empty."""
+    top = min(float(np.max(e)) for e, _ in curves)
+    hi = min(hi, top)
+    if not hi > lo:
+        return None
+    grid = np.linspace(lo, hi, samples)
+    S = np.array([stress_at(e, s, grid) for e, s in curves])
+    return isotropic_deviation(S), (lo, hi)
+
+
+def _by_angle(angles, values) -> dict[str, float]:
+    return {_key(a): float(v) for a, v in zip(angles, values)}
+
+
+def _key(a: float) -> str:
+    return str(int(a)) if float(a).is_integer() else f"{a:g}"
+
+
+def report(test: dict | None, body, specimens, target_strain: float | None = None,
+           samples: int | None = None) -> dict:
+    """The isotropy table of a job: the fabric anisotropy of the body and of each specimen
+    (no test needed) and, with a test, the isotropic deviation of each specimen over the
+    whole range and over the strain windows, on the 20%-particle strain (the thesis code's
+    measure, zeroed where it first turns positive) and on the wall strain."""
+    angles = [float(s.meta.get("angle", i)) for i, s in enumerate(specimens)]
+    F, nc = fabric_tensor(body.position, body.radius)
+    out = {"angles": angles,
+           "fabric": {"body": {"anisotropy": fabric_anisotropy(F), "contacts": nc, "tensor": F.tolist()},
+                      "specimens": {}}}
+    for a, s in zip(angles, specimens):
+        Fs, ns = fabric_tensor(s.position, s.radius)
+        out["fabric"]["specimens"][_key(a)] = {"anisotropy": fabric_anisotropy(Fs), "contacts": ns,
+                                               "tensor": Fs.tolist()}
+    if test is None:
+        out["isotropic_deviation"] = {}
+        return out
+    spec = test["specimens"]
+    n = samples or max(len(c["stress"]) for c in spec)
+    target = target_strain or max(float(np.max(c["strain_wall"])) for c in spec)
+    for measure, key in (("particle", "strain"), ("wall", "strain_wall")):
+        curves = [(np.asarray(c[key]), np.asarray(c["stress"])) for c in spec]
+        whole = deviation_on(curves, 0.0, target, n)
+        block = {"range": list(whole[1]) if whole else None,
+                 "isotropic_deviation": _by_angle(angles, whole[0]) if whole else {}, "windows": {}}
+        for name, (lo, hi) in windows_for(target).items():
+            w = deviation_on(curves, lo, hi, max(2, n // 4))
+            block["windows"][name] = {"range": list(w[1]) if w else [lo, hi],
+                                      "isotropic_deviation": _by_angle(angles, w[0]) if w else {}}
+        out[f"{measure}_strain"] = block
+    out["isotropic_deviation"] = out["particle_strain"]["isotropic_deviation"]
+    out["windows"] = out["particle_strain"]["windows"]
+    out["mean_isotropic_deviation"] = float(np.mean(list(out["isotropic_deviation"].values()))) \
+        if out["isotropic_deviation"] else float("nan")
+    return out

@@ -42,3 +42,50 @@ def plot_fill(path, position: np.ndarray, radius: np.ndarray, stats: dict | None
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=130, format=suffix)
     plt.close(fig)
+
+
+ANGLE_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive"]
+
+
+def _curves_axes(ax, specimens, title, strain_key="strain"):
+    grid = None
+    stresses = []
+    for i, c in enumerate(specimens):
+        e, s = np.asarray(c[strain_key]) * 100, np.asarray(c["stress"])
+        ax.plot(e, s, color=ANGLE_COLOURS[i % len(ANGLE_COLOURS)], lw=1.0, label=f"{c['angle']:g}°")
+    top = min(float(np.max(c[strain_key])) for c in specimens)
+    grid = np.linspace(0, top, 400)
+    from .isotropy import stress_at
+    for c in specimens:
+        stresses.append(stress_at(np.asarray(c[strain_key]), np.asarray(c["stress"]), grid))
+    ax.plot(grid * 100, np.mean(stresses, axis=0), "k-", lw=2.0, label="average")
+    ax.set_xlabel("axial strain (%)")
+    ax.set_ylabel("axial stress")
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+
+
+def plot_stress_strain(path, specimens: list[dict], title: str = "") -> None:
+    """Stress against strain in the thesis's style: one colour per angle, the average in black.
+    ``path`` ending .png or .svg; call twice for both."""
+    fig, ax = plt.subplots(figsize=(7, 5))
+    _curves_axes(ax, specimens, title)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_paper(path, panels: list[tuple[str, list[dict]]]) -> None:
+    """Side-by-side stress-strain panels (GRF, CP, ...)."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 5), squeeze=False)
+    for ax, (title, specimens) in zip(axes[0], panels):
+        _curves_axes(ax, specimens, title)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _save(fig, path) -> None:
+    suffix = str(path).rsplit(".", 1)[-1]
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130, format=suffix)
+    plt.close(fig)

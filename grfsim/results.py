@@ -90,3 +90,128 @@ def write_fill_result(path, body: Body, stats: dict, rejections_before, scene: d
             write_root_attrs(f, scene, seed, device, body)
             write_body(f.create_group("particles"), body)
             write_fill_stats(f.create_group("fill"), stats, rejections_before)
+
+
+# ---- one HDF5 file per job --------------------------------------------------------------------
+def _attrs(g: h5py.Group, d: dict) -> None:
+    for k, v in d.items():
+        if isinstance(v, (bool, int, float, str, np.integer, np.floating)):
+            g.attrs[k] = v
+        elif v is None:
+            continue
+        else:
+            g.attrs[k] = json.dumps(v, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+
+
+def write_job_result(path, result, xdmf: bool = True) -> None:
+    """The job's HDF5 (layout in the README) and, beside it, ``<path>.xdmf`` for ParaView.
+    Both written to temporary files and renamed, so a reader never sees half a result."""
+    from pathlib import Path
+
+    from .isotropy import _key
+
+    path = Path(path)
+    body = result.body
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            write_root_attrs(f, result.scene.to_dict(), result.scene.seed, result.device, body)
+            f.attrs["stages"] = json.dumps(result.scene.stages)
+            f.attrs["seconds"] = json.dumps(result.seconds)
+            write_body(f.create_group("particles"), body)
+            g = f.create_group("fill")
+            write_body(g.create_group("particles"), result.bodies["fill"])
+            if result.fill is not None:
+                write_fill_stats(g, result.fill, result.fill_rejections_before)
+            if result.cure is not None:
+                g = f.create_group("cure")
+                write_body(g.create_group("particles"), result.bodies["cure"])
+                _attrs(g, {k: v for k, v in result.cure.items() if k != "history"})
+                h = result.cure["history"]
+                hg = g.create_group("history")
+                for k in ("step", "kinetic_per_particle", "max_speed", "elastic"):
+                    hg.create_dataset(k, data=np.asarray([x[k] for x in h]))
+            if result.specimens:
+                sg = f.create_group("specimens")
+                for s in result.specimens:
+                    one = sg.create_group(_key(s.meta["angle"]))
+                    write_body(one.create_group("particles"), s)
+                    one.create_dataset("source_index", data=np.asarray(s.meta["source_index"], dtype=np.int64))
+                    one.attrs["angle"] = float(s.meta["angle"])
+            if result.test is not None:
+                tg = f.create_group("test")
+                _attrs(tg, {k: v for k, v in result.test.items() if k not in ("specimens", "relax")})
+                for c in result.test["specimens"]:
+                    one = tg.create_group(_key(c["angle"]))
+                    one.attrs["angle"] = float(c["angle"])
+                    one.attrs["n"] = int(c["n"])
+                    for k in ("strain", "strain_raw", "strain_wall", "stress", "lateral_strain", "poisson_ratio",
+                              "time"):
+                        one.create_dataset(k, data=np.asarray(c[k], dtype=np.float64))
+            if result.isotropy is not None:
+                ig = f.create_group("isotropy")
+                iso = result.isotropy
+                ig.create_dataset("angle", data=np.asarray(iso["angles"], dtype=np.float64))
+                if iso["isotropic_deviation"]:
+                    ig.create_dataset("isotropic_deviation",
+                                      data=np.asarray([iso["isotropic_deviation"][_key(a)] for a in iso["angles"]]))
+                ig.create_dataset("fabric_anisotropy", data=np.asarray(
+                    [iso["fabric"]["specimens"][_key(a)]["anisotropy"] for a in iso["angles"]]))
+                ig.attrs["body_fabric_anisotropy"] = iso["fabric"]["body"]["anisotropy"]
+                ig.attrs["report"] = json.dumps(iso)
+    if xdmf:
+        write_xdmf(path.with_suffix(path.suffix + ".xdmf"), path)
+
+
+def write_xdmf(xdmf_path, h5_path) -> None:
+    """An XDMF 3 sidecar: one polyvertex grid per body in the HDF5 (the latest, after each
+    stage, each specimen), with radius, mass, attraction radius and velocity as point data.
+    ParaView opens it with File > Open (choose the Xdmf3 reader); show points as spheres
+    scaled by 'radius' (Point Gaussian representation)."""
+    from pathlib import Path
+
+    h5_path = Path(h5_path)
+    name = h5_path.name
+    grids = []
+    with h5py.File(h5_path, "r") as f:
+        groups = ["particles"] + [g for g in ("fill/particles", "cure/particles") if g in f]
+        groups += [f"specimens/{k}/particles" for k in f.get("specimens", {})]
+        for gname in groups:
+            g = f[gname]
+            n, dim = g["position"].shape
+            geo = "XY" if dim == 2 else "XYZ"
+            attrs = []
+            for a in ("radius", "attraction_radius", "mass"):
+                attrs.append(f'<Attribute Name="{a}" AttributeType="Scalar" Center="Node"><DataItem Dimensions="{n}" '
+                             f'NumberType="Float" Precision="8" Format="HDF">{name}:/{gname}/{a}</DataItem></Attribute>')
+            attrs.append(f'<Attribute Name="velocity" AttributeType="Vector" Center="Node"><DataItem '
+                         f'Dimensions="{n} {dim}" NumberType="Float" Precision="8" Format="HDF">'
+                         f'{name}:/{gname}/velocity</DataItem></Attribute>')
+            label = "latest" if gname == "particles" else gname.replace("/particles", "").replace("/", "_")
+            grids.append(f'<Grid Name="{label}" GridType="Uniform"><Topology TopologyType="Polyvertex" '
+                         f'NumberOfElements="{n}"/><Geometry GeometryType="{geo}"><DataItem Dimensions="{n} {dim}" '
+                         f'NumberType="Float" Precision="8" Format="HDF">{name}:/{gname}/position</DataItem>'
+                         f'</Geometry>{"".join(attrs)}</Grid>')
+    text = ('<?xml version="1.0" ?>\n<Xdmf Version="3.0"><Domain><Grid Name="bodies" GridType="Collection" '
+            'CollectionType="Spatial">\n' + "\n".join(grids) + "\n</Grid></Domain></Xdmf>\n")
+    with atomic_path(xdmf_path) as tmp:
+        tmp.write_text(text)
+
+
+def read_job_result(path) -> dict:
+    """A job's HDF5 read back as plain data: bodies by group, curves by angle, the isotropy
+    report and the root attributes."""
+    out = {"bodies": {}, "test": {}, "isotropy": None}
+    with h5py.File(path, "r") as f:
+        out["attrs"] = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
+        out["scene"] = json.loads(f.attrs["scene"])
+        out["bodies"]["latest"] = read_body(f["particles"])
+        for st in ("fill", "cure"):
+            if st in f and "particles" in f[st]:
+                out["bodies"][st] = read_body(f[st]["particles"])
+        for k in f.get("specimens", {}):
+            out["bodies"][f"specimen/{k}"] = read_body(f["specimens"][k]["particles"])
+        for k in f.get("test", {}):
+            out["test"][k] = {d: f["test"][k][d][()] for d in f["test"][k]}
+        if "isotropy" in f:
+            out["isotropy"] = json.loads(f["isotropy"].attrs["report"])
+    return out

@@ -144,10 +144,19 @@ class Cut(_Model):
 
 
 class Test(_Model):
+    __test__ = False  # not a pytest test class
     strain: float = Field(0.04, gt=0, lt=0.5)
     samples: int = Field(1375, ge=2)
     protocol: Literal["quasi_static", "thesis"] = "quasi_static"
     wall_speed: float | None = Field(None, gt=0, description="each wall's speed in D0 omega0; default by protocol")
+    settle: bool | None = Field(None, description="let the cut specimens come to rest (a cure with the default "
+                                                   "tolerances) before the walls close; default: yes for "
+                                                   "quasi_static, no for thesis (its code tests straight after "
+                                                   "the cut)")
+
+    @property
+    def settles(self) -> bool:
+        return self.protocol == "quasi_static" if self.settle is None else self.settle
 
 
 class Scene(_Model):

@@ -379,6 +379,14 @@ class Simulation:
             self._wall_force_steps += int(n_steps)
             self.wall_force.zero_()
 
+    def reset_wall_forces(self):
+        """Forget the wall forces accumulated so far: the next diagnostics() averages only the
+        steps taken after this call."""
+        if self.walls:
+            self.wall_force.zero_()
+            self._wall_force_sum[:] = 0
+            self._wall_force_steps = 0
+
     # ---- diagnostics and the stability guard -----------------------------------------------------
     def diagnostics(self) -> Diagnostics:
         k, dev, u = self.k, self.device, self.units

@@ -108,11 +108,26 @@ def cut(body: Body, spec: Cut) -> list[Body]:
         if body.dim == 3:
             depth = spec.depth if spec.depth is not None else spec.width
             keep &= np.abs(q[:, 2]) <= depth / 2
+        _check_fits(q, body.radius, spec, ang)
         if keep.sum() < 2:
             raise InputError("cut.width", f"the {ang} degree specimen holds {int(keep.sum())} particles: "
                                           "cut.width and cut.height must fit inside the body")
         out.append(subset(body, keep, q[keep], v[keep], {"angle": float(ang), "source_index": np.nonzero(keep)[0]}))
     return out
+
+
+def _check_fits(q: np.ndarray, radius: np.ndarray, spec: Cut, ang: float) -> None:
+    """A specimen is a full rectangle only if the body covers its corners: each corner needs
+    a particle centre within two largest diameters."""
+    hw, hh = spec.width / 2, spec.height / 2
+    reach = 4.0 * float(np.max(radius))
+    for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+        d = np.hypot(q[:, 0] - sx * hw, q[:, 1] - sy * hh)
+        if float(d.min()) > reach:
+            ext = np.ptp(q[:, :2], axis=0)
+            raise InputError("cut.width", f"the {ang:g} degree specimen's corner ({sx * hw:g}, {sy * hh:g}) lies "
+                                          f"outside the body (it spans about {ext[0]:.4g} x {ext[1]:.4g}): make "
+                                          "cut.width and cut.height smaller")
 
 
 def subset(body: Body, keep: np.ndarray, position: np.ndarray, velocity: np.ndarray, meta: dict) -> Body:
@@ -197,6 +212,8 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
         specimens = [_thesis_damping(s, THESIS_DAMPING_RATIO) for s in specimens]
     body, offsets = side_by_side(specimens)
     relax_result = None
+    if relax is None and spec.settles:
+        relax = Cure()
     if relax is not None:
         # the cut frees the specimens' surfaces: let them settle before the walls come in
         body, relax_result = cure(body, relax, integrator=integrator, device=device, precision=precision)
@@ -234,12 +251,18 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
     area = [(_width(s) if body.dim == 2 else _width(s) * _depth(s)) for s in specimens]
     curves = [{k: [] for k in ("strain", "strain_wall", "stress", "lateral_strain", "poisson_ratio", "time")}
               for _ in specimens]
-    work, ke_ratio = 0.0, []
+    work, ke_ratio, ke_el = 0.0, [], []
+    elastic0 = sim.diagnostics().elastic
     t0 = time.perf_counter()
     done, last_t = 0, 0.0
     while done < steps:
         n = min(every, steps - done)
-        sim.step(n)
+        # the stress is the wall force of the sample's last step, paired with that step's strain
+        # (an average over the whole interval would lag the strain by half a sample)
+        if n > 1:
+            sim.step(n - 1)
+        sim.reset_wall_forces()
+        sim.step(1)
         done += n
         d = sim.diagnostics()
         sim.check(d)
@@ -253,7 +276,7 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
             ytop, ybot = xs[I["top"], 1].mean(), xs[I["bottom"], 1].mean()
             xl, xr = xs[I["left"], 0].mean(), xs[I["right"], 0].mean()
             eps = 1.0 - (ytop - ybot) / I["ref"][0]
-            lat = (xr - xl) / I["ref"][1] - 1.0
+            lat = (xr - xl - I["ref"][1]) / (I["ref"][1] if I["ref"][1] > 0 else _width(s))
             closure = 2.0 * walls[2 * g].velocity[1] * d.time
             fb, ft = wf[2 * g][1], wf[2 * g + 1][1]  # force ON the walls: bottom pushed down (<0), top up (>0)
             stress = 0.5 * (ft - fb) / area[g]
@@ -266,20 +289,29 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
             c["time"].append(d.time)
             work += (-fb * walls[2 * g].velocity[1] + ft * walls[2 * g].velocity[1]) * dt_s
         ke_ratio.append(d.kinetic / work if work > 0 else float("nan"))
+        # the elastic energy is a potential (bonds hold negative energy): take what the test stored
+        stored = d.elastic - elastic0
+        ke_el.append(d.kinetic / stored if stored > 0 else float("nan"))
         if progress:
             progress(done, steps)
     seconds = time.perf_counter() - t0
-    kr = np.asarray(ke_ratio[len(ke_ratio) // 10:], dtype=float)
+    half = np.asarray(ke_ratio[len(ke_ratio) // 2:], dtype=float)
+    el = np.asarray(ke_el[len(ke_el) // 2:], dtype=float)
     out = []
     for g, s in enumerate(specimens):
         c = {k: np.asarray(v) for k, v in curves[g].items()}
+        c["strain_raw"] = c["strain"]
+        c["strain"] = zero_strain(c["strain_raw"])
         c["angle"] = s.meta.get("angle", float(g))
         c["n"] = s.n
         out.append(c)
     return {"specimens": out, "protocol": spec.protocol, "steps": steps, "sample_every": every, "relax": relax_result,
             "seconds": seconds, "duration": duration, "wall_speed": [w.velocity[1] for w in walls[::2]],
-            "kinetic_to_work_max": float(np.nanmax(kr)) if kr.size and np.isfinite(kr).any() else float("nan"),
-            "kinetic_to_work_final": float(ke_ratio[-1]) if ke_ratio else float("nan"),
+            # quasi-static when the kinetic energy is a small part of the work the walls did
+            # and of the elastic energy stored (second half of the test: the first has little work)
+            "kinetic_to_work_max": _nanmax(half), "kinetic_to_work_final": float(ke_ratio[-1]),
+            "kinetic_to_elastic_max": _nanmax(el), "kinetic_to_elastic_final": float(ke_el[-1]),
+            "units": units_for(body).as_dict(),
             "dt": sim.dt / sim.units.omega0, "dt_limited_by": sim.dt_limited_by,
             "particle_steps_per_s": body.n * steps / seconds}
 
@@ -290,3 +322,20 @@ def _width(s: Body) -> float:
 
 def _depth(s: Body) -> float:
     return float(np.max(s.position[:, 2] + s.radius) - np.min(s.position[:, 2] - s.radius))
+
+
+def _nanmax(a: np.ndarray) -> float:
+    return float(np.nanmax(a)) if a.size and np.isfinite(a).any() else float("nan")
+
+
+def zero_strain(strain: np.ndarray) -> np.ndarray:
+    """SPEC section 5: the specimens first expand as the cut releases residual stress; the
+    strain is zeroed where it first turns positive after that expansion (samples before it
+    come out negative and are left out of the isotropic deviation)."""
+    e = np.asarray(strain, dtype=np.float64)
+    i_min = int(np.argmin(e)) if e.size else 0
+    pos = np.nonzero(e[i_min:] > 0)[0]
+    if e.size == 0 or e[i_min] >= 0 or pos.size == 0:
+        return e.copy()
+    i0 = i_min + int(pos[0])
+    return e - e[i0]

@@ -1,0 +1,165 @@
+"""A job: the stages a scene names, run in order, data flowing one way.
+
+    scene -> fill -> body -> cure -> cut -> specimens -> test -> curves -> isotropy report
+
+``run(scene, device=...)`` returns a ``Result`` holding every intermediate body, the
+curves and the isotropy table; ``Result.write(path)`` writes the job's HDF5 (and its XDMF
+sidecar for ParaView), ``Result.stress_strain()`` the JSON of SPEC section 7.
+Stages the scene leaves out are not run and build no kernels.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import isotropy, stages
+from .body import Body
+from .errors import InputError
+from .scene import Scene
+
+
+@dataclass
+class Result:
+    """What a job produced.  Bodies in the user's units; ``bodies`` maps a stage name
+    ('fill', 'cure') to the body after it; ``specimens`` are the cut bodies (local frame,
+    load along y); ``test`` holds the curves; ``isotropy`` the delta and fabric table."""
+
+    scene: Scene
+    device: str
+    bodies: dict[str, Body] = field(default_factory=dict)
+    fill: dict | None = None  # fill statistics
+    fill_rejections_before: np.ndarray | None = None
+    cure: dict | None = None
+    specimens: list[Body] = field(default_factory=list)
+    test: dict | None = None
+    isotropy: dict | None = None
+    seconds: dict[str, float] = field(default_factory=dict)  # wall time of each stage
+
+    @property
+    def body(self) -> Body:
+        """The latest whole body (after cure if it ran, else after the fill)."""
+        return self.bodies.get("cure") or self.bodies["fill"]
+
+    @property
+    def isotropic_deviation(self) -> dict[str, float]:
+        return {} if self.isotropy is None else self.isotropy["isotropic_deviation"]
+
+    def stress_strain(self) -> dict:
+        """The stress-strain JSON document (SPEC section 7)."""
+        out = {"specimens": [], "isotropic_deviation": self.isotropic_deviation,
+               "units": None, "protocol": None}
+        if self.test is None:
+            return out
+        out["protocol"] = self.test["protocol"]
+        out["units"] = self.test.get("units")
+        for c in self.test["specimens"]:
+            out["specimens"].append({"angle": _angle_key_num(c["angle"]), "n": int(c["n"]),
+                                     **{k: np.asarray(c[k]).tolist() for k in CURVE_FIELDS}})
+        out["windows"] = self.isotropy.get("windows") if self.isotropy else None
+        out["kinetic_to_work_final"] = self.test.get("kinetic_to_work_final")
+        out["kinetic_to_elastic_max"] = self.test.get("kinetic_to_elastic_max")
+        return out
+
+    def write(self, path, xdmf: bool = True) -> None:
+        from .results import write_job_result
+
+        write_job_result(path, self, xdmf=xdmf)
+
+    def plot(self, path, title: str | None = None) -> None:
+        from .plots import plot_stress_strain
+
+        if self.test is None:
+            raise InputError("test", "the scene has no test stage: there is no stress-strain curve to plot")
+        plot_stress_strain(path, self.test["specimens"], title=title or _title(self))
+
+
+CURVE_FIELDS = ("strain", "strain_raw", "strain_wall", "stress", "lateral_strain", "poisson_ratio", "time")
+
+
+def _angle_key_num(a: float):
+    return int(a) if float(a).is_integer() else float(a)
+
+
+def _title(r: Result) -> str:
+    f = r.scene.fill
+    name = {"grf": "GRF", "close_pack": "CP", "body": "body"}[f.method]
+    n = r.body.n
+    return f"{name} body, {n} particles, seed {r.scene.seed} ({r.test['protocol']} test)"
+
+
+def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | None = None,
+        progress=None, stop=None) -> Result:
+    """Run the stages of ``scene`` (a Scene, a dict or a path to TOML/JSON) in order.
+
+    ``body`` starts from a given body instead of the fill (what ``fill.method = 'body'``
+    loads).  ``progress(stage, done, total)`` is called as stages advance; ``stop()`` is
+    polled at step boundaries and a true value cancels the run (raises ``Cancelled``)."""
+    from .simulation import resolve_device
+
+    if isinstance(scene, dict):
+        scene = Scene.from_dict(scene)
+    elif not isinstance(scene, Scene):
+        scene = Scene.from_file(scene)
+    device = resolve_device(device or scene.device)
+    res = Result(scene=scene, device=device)
+
+    def bar(stage):
+        if progress is None and stop is None:
+            return None
+
+        def update(done, total):
+            if stop is not None and stop():
+                raise Cancelled(stage)
+            if progress is not None:
+                progress(stage, done, total)
+        return update
+
+    t = time.perf_counter()
+    if body is None and scene.fill.method == "body":
+        if scene.fill.path is None:
+            raise InputError("fill.from_job", "a body from an earlier job is resolved by the job service, "
+                                              "not by grfsim.run: pass body=... or fill.path")
+        from .results import load_body
+
+        body = load_body(scene.fill.path)
+    if body is not None:
+        if body.dim != scene.dimension:
+            raise InputError("dimension", f"the scene is {scene.dimension}D but the starting body is {body.dim}D")
+        res.bodies["fill"] = body
+    else:
+        f, body = stages.fill(scene, device=device, progress=bar("fill"))
+        res.fill = f.stats
+        res.fill_rejections_before = f.rejections_before
+        res.bodies["fill"] = body
+    res.seconds["fill"] = time.perf_counter() - t
+
+    kw = dict(integrator=scene.integrator, device=device, precision=scene.precision)
+    if scene.cure is not None:
+        t = time.perf_counter()
+        body, res.cure = stages.cure(body, scene.cure, progress=bar("cure"), **kw)
+        res.bodies["cure"] = body
+        res.seconds["cure"] = time.perf_counter() - t
+    if scene.cut is not None:
+        t = time.perf_counter()
+        res.specimens = stages.cut(body, scene.cut)
+        res.seconds["cut"] = time.perf_counter() - t
+    if scene.test is not None:
+        t = time.perf_counter()
+        res.test = stages.compression_test(res.specimens, scene.test, progress=bar("test"), **kw)
+        res.seconds["test"] = time.perf_counter() - t
+    if res.specimens:
+        t = time.perf_counter()
+        res.isotropy = isotropy.report(res.test, res.body, res.specimens,
+                                       target_strain=scene.test.strain if scene.test else None)
+        res.seconds["isotropy"] = time.perf_counter() - t
+    return res
+
+
+class Cancelled(Exception):
+    """A run stopped at a step boundary because ``stop()`` said so."""
+
+    def __init__(self, stage: str):
+        super().__init__(f"canceled during {stage}")
+        self.stage = stage

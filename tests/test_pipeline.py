@@ -1,0 +1,255 @@
+"""The pipeline's stages against their contracts (issue 4): cure reaches its tolerance, the
+cut keeps exactly the particles in the rotated rectangle, a chain's stress is what its
+springs predict, delta against hand values, the job's HDF5 round trip, the CLI and the
+README example."""
+from __future__ import annotations
+
+import json
+import math
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import grfsim
+from grfsim import Body, InputError, Scene, isotropy, stages
+from grfsim.results import read_job_result
+from grfsim.scene import Cure, Cut
+from grfsim.scene import Test as TestSpec
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ROOT / "examples" / "tiny.toml"
+
+
+@pytest.fixture(scope="module")
+def tiny_result():
+    return grfsim.run(Scene.from_file(TINY), device="cpu")
+
+
+# ---- cure ---------------------------------------------------------------------------------------
+def test_cure_reaches_its_tolerance_float64(tiny_result):
+    """A small GRF body cured in float64 meets both tolerances (checked on the body it returns)."""
+    body = tiny_result.bodies["fill"]
+    spec = Cure(max_steps=40_000, ke_tolerance=1e-10, speed_tolerance=1e-6)
+    cured, info = stages.cure(body, spec, device="cpu", precision="float64")
+    assert info["reason"] == "tolerance", info["reason"]
+    u = info["units"]
+    v = np.linalg.norm(cured.velocity, axis=1)
+    ke = 0.5 * np.sum(cured.masses() * v**2) / cured.n / (u["m0"] * (u["D0"] * u["omega0"]) ** 2)
+    assert ke < spec.ke_tolerance
+    assert v.max() / (u["D0"] * u["omega0"]) < spec.speed_tolerance
+    assert info["steps"] < spec.max_steps
+
+
+def test_cure_reports_step_limit():
+    body = tiny_body()
+    _, info = stages.cure(body, Cure(max_steps=10, check_every=10), device="cpu")
+    assert info["reason"] == "step_limit" and not info["cured"] and info["steps"] == 10
+
+
+def tiny_body() -> Body:
+    s = Scene.from_file(TINY)
+    _, body = stages.fill(s, device="cpu")
+    return body
+
+
+# ---- cut ----------------------------------------------------------------------------------------
+@pytest.mark.parametrize("angle", [0.0, 30.0, 60.0, 90.0, 137.0])
+def test_cut_keeps_exactly_the_rotated_rectangle(angle):
+    body = tiny_body()
+    w, h = 7.0, 11.0
+    (spec,) = stages.cut(body, Cut(angles=[angle], width=w, height=h))
+    m = body.masses()
+    c = (body.position * m[:, None]).sum(0) / m.sum()
+    # brute force, written independently: the rectangle's axes in the body's frame
+    th = math.radians(angle)
+    ex = np.array([math.cos(th), -math.sin(th)])  # body direction that becomes the specimen's x
+    ey = np.array([math.sin(th), math.cos(th)])
+    want = [i for i in range(body.n) if abs((body.position[i] - c) @ ex) <= w / 2 and
+            abs((body.position[i] - c) @ ey) <= h / 2]
+    assert list(spec.meta["source_index"]) == want
+    # the specimen is the same particles moved rigidly: all pair distances kept
+    src = body.position[want]
+    d0 = np.linalg.norm(src[:, None] - src[None], axis=-1)
+    d1 = np.linalg.norm(spec.position[:, None] - spec.position[None], axis=-1)
+    np.testing.assert_allclose(d1, d0, atol=1e-9)
+    np.testing.assert_array_equal(spec.radius, body.radius[want])
+
+
+def test_cut_too_big_names_the_field():
+    with pytest.raises(InputError, match="cut.width"):
+        stages.cut(tiny_body(), Cut(angles=[0], width=500.0, height=1000.0))
+
+
+# ---- test stage: a chain ------------------------------------------------------------------------
+def chain(n, r, k, beta):
+    y = (np.arange(n) - (n - 1) / 2) * 2 * r
+    return Body(position=np.c_[np.zeros(n), y], radius=r, mass=1.0, k_c=k, k_t=0.0, c_c=2 * math.sqrt(k), c_t=0.0,
+                beta=beta, attraction_ratio=1.0, meta={"angle": 0.0})
+
+
+def chain_force(closure, n, k, beta):
+    """Static force of a chain of n equal touching particles (diameter 1 = D0) between rigid
+    walls closed by ``closure``: n-1 pair springs k/2 times the compression band
+    0.5 (1 + erf(beta/2 |g|)) (beta combines in series like the stiffnesses) and two wall
+    contacts k (no band), all carrying the same F."""
+    beta = beta / 2
+    def closure_at(F):
+        g_wall = F / k
+        lo, hi = 0.0, 2 * F / (k / 2) + 1e-12  # band >= 1/2, so |g| <= 2F / k_pair
+        for _ in range(200):
+            g = 0.5 * (lo + hi)
+            lo, hi = (g, hi) if (k / 2) * g * 0.5 * (1 + math.erf(beta * g)) < F else (lo, g)
+        return (n - 1) * 0.5 * (lo + hi) + 2 * g_wall
+    lo, hi = 0.0, k * closure
+    for _ in range(200):
+        F = 0.5 * (lo + hi)
+        lo, hi = (F, hi) if closure_at(F) < closure else (lo, F)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("beta", [1e4, 50.0])
+def test_chain_stress_matches_its_springs(beta):
+    """A single row of N equal particles (compression band only) between rigid walls, slowly
+    compressed: the stress is the static force of its springs in series over the width 2r.
+    beta = 1e4 is a sharp band: sigma = k eps_wall / 2 whatever N; at beta D0 = 50 the band's
+    smooth edge softens small gaps (force k g (1 + erf(beta|g|/2)) / 2), which the reference
+    solves for exactly."""
+    n, r, k = 12, 0.5, 40.0
+    res = stages.compression_test([chain(n, r, k, beta)], TestSpec(strain=0.01, samples=40, settle=False),
+                                  device="cpu")
+    c = res["specimens"][0]
+    e, s = np.asarray(c["strain_wall"]), np.asarray(c["stress"])
+    late = e > 0.004
+    want = np.array([chain_force(x * 2 * r * n, n, k, beta) / (2 * r) for x in e[late]])
+    if beta > 1e3:
+        np.testing.assert_allclose(want, k * e[late] / 2, rtol=1e-3)  # the reference's own limit
+    np.testing.assert_allclose(s[late], want, rtol=0.02)
+    assert np.all(np.abs(c["lateral_strain"]) < 1e-9)
+    assert res["kinetic_to_work_final"] < 0.01
+
+
+# ---- isotropic deviation -----------------------------------------------------------------------
+def test_delta_zero_for_identical_curves():
+    s = np.linspace(0.1, 2.0, 50)
+    assert np.allclose(isotropy.isotropic_deviation(np.vstack([s, s, s])), 0.0)
+
+
+def test_delta_hand_computed():
+    """Two constant curves, 1 and 3: average 2, delta_1 = 100 * 2 * 1 / 3, delta_2 = 100 * 2 * 1 / 5."""
+    S = np.vstack([np.full(10, 1.0), np.full(10, 3.0)])
+    np.testing.assert_allclose(isotropy.isotropic_deviation(S), [200 / 3, 40.0])
+    # a linear pair: s1 = e, s2 = 3e on e in (0, 1]: every term is the same as above
+    e = np.linspace(0.01, 1, 7)
+    np.testing.assert_allclose(isotropy.isotropic_deviation(np.vstack([e, 3 * e])), [200 / 3, 40.0])
+
+
+def test_fabric_isotropic_and_lattice():
+    """A hexagonal lattice's contact normals at 0, 60, 120 degrees: F = I/2 exactly (2D
+    fabric is isotropic for a 6-fold lattice); a square lattice too; a single row: F = diag(1, 0), deviatoric norm sqrt(2) of the mean."""
+    from grfsim.fill import close_pack
+    from grfsim.regions import make_region
+
+    f = close_pack(make_region({"shape": "rectangle", "min": [0, 0], "max": [40, 40]}), radius=0.5)
+    F, nc = isotropy.fabric_tensor(f.position, f.radius * 1.0001)
+    assert nc > 2 * f.n
+    np.testing.assert_allclose(F, np.eye(2) / 2, atol=0.02)
+    row = np.c_[np.arange(10.0), np.zeros(10)]
+    F, nc = isotropy.fabric_tensor(row, np.full(10, 0.50001))
+    assert nc == 9 and np.allclose(F, [[1, 0], [0, 0]]) and isotropy.fabric_anisotropy(F) == pytest.approx(math.sqrt(2))
+
+
+# ---- a whole job, its files and the CLI ------------------------------------------------------------
+def test_run_produces_every_stage(tiny_result):
+    r = tiny_result
+    assert set(r.bodies) == {"fill", "cure"} and r.cure["cured"]
+    assert [s.meta["angle"] for s in r.specimens] == [0.0, 45.0, 90.0]
+    assert set(r.isotropic_deviation) == {"0", "45", "90"}
+    assert all(np.isfinite(v) and v >= 0 for v in r.isotropic_deviation.values())
+    for c in r.test["specimens"]:
+        assert len(c["stress"]) >= 100 and c["strain_wall"][-1] == pytest.approx(0.02, rel=0.02)
+        assert np.all(np.isfinite(c["stress"]))
+        assert c["stress"][-1] > 0  # compressed
+    assert r.test["kinetic_to_elastic_max"] < 0.15  # slips in a 75-particle specimen release bursts
+
+
+def test_job_hdf5_round_trip(tiny_result, tmp_path):
+    path = tmp_path / "job.h5"
+    tiny_result.write(path)
+    back = read_job_result(path)
+    assert back["scene"] == tiny_result.scene.to_dict()
+    np.testing.assert_array_equal(back["bodies"]["cure"].position, tiny_result.bodies["cure"].position)
+    np.testing.assert_array_equal(back["bodies"]["latest"].radius, tiny_result.body.radius)
+    for s in tiny_result.specimens:
+        key = f"{s.meta['angle']:g}"
+        np.testing.assert_array_equal(back["bodies"][f"specimen/{key}"].position, s.position)
+    for c in tiny_result.test["specimens"]:
+        t = back["test"][f"{c['angle']:g}"]
+        for k in ("strain", "stress", "lateral_strain", "poisson_ratio", "strain_wall"):
+            np.testing.assert_array_equal(t[k], c[k])
+    assert back["isotropy"]["isotropic_deviation"] == tiny_result.isotropic_deviation
+    for k in ("D0", "m0", "omega0", "seed", "grfsim_version", "device"):
+        assert k in back["attrs"]
+    # the XDMF sidecar parses and points at datasets that exist
+    import h5py
+
+    root = ET.parse(str(path) + ".xdmf").getroot()
+    items = [d.text.split(":", 1) for d in root.iter("DataItem")]
+    assert items
+    with h5py.File(path) as f:
+        for fname, ds in items:
+            assert fname == "job.h5" and ds in f
+
+
+def test_stress_strain_json(tiny_result):
+    doc = json.loads(json.dumps(tiny_result.stress_strain()))
+    assert [s["angle"] for s in doc["specimens"]] == [0, 45, 90]
+    assert len(doc["specimens"][0]["strain"]) == len(doc["specimens"][0]["stress"])
+    assert doc["isotropic_deviation"] == tiny_result.isotropic_deviation
+
+
+def test_start_from_a_body(tiny_result, tmp_path):
+    """Cure once, cut and test again from the stored body: the same specimens."""
+    path = tmp_path / "cured.h5"
+    tiny_result.write(path, xdmf=False)
+    doc = Scene.from_file(TINY).to_dict()
+    doc["fill"] = {"method": "body", "path": str(path)}
+    doc.pop("cure")
+    doc.pop("test")
+    again = grfsim.run(doc, device="cpu")
+    assert again.cure is None and again.test is None
+    for a, b in zip(again.specimens, tiny_result.specimens):
+        np.testing.assert_array_equal(a.position, b.position)
+
+
+def test_cli_run_and_plot(tmp_path):
+    out = tmp_path / "r.h5"
+    p = subprocess.run([sys.executable, "-m", "grfsim.cli", "run", str(TINY), "--out", str(out), "--json",
+                        str(tmp_path / "ss.json"), "--plot", str(tmp_path / "ss.svg")],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+    assert "isotropic deviation" in p.stdout
+    assert out.exists() and (tmp_path / "r.h5.xdmf").exists() and (tmp_path / "ss.svg").stat().st_size > 1000
+    assert json.loads((tmp_path / "ss.json").read_text())["specimens"]
+
+
+def test_cli_bad_scene_names_the_field(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TINY.read_text().replace("strain = 0.02", "strain = -0.02"))
+    p = subprocess.run([sys.executable, "-m", "grfsim.cli", "run", str(bad)], capture_output=True, text=True,
+                       cwd=ROOT)
+    assert p.returncode == 2 and "test.strain" in p.stderr
+
+
+def test_readme_example_runs_as_written(tmp_path, monkeypatch):
+    text = (ROOT / "README.md").read_text()
+    m = re.search(r"<!-- api-example -->\s*```python\n(.*?)```", text, re.S)
+    assert m, "README lost its Python API example"
+    code = m.group(1)
+    assert len(code.strip().splitlines()) <= 12
+    monkeypatch.chdir(ROOT)
+    exec(compile(code, "README.md", "exec"), {})
