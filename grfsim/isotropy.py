@@ -31,34 +31,50 @@ def isotropic_deviation(stresses: np.ndarray) -> np.ndarray:
     return 100.0 * term.mean(axis=1)
 
 
-def fabric_tensor(position: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, int]:
-    """F = <n (x) n> over contacts (D < r_i + r_j): (dim, dim) and the number of contacts.
-    Uses a cell grid, O(n)."""
+def contact_pairs(position: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i < j) of touching particles, D_ij < r_i + r_j, by a cell list
+    (cells of the largest diameter, vectorised numpy, O(n))."""
     x = np.asarray(position, dtype=np.float64)
     r = np.asarray(radius, dtype=np.float64)
     n, dim = x.shape
+    if n < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
     h = 2.0 * float(r.max())
-    cell = np.floor((x - x.min(axis=0)) / h).astype(np.int64)
-    key = {}
-    for i, c in enumerate(map(tuple, cell)):
-        key.setdefault(c, []).append(i)
-    F = np.zeros((dim, dim))
-    count = 0
-    offsets = np.array(np.meshgrid(*[[-1, 0, 1]] * dim)).reshape(dim, -1).T
-    for c, members in key.items():
-        mi = np.array(members)
-        cand = [key.get(tuple(np.add(c, o)), []) for o in offsets]
-        mj = np.array([j for lst in cand for j in lst])
-        d = x[mj][None, :, :] - x[mi][:, None, :]
-        D = np.linalg.norm(d, axis=-1)
-        touch = (D < r[mi][:, None] + r[mj][None, :]) & (mj[None, :] > mi[:, None])
-        if touch.any():
-            nv = d[touch] / D[touch][:, None]
-            F += nv.T @ nv
-            count += int(touch.sum())
-    if count:
-        F /= count
-    return F, count
+    cell = np.floor((x - x.min(axis=0)) / h).astype(np.int64) + 1  # a margin of one cell
+    dims = cell.max(axis=0) + 2
+    stride = np.cumprod(np.r_[1, dims[:-1]])
+    key = cell @ stride
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    I, J = [], []
+    for off in np.array(np.meshgrid(*[[-1, 0, 1]] * dim, indexing="ij")).reshape(dim, -1).T:
+        nk = key + off @ stride
+        lo = np.searchsorted(sk, nk, "left")
+        hi = np.searchsorted(sk, nk, "right")
+        cnt = hi - lo
+        i = np.repeat(np.arange(n), cnt)
+        start = np.repeat(lo - np.r_[0, np.cumsum(cnt)[:-1]], cnt)
+        j = order[np.arange(i.size) + start]
+        keep = j > i
+        i, j = i[keep], j[keep]
+        d = np.linalg.norm(x[j] - x[i], axis=1)
+        touch = d < r[i] + r[j]
+        I.append(i[touch])
+        J.append(j[touch])
+    return np.concatenate(I), np.concatenate(J)
+
+
+def fabric_tensor(position: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, int]:
+    """Satake's fabric F = <n (x) n> over contacts (D < r_i + r_j): (dim, dim), and the
+    number of contacts."""
+    x = np.asarray(position, dtype=np.float64)
+    i, j = contact_pairs(x, radius)
+    dim = x.shape[1]
+    if i.size == 0:
+        return np.zeros((dim, dim)), 0
+    nv = x[j] - x[i]
+    nv /= np.linalg.norm(nv, axis=1)[:, None]
+    return nv.T @ nv / i.size, int(i.size)
 
 
 def fabric_anisotropy(F: np.ndarray) -> float:

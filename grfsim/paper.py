@@ -90,9 +90,10 @@ def _run_body(job: dict) -> dict:
         res = replace(base, scene=scene, test=test, isotropy=iso,
                       seconds={**base.seconds, "test": time.perf_counter() - t})
         h5 = out / f"{name}_{p}.h5"
-        res.write(h5)
-        from .io import write_json
-        write_json(out / f"{name}_{p}_stress_strain.json", res.stress_strain())
+        if job.get("files", True):
+            res.write(h5)
+            from .io import write_json
+            write_json(out / f"{name}_{p}_stress_strain.json", res.stress_strain())
         summary["seconds"][f"test_{p}"] = res.seconds["test"]
         summary["protocols"][p] = {
             "isotropic_deviation": iso["isotropic_deviation"], "windows": iso["windows"],
@@ -102,7 +103,7 @@ def _run_body(job: dict) -> dict:
             "dt_limited_by": test["dt_limited_by"], "particle_steps_per_s": test["particle_steps_per_s"],
             "result": str(h5), "curves": [{k: np.asarray(c[k]).tolist() for k in ("strain", "stress")} |
                                           {"angle": c["angle"]} for c in test["specimens"]]}
-    if job.get("plot_fill") and base.fill is not None:
+    if job.get("plot_fill") and job.get("files", True) and base.fill is not None:
         from .plots import plot_fill
         f = base.bodies["fill"]
         plot_fill(out / f"{name}_fill.png", f.position, f.radius, base.fill, title=f"{name}: {f.n} particles")
@@ -118,9 +119,10 @@ def _plain(d):
 
 
 def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_static",), device: str = "auto",
-          out: str | Path = "out/paper", jobs: int | None = None, log=print) -> dict:
+          out: str | Path = "out/paper", jobs: int | None = None, log=print, files: bool = True) -> dict:
     """Run the experiment; write every job's HDF5/JSON, the plots and ``paper.json``
-    into ``out``; return the report (the ``grfsim paper --json`` document)."""
+    into ``out``; return the report (the ``grfsim paper --json`` document).
+    ``files=False`` writes only ``paper.json`` (benchmarks; no h5py or matplotlib needed)."""
     from .io import write_json
     from .simulation import resolve_device
 
@@ -129,7 +131,7 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
     device = resolve_device(device)
     docs = scenes(scale, seeds, protocols[0], device)
     t0 = time.perf_counter()
-    first = _job(docs["grf"][0], f"grf_seed{seeds[0]}", protocols, out, device, plot_fill=True)
+    first = _job(docs["grf"][0], f"grf_seed{seeds[0]}", protocols, out, device, plot_fill=True, files=files)
     jobs = jobs or (min(os.cpu_count() or 1, 2) if device == "cpu" else 1)
     # the CP body needs the first GRF body's count: fill it (fast) before the pool starts
     from .scene import Scene
@@ -138,16 +140,17 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
     f0, _ = run_fill(Scene.from_dict({k: v for k, v in docs["grf"][0].items() if k not in ("cure", "cut", "test")}),
                      device=device)
     cp_doc = {**docs["cp"], "fill": {**docs["cp"]["fill"], "count": f0.n}}
-    todo = [first] + [_job(d, f"grf_seed{d['seed']}", protocols, out, device) for d in docs["grf"][1:]]
-    todo.append(_job(cp_doc, "cp", protocols, out, device, plot_fill=True))
+    todo = [first] + [_job(d, f"grf_seed{d['seed']}", protocols, out, device, files=files) for d in docs["grf"][1:]]
+    todo.append(_job(cp_doc, "cp", protocols, out, device, plot_fill=True, files=files))
     log(f"grfsim paper: scale {docs['scale']:g} ({f0.n} particles per body), GRF seeds {list(seeds)} and CP, "
         f"protocols {list(protocols)}, on {device}" + (f", {jobs} processes" if jobs > 1 else ""))
     summaries = _map(_run_body, todo, jobs)
     report = summarise(summaries, protocols, docs["scale"])
     report["seconds"] = time.perf_counter() - t0
     report["device"] = device
-    from .plots import plot_paper
-    for p in protocols:
+    for p in protocols if files else ():
+        from .plots import plot_paper
+
         g0 = next(s for s in summaries if s["name"].startswith("grf"))
         cp = next(s for s in summaries if s["name"] == "cp")
         panels = [(f"GRF seed {g0['seed']}, {g0['n']} particles ({p})", g0["protocols"][p]["curves"]),
@@ -160,9 +163,9 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
     return report
 
 
-def _job(doc, name, protocols, out, device, plot_fill=False):
+def _job(doc, name, protocols, out, device, plot_fill=False, files=True):
     return {"scene": doc, "name": name, "protocols": list(protocols), "out": str(out), "device": device,
-            "plot_fill": plot_fill}
+            "plot_fill": plot_fill, "files": files}
 
 
 def _map(fn, items, jobs):

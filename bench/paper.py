@@ -1,0 +1,61 @@
+"""Time each stage of ``grfsim paper`` (fill, cure, cut, test, isotropy; per body).
+
+    python bench/paper.py [--scale small|thesis|large|FACTOR] [--device cpu|cuda:0] [--seeds 3]
+                          [--protocol quasi_static|thesis|both] [--jobs N] [--json PATH]
+
+Prints a table and writes JSON ({"results": [{"device", "scale", "body", "n", "stage",
+"seconds", "particle_steps_per_s"}, ...]}).  Only paper.json is written (no HDF5 or plots),
+so it runs where h5py and matplotlib are absent.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from grfsim.paper import paper  # noqa: E402
+from grfsim.simulation import resolve_device  # noqa: E402
+from step import commit, device_name  # noqa: E402
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--scale", default="small")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--protocol", choices=("quasi_static", "thesis", "both"), default="quasi_static")
+    ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--json")
+    a = ap.parse_args()
+    device = resolve_device(a.device)
+    protocols = ["quasi_static", "thesis"] if a.protocol == "both" else [a.protocol]
+    with tempfile.TemporaryDirectory() as tmp:
+        rep = paper(scale=a.scale, seeds=list(range(a.seeds)), protocols=protocols, device=device, out=tmp,
+                    jobs=a.jobs, files=False)
+    rows = []
+    for b in rep["bodies"]:
+        for stage, sec in b["seconds"].items():
+            rows.append({"device": device_name(device), "scale": rep["scale"], "body": b["name"], "n": b["n"],
+                         "stage": stage, "seconds": sec,
+                         "steps": b["cure"]["steps"] if stage == "cure" else None})
+    print(f"{'body':>10} {'n':>8} " + " ".join(f"{s:>14}" for s in ("fill", "cure", "cut", "isotropy") +
+                                              tuple(f"test_{p}" for p in protocols) + ("total",)))
+    for b in rep["bodies"]:
+        print(f"{b['name']:>10} {b['n']:8d} " + " ".join(f"{b['seconds'].get(s, float('nan')):14.2f}" for s in
+                                                       ("fill", "cure", "cut", "isotropy") +
+                                                       tuple(f"test_{p}" for p in protocols) + ("total",)))
+    print(f"whole experiment: {rep['seconds']:.1f} s on {device_name(device)} ({device})")
+    out = {"results": rows, "total_seconds": rep["seconds"], "device": device_name(device), "commit": commit(),
+           "report": {k: rep[k] for k in ("grf", "cp", "scale")}}
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(out, f, indent=1, default=float)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
