@@ -10,7 +10,11 @@ class InputError(GrfsimError, ValueError):
 
     def __init__(self, field: str, message: str):
         self.field = field
+        self.message = message
         super().__init__(f"{field}: {message}")
+
+    def __reduce__(self):  # picklable across worker processes
+        return (type(self), (self.field, self.message))
 
 
 class InstabilityError(GrfsimError, RuntimeError):
@@ -21,3 +25,6 @@ class InstabilityError(GrfsimError, RuntimeError):
         self.reason = reason
         self.advice = advice
         super().__init__(f"unstable at step {step}: {reason}. {advice}")
+
+    def __reduce__(self):
+        return (type(self), (self.step, self.reason, self.advice))

@@ -150,6 +150,15 @@ class Simulation:
             self.dt_limited_by = "damping"
         self.skin = float(skin)
         self.energy_growth_tolerance = energy_growth_tolerance
+        # a network of dashpots decays its fastest mode faster than one pair does (a particle
+        # with z neighbours feels z dashpots): bound that mode's rate by power iteration and
+        # keep rate * dt <= 1.5 (RK2's limit on the real axis is 2; contacts grow under load)
+        if rate > 0 and rate * self.dt > 0.05:
+            net = network_damping_rate(body, self.units, self.force, self.walls) + self.drag
+            self.network_damping_rate = net
+            if net * self.dt > 1.5:
+                self.dt = 1.5 / net
+                self.dt_limited_by = "damping"
         self._build(body)
 
     @property
@@ -520,3 +529,50 @@ class Simulation:
         # hash grid: cell and point ids, doubled for the radix sort, and cell starts/ends
         total += self.n * 16 + 8 * int(np.prod(self.grid_dims))
         return total / self.n
+
+
+def network_damping_rate(body: Body, units, force: BandedForce, walls, iterations: int = 60) -> float:
+    """Largest decay rate (non-dimensional) of the dashpot network of ``body`` as it stands:
+    the top eigenvalue of M^-1/2 C M^-1/2, C the damping matrix of every pair within
+    reach (each with the larger of its series c_c and c_t, band weight 1: an upper bound of
+    the banded operator), found by power iteration; plus a wall contact's c / m.  O(n z)."""
+    from .isotropy import contact_pairs
+
+    u = units
+    x = np.asarray(body.position, np.float64) / u.D0
+    n, dim = x.shape
+    m = np.broadcast_to(np.asarray(body.masses(), np.float64) / u.m0, (n,))
+    beta_min = float(np.min(np.asarray(body.beta, np.float64)))
+    reach = np.asarray(body.attraction_radii(), np.float64) / u.D0 + BAND_TAIL / beta_min
+    i, j = contact_pairs(x, reach)
+    cmax = np.zeros(i.size)
+    for name in ("c_c", "c_t"):
+        if name in force.fields:
+            c = np.broadcast_to(np.asarray(body.material(name), np.float64) / u.damping, (n,))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cij = np.where(c[i] + c[j] > 0, c[i] * c[j] / (c[i] + c[j]), 0.0)
+            cmax = np.maximum(cmax, cij)
+    wall = 0.0
+    if walls:
+        c = np.asarray(body.material("c_c"), np.float64) / u.damping
+        wall = float(np.max(c)) / float(np.min(m))
+    if i.size == 0:
+        return wall
+    d = x[j] - x[i]
+    nv = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+    sm = np.sqrt(m)
+    rng = np.random.default_rng(12345)
+    w = rng.standard_normal((n, dim))
+    lam = 0.0
+    for _ in range(iterations):
+        w /= np.linalg.norm(w)
+        v = w / sm[:, None]
+        rel = np.einsum("pk,pk->p", v[i] - v[j], nv) * cmax  # c_ij n . (v_i - v_j)
+        f = rel[:, None] * nv
+        y = np.zeros_like(w)
+        for a in range(dim):
+            y[:, a] = np.bincount(i, f[:, a], minlength=n) - np.bincount(j, f[:, a], minlength=n)
+        y /= sm[:, None]
+        lam = float(np.linalg.norm(y))
+        w = y
+    return 1.05 * lam + wall  # power iteration approaches from below: a margin

@@ -253,3 +253,22 @@ def test_readme_example_runs_as_written(tmp_path, monkeypatch):
     assert len(code.strip().splitlines()) <= 12
     monkeypatch.chdir(ROOT)
     exec(compile(code, "README.md", "exec"), {})
+
+
+def test_heavy_damping_is_stable_and_dissipative():
+    """The thesis code's damping (150 x critical): a dashpot network decays its fastest
+    mode about z times faster than one pair, so the step must follow the network's rate
+    (bounded by power iteration) or RK2 blows up; with it the energy only falls."""
+    from grfsim import Simulation
+    from grfsim.stages import THESIS_DAMPING_RATIO, _thesis_damping
+
+    body = _thesis_damping(tiny_body(), THESIS_DAMPING_RATIO)
+    rng = np.random.default_rng(3)
+    body.velocity[:] = rng.normal(0, 0.05, body.velocity.shape)
+    sim = Simulation(body, device="cpu")
+    assert sim.dt_limited_by == "damping"
+    single_pair_dt = 1.0 / (float(np.max(body.c_c)) / sim.units.damping)
+    assert sim.dt < single_pair_dt  # the network, not one pair, sets the step
+    diags = sim.run(600, sample_every=100)
+    E = [d.total for d in diags]
+    assert all(b <= a + 1e-9 * abs(a) for a, b in zip(E, E[1:])), E
