@@ -182,6 +182,21 @@ def _paper(args) -> int:
     return 0
 
 
+def _serve(args) -> int:
+    import uvicorn
+
+    from service.app import create_app
+    from service.config import Settings
+
+    settings = Settings.from_env(data_dir=args.data_dir, workers=args.workers)
+    if settings.dask_scheduler:
+        print(f"grfsim serve: jobs run on the Dask cluster at {settings.dask_scheduler}", file=sys.stderr)
+    else:
+        print(f"grfsim serve: {settings.workers} worker processes, data in {settings.data_dir}", file=sys.stderr)
+    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level=args.log_level)
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="grfsim", description="Graduated random fill and the Boscovich banded force.")
     p.add_argument("--version", action="version", version=f"grfsim {__version__}")
@@ -219,6 +234,13 @@ def main(argv=None) -> int:
     q.add_argument("--jobs", type=int, default=None, help="processes (default: 2 on the CPU, 1 on CUDA)")
     q.add_argument("--json", help="also write the report here")
     q.set_defaults(func=_paper)
+    v = sub.add_parser("serve", help="the REST job service (FastAPI + uvicorn) with its worker processes")
+    v.add_argument("--host", default="127.0.0.1")
+    v.add_argument("--port", type=int, default=8000)
+    v.add_argument("--workers", type=int, default=None, help="worker processes (default $GRFSIM_WORKERS or 2)")
+    v.add_argument("--data-dir", default=None, help="job store and results (default $GRFSIM_DATA_DIR or ./grfsim-data)")
+    v.add_argument("--log-level", default="warning")
+    v.set_defaults(func=_serve)
     args = p.parse_args(argv)
     return args.func(args)
 

@@ -1,0 +1,35 @@
+# The job service on a Dask cluster: the API (no local workers), a scheduler and workers
+# that share the data volume.  `docker compose -f docker/compose.yaml up --scale dask-worker=4`
+# For GPU workers build the CUDA image (see Dockerfile) and uncomment the deploy block:
+# one worker per GPU, pinned with CUDA_VISIBLE_DEVICES.
+services:
+  api:
+    build: { context: .., dockerfile: docker/Dockerfile }
+    command: grfsim serve --host 0.0.0.0 --port 8000
+    environment:
+      GRFSIM_DATA_DIR: /data
+      GRFSIM_DASK_SCHEDULER: tcp://dask-scheduler:8786
+      GRFSIM_API_TOKEN: ${GRFSIM_API_TOKEN:-}
+      GRFSIM_CORS_ORIGINS: ${GRFSIM_CORS_ORIGINS:-}
+    ports: ["8000:8000"]
+    volumes: [grfsim-data:/data]
+    depends_on: [dask-scheduler]
+  dask-scheduler:
+    build: { context: .., dockerfile: docker/Dockerfile }
+    command: dask scheduler --port 8786 --dashboard-address :8787
+    ports: ["8787:8787"]
+  dask-worker:
+    build: { context: .., dockerfile: docker/Dockerfile }
+    # one job at a time per worker: a job already uses the whole device it runs on
+    command: dask worker tcp://dask-scheduler:8786 --nworkers 1 --nthreads 1
+    environment:
+      GRFSIM_DATA_DIR: /data
+      # CUDA_VISIBLE_DEVICES: "0"
+    volumes: [grfsim-data:/data]
+    depends_on: [dask-scheduler]
+    # deploy:
+    #   resources:
+    #     reservations:
+    #       devices: [{ driver: nvidia, count: 1, capabilities: [gpu] }]
+volumes:
+  grfsim-data:
