@@ -44,18 +44,19 @@ def case_params(case, device, scale=1.0):
     if case == "thesis":
         return dict(region={"shape": "disk", "center": [0, 0], "radius": 58.0}, r1=1.0, alpha=0.999925, o_max=0.285,
                     max_rejections=100_000)
-    n = int(1_000_000 * scale)
-    M = int((1e8 if cuda else 1e7) * scale)
-    alpha = 0.5 ** (1.0 / n)
-    # radii fall geometrically from 1 to 0.5: <r^2> = 0.75 / (2 ln 2), <r^3> = 0.875 / (3 ln 2);
-    # regions sized for n at the nominal packing GRF reaches with O_max = 0.285
+    # The large cases are the same fill scaled up (s = 100 * scale): a base fill of about
+    # 1e4 particles with M = 1e6 (found by search on the CPU), region measure and M times s,
+    # alpha -> alpha**(1/s); GRF statistics are scale-invariant under that map, so n ~ 1e6 at
+    # M = 1e8 for scale 1 (the issue's case).  (Session 1's cases kept alpha and M apart and
+    # overshot n twenty-fold.)
+    s = 100.0 * scale
+    alpha = (1.0 - 1e-5) ** (1.0 / s)
+    M = int(round(1e6 * s))
     if case == "large3d":
-        R = (n * (0.875 / (3 * math.log(2))) / 0.6) ** (1 / 3)
-        return dict(region={"shape": "sphere", "center": [0, 0, 0], "radius": R}, r1=1.0, alpha=alpha, o_max=0.285,
-                    max_rejections=M)
-    R = math.sqrt(n * (0.75 / (2 * math.log(2))) / 0.93)
-    return dict(region={"shape": "disk", "center": [0, 0], "radius": R}, r1=1.0, alpha=alpha, o_max=0.285,
-                max_rejections=M)
+        return dict(region={"shape": "sphere", "center": [0, 0, 0], "radius": 21.2 * s ** (1 / 3)}, r1=1.0,
+                    alpha=alpha, o_max=0.285, max_rejections=M)
+    return dict(region={"shape": "disk", "center": [0, 0], "radius": 96.0 * math.sqrt(s)}, r1=1.0, alpha=alpha,
+                o_max=0.285, max_rejections=M)
 
 
 def run(case, device, scale=1.0, seed=0):
