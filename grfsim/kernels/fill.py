@@ -124,16 +124,16 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
                     cy = c[1] + iy - 3 * (iy // 2)
                     cz = c[2] + iz - 3 * (iz // 2)
                     if ok and cx >= 0 and cy >= 0 and cz >= 0 and cx < dims[0] and cy < dims[1] and cz < dims[2]:
+                        # a cell's list runs newest first: stop at the first particle before j_from
                         j = head[cell_index(wp.vec3i(cx, cy, cz), dims)]
-                        while j >= 0:
-                            if j >= j_from:
-                                dv = pos[j] - x
-                                D2 = wp.dot(dv, dv)
-                                lim = keep * (r + rad[j])
-                                if D2 < lim * lim:
-                                    ok = bool(False)
-                                    j = -1
-                            if j >= 0:
+                        while j >= j_from:
+                            dv = pos[j] - x
+                            D2 = wp.dot(dv, dv)
+                            lim = keep * (r + rad[j])
+                            if D2 < lim * lim:
+                                ok = bool(False)
+                                j = -1
+                            else:
                                 j = nxt[j]
         return ok
 
