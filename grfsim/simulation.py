@@ -200,7 +200,8 @@ class Simulation:
                                edges=tuple((e.base, e.scale) for e in self.force.edges), laws=tuple(laws),
                                uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
                                n_walls=len(self.walls), wall_damping=bool(wall_damped),
-                               wall_groups=self.wall_groups is not None, drag=drag_on)
+                               wall_groups=self.wall_groups is not None, drag=drag_on,
+                               erf_tails=not str(dev).startswith("cuda"))
         self.k = engine_kernels(self.spec)
         k = self.k
         np_dtype = np.float64 if self.precision == "float64" else np.float32

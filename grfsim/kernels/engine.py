@@ -42,6 +42,7 @@ class KernelSpec:
     wall_damping: bool = False
     wall_groups: bool = False  # particle i meets only walls 2 g_i and 2 g_i + 1 (specimens side by side)
     drag: bool = False  # background damping on absolute velocity (a cure accelerator)
+    erf_tails: bool = False  # skip erf where it rounds to +-1 (faster on the CPU; a branch per edge)
 
     @property
     def damping(self) -> bool:
@@ -151,9 +152,33 @@ def _coef_func(ref, s, v4):
     return coef
 
 
+@functools.lru_cache(maxsize=None)
+def _erf_func(dtype: str, tails: bool):
+    """erf, or erf with its tails cut where it rounds to +-1 in this precision:
+    erfc(6) = 2e-17 is under half a float64 ulp of 1, erfc(4) = 1.5e-8 under half a float32
+    ulp, so the cut changes no result; most pairs sit far from a band edge."""
+    s = wp.float64 if dtype == "float64" else wp.float32
+    T = 6.0 if dtype == "float64" else 4.0
+    if not tails:
+        @wp.func
+        def erf_full(x: s) -> s:
+            return wp.erf(x)
+        return erf_full
+
+    @wp.func
+    def erf_cut(x: s) -> s:
+        if x >= s(T):
+            return s(1.0)
+        if x <= s(-T):
+            return s(-1.0)
+        return wp.erf(x)
+    return erf_cut
+
+
 def _band_chain(spec, r: int):
     """f-sum of bands r..p-1 and erf at edge r, as a vec2 (recursion unrolls the patchwork)."""
     s = _scalar(spec)
+    erf = _erf_func(spec.dtype, spec.erf_tails)
     v2 = wp.types.vector(2, s)
     v4 = wp.types.vector(4, s)
     edge = _edge_func(*spec.edges[r], s)
@@ -161,7 +186,7 @@ def _band_chain(spec, r: int):
     if r == p:
         @wp.func
         def link(D: s, beta: s, rs: s, Rs: s, g: s, gd: s, pm: v4) -> v2:
-            e = wp.erf(beta * (D - wp.static(edge)(rs, Rs)))
+            e = wp.static(erf)(beta * (D - wp.static(edge)(rs, Rs)))
             return v2(s(0.0), e)
         return link
     nxt = _band_chain(spec, r + 1)
@@ -171,7 +196,7 @@ def _band_chain(spec, r: int):
 
     @wp.func
     def link(D: s, beta: s, rs: s, Rs: s, g: s, gd: s, pm: v4) -> v2:
-        e = wp.erf(beta * (D - wp.static(edge)(rs, Rs)))
+        e = wp.static(erf)(beta * (D - wp.static(edge)(rs, Rs)))
         rest = wp.static(nxt)(D, beta, rs, Rs, g, gd, pm)
         law = wp.static(kf)(pm) * g
         if wp.static(damped):
