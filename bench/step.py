@@ -4,10 +4,11 @@ Hookean scene), and device bytes per particle.
     python bench/step.py [--device cpu|cuda:0] [--dimension 2|3] [--n N ...] [--scene banded|hookean ...]
                          [--steps S] [--json PATH]
 
-The body is dense and random (radii 0.5-1, packing ~0.8 in 2D / 0.6 in 3D, R = 1.5 r for the
-banded scene, R = r for Hookean), its centres in random order as a GRF fill leaves them; it
-is relaxed for a few steps before timing so the rebuild rate is that of a moving dense body.
-The time includes neighbour rebuilds (counted in the output).
+--body grf (default): a GRF fill (radii 1 to 0.5, O_max = 0.15, packing ~0.76 in 2D), the
+issue's "GRF-like dense body", centres in fill order; --body random: random centres at
+packing 0.8 (2D) / 0.6 (3D), overlapping, so it explodes (the worst case for rebuilds).
+R = 1.5 r for the banded scene, R = r and no tensile band for Hookean. The body moves for
+a few steps before timing; the time includes neighbour rebuilds (counted in the output).
 """
 from __future__ import annotations
 
@@ -51,10 +52,32 @@ def commit() -> str:
         return "unknown"
 
 
-def measure(device, dim, n, scene, steps, warmup, precision="float32"):
+def grf_like_body(n, dim, scene, device):
+    """A GRF body of about n particles, radii falling from 1 to 0.5 (alpha = 0.5^(1/n)),
+    O_max = 0.15 (packing ~0.76 in 2D), with the thesis material: overlaps bounded as a
+    fill leaves them, centres in fill (random) order."""
+    import math
+
+    from grfsim.fill import grf, make_body
+
+    mean_r2, mean_r3 = 0.75 / (2 * math.log(2)), 0.875 / (3 * math.log(2))
+    if dim == 2:
+        region = {"shape": "disk", "center": [0, 0], "radius": math.sqrt(n * math.pi * mean_r2 / (math.pi * 0.76))}
+    else:
+        region = {"shape": "sphere", "center": [0, 0, 0], "radius": (n * mean_r3 / 0.55) ** (1 / 3)}
+    f = grf(region, 1.0, 0.5 ** (1.0 / n), 0.15, 30 * n, seed=1, device=device if device.startswith("cuda") else "cpu")
+    return make_body(f, attraction_ratio=1.5 if scene == "banded" else 1.0,
+                     k_t=20.94 if scene == "banded" else 0.0)
+
+
+def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind="grf", skin=0.3):
     packing = 0.8 if dim == 2 else 0.6
-    body = dense_random_body(n, dim, packing=packing, tension=(scene == "banded"), seed=1)
-    sim = Simulation(body, device=device, precision=precision)
+    if body_kind == "grf":
+        body = grf_like_body(n, dim, scene, device)
+        n = body.n
+    else:
+        body = dense_random_body(n, dim, packing=packing, tension=(scene == "banded"), seed=1)
+    sim = Simulation(body, device=device, precision=precision, skin=skin)
     sim.step(warmup)
     wp.synchronize_device(device)
     r0 = sim.rebuilds
@@ -76,7 +99,7 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32"):
     t_step = (time.perf_counter() - t1) / k
     return {"rebuild_seconds": t_rebuild, "step_only_particle_steps_per_s": n / t_step,"device": device, "device_name": device_name(device), "dimension": dim, "n": n, "scene": scene,
             "precision": precision, "steps": steps, "seconds": dt, "particle_steps_per_s": n * steps / dt,
-            "rebuilds": sim.rebuilds - r0, "neighbours_per_particle": sim.n_pairs_listed / n,
+            "body": body_kind, "skin": skin, "rebuilds": sim.rebuilds - r0, "neighbours_per_particle": sim.n_pairs_listed / n,
             "bytes_per_particle": sim.bytes_per_particle(), "commit": commit()}
 
 
@@ -89,6 +112,10 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=None)
     p.add_argument("--warmup", type=int, default=50)
     p.add_argument("--precision", default="float32")
+    p.add_argument("--body", choices=["grf", "random"], default="grf",
+                   help="grf: a GRF fill (radii 1-0.5, O_max 0.15, the issue's GRF-like body); random: random "
+                        "centres at packing 0.8 (overlapping, explodes: a worst case for rebuilds)")
+    p.add_argument("--skin", type=float, default=0.3, help="neighbour-list buffer in D0 (the engine's default 0.3)")
     p.add_argument("--json")
     a = p.parse_args(argv)
     wp.config.log_level = 30
@@ -102,7 +129,7 @@ def main(argv=None):
         for scene in a.scene:
             for n in sizes:
                 steps = a.steps or (200 if cuda else max(10, int(3e7 // n)))
-                r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision)
+                r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision, a.body, a.skin)
                 results.append(r)
                 print(f"{dim:>3} {scene:>8} {n:>10} {r['particle_steps_per_s']:>17.3e} "
                       f"{r['step_only_particle_steps_per_s']:>10.3e} {r['rebuilds']:>8} {r['rebuild_seconds']:>9.4f} "

@@ -24,9 +24,10 @@ class LocalPool:
         self._stop = threading.Event()
         self._thread = None
         self.restarts = 0
+        self._gpus = []
 
     def _device(self, i: int):
-        d = self.settings.worker_devices
+        d = self.settings.worker_devices or self._gpus
         return d[i % len(d)] if d else None
 
     def _spawn(self, i: int):
@@ -38,6 +39,8 @@ class LocalPool:
 
     def start(self):
         self.store.lose_workers(None, "the service restarted while this job ran; submit it again")
+        # GPUs present and no devices named: hand them out to the workers in turn
+        self._gpus = [] if self.settings.worker_devices else _cuda_devices()
         for i in range(len(self.procs)):
             self._spawn(i)
         self._thread = threading.Thread(target=self._supervise, name="grfsim-supervisor", daemon=True)
@@ -56,6 +59,7 @@ class LocalPool:
 
     def describe(self) -> dict:
         return {"kind": "local", "processes": [p.pid for p in self.procs if p is not None],
+                "devices": [self._device(i) or "auto" for i in range(len(self.procs))],
                 "alive": sum(1 for p in self.procs if p is not None and p.is_alive()), "restarts": self.restarts}
 
     def stop(self):
@@ -68,6 +72,17 @@ class LocalPool:
                 p.join(5)
                 if p.is_alive():
                     p.kill()
+
+
+def _cuda_devices() -> list[str]:
+    try:
+        import warp as wp
+
+        wp.config.quiet = True
+        wp.init()
+        return [f"cuda:{i}" for i in range(wp.get_cuda_device_count())]
+    except Exception:  # noqa: BLE001 - no GPU (or no driver): workers use the CPU
+        return []
 
 
 class DaskPool:
