@@ -278,8 +278,16 @@ def test_request_body_limit(server):
 
 
 def test_auth(tmp_path):
-    s = Server(tmp_path / "a", workers=0, token="s3cret")
+    s = Server(tmp_path / "a", workers=0, token="s3cret", GRFSIM_CORS_ORIGINS="http://dash.example")
     try:
+        # a dashboard's preflight from an allowed origin, and none for another
+        st, hd, _ = http("OPTIONS", s.url + "/v1/jobs", headers={"Origin": "http://dash.example",
+                                                                "Access-Control-Request-Method": "POST",
+                                                                "Access-Control-Request-Headers": "authorization"})
+        assert st == 200 and hd.get("access-control-allow-origin") == "http://dash.example"
+        st, hd, _ = http("OPTIONS", s.url + "/v1/jobs", headers={"Origin": "http://evil.example",
+                                                                "Access-Control-Request-Method": "POST"})
+        assert "access-control-allow-origin" not in {k.lower() for k in hd}
         assert http("GET", s.url + "/healthz")[0] == 200
         assert http("GET", s.url + "/v1/jobs")[0] == 401
         assert http("GET", s.url + "/v1/jobs", headers={"Authorization": "Bearer nope"})[0] == 401
