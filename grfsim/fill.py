@@ -108,7 +108,7 @@ def _check_params(region: Region, r1, alpha, o_max, max_rejections, rejection_co
 
 def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_rejections: int, seed: int = 0, *,
         rejection_count: str = "total", sampling: str = "bbox", device: str | None = "auto",
-        batch: int | None = None, batch_accepts: int = 4096, progress=None) -> Fill:
+        batch: int | None = None, batch_accepts: int = 4096, progress=None, near_batch: int | None = None) -> Fill:
     """Graduated random fill (SPEC section 4).
 
     ``batch`` fixes the number of trials evaluated at once (default: adapted to the
@@ -146,6 +146,13 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     bmax = batch or (1 << 22 if device.startswith("cuda") else 1 << 16)
     bsize = batch or 64
     bufs = {}
+    # the near-candidate pass pays off for large batches (on the GPU, where the serial scan is
+    # one slow thread); ``near_from`` trials per batch and up, default: CUDA batches >= 4096
+    near_from = (4096 if device.startswith("cuda") else 1 << 62) if near_batch is None else int(near_batch)
+    near_bufs = {}
+    near_grid = wp.HashGrid(128, 128, 128 if dim == 3 else 1, device=device)
+    dummy_near = wp.zeros(1, dtype=wp.int32, device=device)
+    span = float(np.max(np.abs(np.r_[region.lo, region.hi])))
 
     def buffers(nb):
         if bufs.get("n", 0) < nb:
@@ -172,10 +179,34 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
         wp.utils.array_scan(b["cand"][:nb], b["slot"][:nb], inclusive=False)
         wp.utils.array_scan(b["counted"][:nb], b["cprefix"][:nb], inclusive=False)
         wp.launch(k.compact, nb, inputs=[b["cand"], b["slot"], b["list"]], device=device)
+        use_near = 0
+        if nb >= near_from:
+            # which candidates have an earlier candidate of the batch close by: only those need
+            # the serial scan's look at the batch's accepted particles (the rest are far apart)
+            ends = wp.zeros(2, dtype=wp.int32, device=device)
+            wp.copy(ends, b["slot"], 0, nb - 1, 1)
+            wp.copy(ends, b["cand"], 1, nb - 1, 1)
+            e = ends.numpy()
+            ncand = int(e[0] + e[1])
+            if ncand > 1:
+                if near_bufs.get("n", 0) < ncand:
+                    near_bufs["n"] = ncand
+                    near_bufs["pts"] = wp.zeros(ncand, dtype=wp.vec3, device=device)
+                    near_bufs["near"] = wp.zeros(ncand, dtype=wp.int32, device=device)
+                lim = keep * 2.0 * float(rad_np[n])
+                query = lim * (1.0 + 1e-5) + 4e-7 * span  # float32 grid: cover its rounding
+                wp.launch(k.candidate_points, ncand, inputs=[key, wp.int64(t0), lo, w, b["list"], near_bufs["pts"]],
+                          device=device)
+                near_grid.build(near_bufs["pts"][:ncand], query)
+                wp.launch(k.near_candidates, ncand, inputs=[near_grid.id, key, wp.int64(t0), lo, w, b["list"],
+                                                           near_bufs["pts"], query, lim, near_bufs["near"]],
+                          device=device)
+                use_near = 1
         wp.launch(k.scan_candidates, 1, inputs=[key, wp.int64(t0), lo, w, nb, b["slot"], b["cand"], b["list"],
                                                 b["cprefix"], b["counted"], b["need"], glo, h, wp.vec3i(*dims),
                                                 head, nxt, pos, rad, rej_at, keep, n, amax,
-                                                wp.int64(int(max_rejections)), st, consumed], device=device)
+                                                wp.int64(int(max_rejections)), st, consumed,
+                                                near_bufs.get("near", dummy_near), use_near], device=device)
         s = st.numpy()
         used = int(consumed.numpy()[0])
         accepted = int(s[0]) - n

@@ -178,6 +178,36 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
         if flag[b] == 1:
             out[slot[b]] = b
 
+    @kernel
+    def candidate_points(key: wp.uint64, t0: wp.int64, lo: vec, w: vec, cand_list: wp.array(dtype=wp.int32),
+                         out: wp.array(dtype=wp.vec3)):
+        c = wp.tid()
+        x = trial_point(key, t0 + wp.int64(cand_list[c]), lo, w)
+        p = wp.vec3(0.0, 0.0, 0.0)
+        for a in range(wp.static(dim)):
+            p[a] = float(x[a])
+        out[c] = p
+
+    @kernel
+    def near_candidates(grid: wp.uint64, key: wp.uint64, t0: wp.int64, lo: vec, w: vec,
+                        cand_list: wp.array(dtype=wp.int32), pts: wp.array(dtype=wp.vec3), query: float,
+                        lim: d, near: wp.array(dtype=wp.int32)):
+        """near[c] = 1 if an earlier candidate of the batch lies within lim (float64) of
+        candidate c: lim = (1 - O_max) * 2 * r_i0 bounds every in-batch overlap distance, so a
+        candidate with near = 0 clears the batch's accepted particles without looking."""
+        c = wp.tid()
+        x = trial_point(key, t0 + wp.int64(cand_list[c]), lo, w)
+        found = int(0)
+        q = wp.hash_grid_query(grid, pts[c], query)
+        j = int(0)
+        while wp.hash_grid_query_next(q, j):
+            if j < c and found == 0:
+                y = trial_point(key, t0 + wp.int64(cand_list[j]), lo, w)
+                dv = y - x
+                if wp.dot(dv, dv) < lim * lim:
+                    found = 1
+        near[c] = found
+
     @wp.func
     def rejections(gap: wp.int64, st: wp.array(dtype=wp.int64), max_rej: wp.int64) -> bool:
         """Count ``gap`` rejections; returns True if the fill stops among them.
@@ -206,7 +236,8 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
                         glo: vec, h: d, dims: wp.vec3i, head: wp.array(dtype=wp.int32),
                         nxt: wp.array(dtype=wp.int32), pos: wp.array(dtype=vec), rad: wp.array(dtype=d),
                         rej_at: wp.array(dtype=wp.int64), keep: d, i0: int, amax: int, max_rej: wp.int64,
-                        st: wp.array(dtype=wp.int64), consumed: wp.array(dtype=wp.int32)):
+                        st: wp.array(dtype=wp.int64), consumed: wp.array(dtype=wp.int32),
+                        near: wp.array(dtype=wp.int32), use_near: int):
         ncand = flag_slot[nb - 1] + flag[nb - 1]
         total_counted = counted_prefix[nb - 1] + counted[nb - 1]
         prev_counted = int(0)  # counted trials before the current position
@@ -230,7 +261,7 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
                         prev_counted = counted_prefix[b] + 1
                         x = trial_point(key, t0 + wp.int64(b), lo, w)
                         ok = need[b] <= a
-                        if ok:
+                        if ok and (use_near == 0 or near[c] != 0):
                             ok = clears(x, rad[n], i0, glo, h, dims, head, nxt, pos, rad, keep)
                         if ok:
                             pos[n] = x
@@ -256,6 +287,7 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
 
     k = K()
     k.evaluate_trials, k.compact, k.scan_candidates = evaluate_trials, compact, scan_candidates
+    k.candidate_points, k.near_candidates = candidate_points, near_candidates
     k.vec = vec
     return k
 
