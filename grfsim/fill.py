@@ -112,8 +112,9 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     """Graduated random fill (SPEC section 4).
 
     ``batch`` fixes the number of trials evaluated at once (default: adapted to the
-    acceptance rate); ``batch_accepts`` caps the particles accepted per batch.  Neither
-    changes the result.  ``progress(k, M)`` is called after each batch.
+    acceptance rate); ``batch_accepts`` caps the particles accepted per batch;
+    ``near_batch`` turns on the parallel near-candidate pass for batches of that many trials
+    and more.  None of them changes the result.  ``progress(k, M)`` is called after each batch.
     """
     if isinstance(region, dict):
         region = make_region(region)
@@ -146,9 +147,10 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     bmax = batch or (1 << 22 if device.startswith("cuda") else 1 << 16)
     bsize = batch or 64
     bufs = {}
-    # the near-candidate pass pays off for large batches (on the GPU, where the serial scan is
-    # one slow thread); ``near_from`` trials per batch and up, default: CUDA batches >= 4096
-    near_from = (4096 if device.startswith("cuda") else 1 << 62) if near_batch is None else int(near_batch)
+    # The near-candidate pass is meant for the GPU, where the serial scan is one slow thread:
+    # ``near_batch=N`` runs it for batches of N trials and more.  Exact (tested bit for bit on
+    # the CPU) but not yet timed on a GPU, so it is off unless asked for.
+    near_from = 1 << 62 if near_batch is None else int(near_batch)
     near_bufs = {}
     near_grid = wp.HashGrid(128, 128, 128 if dim == 3 else 1, device=device)
     dummy_near = wp.zeros(1, dtype=wp.int32, device=device)
