@@ -10,6 +10,8 @@ import json
 import math
 import re
 from contextlib import asynccontextmanager
+from functools import lru_cache
+from pathlib import Path
 from typing import Any, Literal
 
 from fastapi import Depends, FastAPI, Header, HTTPException, Path as PathParam, Query, Request
@@ -22,7 +24,7 @@ from grfsim.errors import InputError
 from grfsim.scene import Scene
 
 from .config import Settings
-from .runner import PLOTS, RESULT, STRESS_STRAIN
+from .runner import FILL_PNG, PLOTS, RESULT, STRESS_STRAIN
 from .store import STATUSES, TERMINAL, JobStore
 
 JOB_ID = r"^[0-9a-f]{32}$"
@@ -173,10 +175,17 @@ def create_app(settings: Settings | None = None, start_workers: bool = True) -> 
         if len(raw) > settings.max_body_bytes:  # a chunked body has no length to check up front
             return JSONResponse({"detail": f"request body over the limit of {settings.max_body_bytes} bytes "
                                            "(max_body_bytes)", "field": "body"}, status_code=413)
-        try:
-            doc = json.loads(raw or b"null")
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise HTTPException(422, f"body: not valid JSON ({e})") from None
+        if "toml" in request.headers.get("content-type", ""):
+            import tomllib
+            try:
+                doc = tomllib.loads(raw.decode())
+            except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+                raise HTTPException(422, f"body: not valid TOML ({e})") from None
+        else:
+            try:
+                doc = json.loads(raw or b"null")
+            except (json.JSONDecodeError, UnicodeDecodeError) as e:
+                raise HTTPException(422, f"body: not valid JSON ({e})") from None
         if not isinstance(doc, dict):
             raise HTTPException(422, "body: the scene document must be a JSON object")
         try:
@@ -263,6 +272,26 @@ def create_app(settings: Settings | None = None, start_workers: bool = True) -> 
     def plot_png(job_id: str = IdParam, _=Depends(auth)):
         return FileResponse(finished_file(job_id, PLOTS[0]), media_type="image/png")
 
+    @app.get("/v1/jobs/{job_id}/fill.png", responses={**file_errors, 200: {"content": {"image/png": {}}}},
+             response_class=FileResponse, tags=["results"])
+    def fill_png(job_id: str = IdParam, _=Depends(auth)):
+        """A picture of the job's body after the fill (disks coloured by radius)."""
+        return FileResponse(finished_file(job_id, FILL_PNG), media_type="image/png")
+
+    @app.get("/v1/examples", tags=["service"], responses=errors)
+    def examples(_=Depends(auth)):
+        """The example scenes shipped with grfsim (TOML text and the parsed document)."""
+        return {"examples": _examples()}
+
+    static = Path(__file__).parent / "static"
+
+    @app.get("/", include_in_schema=False)
+    def dashboard():
+        return FileResponse(static / "index.html", media_type="text/html")
+
+    from fastapi.staticfiles import StaticFiles
+    app.mount("/static", StaticFiles(directory=static), name="static")
+
     @app.get("/v1/jobs/{job_id}/events", responses={**errors, 200: {"content": {"text/event-stream": {}}}},
              tags=["jobs"])
     async def events(job_id: str = IdParam, _=Depends(auth)):
@@ -288,6 +317,29 @@ def create_app(settings: Settings | None = None, start_workers: bool = True) -> 
                                  headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
     return app
+
+
+@lru_cache(maxsize=1)
+def _examples() -> list[dict]:
+    """examples/*.toml beside the package (the repository or the image): name, the first
+    comment line as a description, the text and the parsed scene."""
+    import tomllib
+
+    out = []
+    import os
+
+    candidates = [os.environ.get("GRFSIM_EXAMPLES_DIR"), Path(__file__).resolve().parents[1] / "examples",
+                  Path.cwd() / "examples"]
+    folder = next((Path(c) for c in candidates if c and Path(c).is_dir()), None)
+    for p in sorted(folder.glob("*.toml")) if folder else ():
+        text = p.read_text()
+        first = next((ln.lstrip("# ").strip() for ln in text.splitlines() if ln.startswith("#")), "")
+        try:
+            Scene.from_dict(tomllib.loads(text))
+        except Exception:  # noqa: BLE001 - only valid scenes are offered
+            continue
+        out.append({"name": p.stem, "description": first, "toml": text})
+    return out
 
 
 def _same(a: str, b: str) -> bool:

@@ -20,6 +20,7 @@ from .store import JobStore
 RESULT = "result.h5"
 STRESS_STRAIN = "stress_strain.json"
 PLOTS = ("plot.png", "plot.svg")
+FILL_PNG = "fill.png"
 
 
 def worker_name() -> str:
@@ -79,14 +80,14 @@ def execute(data_dir: str, job: dict, limits: dict | None = None, device: str | 
         result.write(tmp / RESULT)
         from grfsim.io import write_json
         write_json(tmp / STRESS_STRAIN, result.stress_strain())
-        if result.test is not None:
-            for p in PLOTS:
+        from grfsim.plots import plot_fill
+        f = result.bodies["fill"]
+        plot_fill(tmp / FILL_PNG, f.position, f.radius, result.fill, title=f"fill: {f.n} particles")
+        for p in PLOTS:  # the stress-strain plot, or the fill's picture when there is no test
+            if result.test is not None:
                 result.plot(tmp / p)
-        elif result.fill is not None:
-            from grfsim.plots import plot_fill
-            f = result.bodies["fill"]
-            for p in PLOTS:
-                plot_fill(tmp / p, f.position, f.radius, result.fill, title=f"{f.n} particles")
+            else:
+                plot_fill(tmp / p, f.position, f.radius, result.fill, title=f"fill: {f.n} particles")
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)  # the folder appears whole or not at all
         store.finish(job_id, _summary(result))

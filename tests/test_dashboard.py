@@ -1,0 +1,111 @@
+"""The dashboard at GET / in a real browser: Debian's headless chromium driven by Selenium
+(`make test` installs chromium and chromium-driver).  Start the server, open the page, pick
+an example scene and submit it, watch it reach succeeded, see the plot and fill pictures
+load and the delta table fill in, follow the download link, see a rejected scene's error
+and a missing token's 401; screenshots go to test-artifacts/."""
+from __future__ import annotations
+
+import base64
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+from selenium import webdriver
+from selenium.webdriver.chrome.service import Service
+from selenium.webdriver.common.by import By
+from selenium.webdriver.support import expected_conditions as EC
+from selenium.webdriver.support.ui import Select, WebDriverWait
+
+from servers import ROOT, Server
+
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+DRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
+
+
+@pytest.fixture(scope="module")
+def browser():
+    assert Path(CHROMIUM).exists() and Path(DRIVER).exists(), \
+        "chromium and chromium-driver are missing: `make test` installs them (apt-get)"
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1400,1200"):
+        opts.add_argument(a)
+    d = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    d.set_page_load_timeout(30)
+    yield d
+    d.quit()
+
+
+def shot(d, name):
+    ARTIFACTS.mkdir(exist_ok=True)
+    d.save_screenshot(str(ARTIFACTS / name))
+
+
+def image_loaded(d, element_id):
+    return d.execute_script(f"const i = document.getElementById('{element_id}'); "
+                            "return i.complete && i.naturalWidth > 0 && i.src.startsWith('blob:');")
+
+
+def test_submit_watch_and_inspect_a_job(tmp_path, browser):
+    s = Server(tmp_path / "dash", workers=1)
+    try:
+        d = browser
+        d.get(s.url + "/")
+        wait = WebDriverWait(d, 180)
+        wait.until(lambda _: len(Select(d.find_element(By.ID, "example")).options) > 1)
+        Select(d.find_element(By.ID, "example")).select_by_value("tiny")
+        assert "[fill]" in d.find_element(By.ID, "scene").get_attribute("value")
+        d.find_element(By.ID, "submit").click()
+        wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, "#jobs tbody tr")))
+        shot(d, "dashboard-running.png")
+        wait.until(lambda _: d.find_element(By.CSS_SELECTOR, "#jobs tbody tr .status").text == "succeeded")
+        wait.until(lambda _: image_loaded(d, "plot") and image_loaded(d, "fill"))
+        wait.until(lambda _: len(d.find_elements(By.CSS_SELECTOR, "#delta tbody tr")) == 3)
+        deltas = [float(e.text) for e in d.find_elements(By.CSS_SELECTOR, "#delta td.delta")]
+        assert all(x >= 0 for x in deltas)
+        shot(d, "dashboard-succeeded.png")
+        # the download link serves the HDF5 the API serves (fetched the way a click follows it)
+        link = d.find_element(By.CSS_SELECTOR, "#detail-links a.download")
+        assert link.get_attribute("download").endswith(".h5")
+        data = d.execute_async_script("""
+            const done = arguments[arguments.length - 1];
+            fetch(arguments[0]).then(r => r.arrayBuffer()).then(b => {
+                const u = new Uint8Array(b); let s = '';
+                for (let i = 0; i < Math.min(u.length, 8); i++) s += String.fromCharCode(u[i]);
+                done([btoa(s), u.length]);
+            });""", link.get_attribute("href"))
+        assert base64.b64decode(data[0]) == b"\x89HDF\r\n\x1a\n" and data[1] > 1000
+        # a scene the API rejects: its message, naming the field, is shown to the person
+        scene = d.find_element(By.ID, "scene")
+        scene.clear()
+        scene.send_keys('[fill]\nmethod = "grf"\nregion = { shape = "disk", radius = 5.0 }\nalpha = 2.0\n')
+        d.find_element(By.ID, "submit").click()
+        wait.until(lambda _: d.find_element(By.ID, "error").is_displayed())
+        assert "fill.alpha" in d.find_element(By.ID, "error").text
+        shot(d, "dashboard-error.png")
+    finally:
+        s.stop()
+
+
+def test_token_and_401_are_shown(tmp_path, browser):
+    s = Server(tmp_path / "dash-auth", workers=0, token="lab-token")
+    try:
+        d = browser
+        d.get(s.url + "/")
+        d.execute_script("localStorage.removeItem('grfsim-token');")
+        d.refresh()
+        wait = WebDriverWait(d, 30)
+        wait.until(lambda _: d.find_element(By.ID, "error").is_displayed())
+        assert "401" in d.find_element(By.ID, "error").text
+        tok = d.find_element(By.ID, "token")
+        tok.send_keys("lab-token")
+        d.execute_script("document.getElementById('token').dispatchEvent(new Event('change'));")
+        wait.until(lambda _: len(Select(d.find_element(By.ID, "example")).options) >= 1)
+        d.execute_script("document.getElementById('error').hidden = true;")
+        time.sleep(1.5)  # a refresh cycle with the token: no error comes back
+        assert not d.find_element(By.ID, "error").is_displayed()
+        shot(d, "dashboard-token.png")
+    finally:
+        s.stop()
