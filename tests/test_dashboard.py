@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 from selenium import webdriver
+from selenium.common.exceptions import StaleElementReferenceException
 from selenium.webdriver.chrome.service import Service
 from selenium.webdriver.common.by import By
 from selenium.webdriver.support import expected_conditions as EC
@@ -53,14 +54,16 @@ def test_submit_watch_and_inspect_a_job(tmp_path, browser):
     try:
         d = browser
         d.get(s.url + "/")
-        wait = WebDriverWait(d, 180)
+        # the job list is redrawn every second: an element found a moment ago may be gone
+        wait = WebDriverWait(d, 180, ignored_exceptions=(StaleElementReferenceException,))
         wait.until(lambda _: len(Select(d.find_element(By.ID, "example")).options) > 1)
         Select(d.find_element(By.ID, "example")).select_by_value("tiny")
         assert "[fill]" in d.find_element(By.ID, "scene").get_attribute("value")
         d.find_element(By.ID, "submit").click()
         wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, "#jobs tbody tr")))
         shot(d, "dashboard-running.png")
-        wait.until(lambda _: d.find_element(By.CSS_SELECTOR, "#jobs tbody tr .status").text == "succeeded")
+        wait.until(lambda _: d.execute_script(
+            "const e = document.querySelector('#jobs tbody tr .status'); return e ? e.textContent : '';") == "succeeded")
         wait.until(lambda _: image_loaded(d, "plot") and image_loaded(d, "fill"))
         wait.until(lambda _: len(d.find_elements(By.CSS_SELECTOR, "#delta tbody tr")) == 3)
         deltas = [float(e.text) for e in d.find_elements(By.CSS_SELECTOR, "#delta td.delta")]
@@ -96,7 +99,7 @@ def test_token_and_401_are_shown(tmp_path, browser):
         d.get(s.url + "/")
         d.execute_script("localStorage.removeItem('grfsim-token');")
         d.refresh()
-        wait = WebDriverWait(d, 30)
+        wait = WebDriverWait(d, 30, ignored_exceptions=(StaleElementReferenceException,))
         wait.until(lambda _: d.find_element(By.ID, "error").is_displayed())
         assert "401" in d.find_element(By.ID, "error").text
         tok = d.find_element(By.ID, "token")
