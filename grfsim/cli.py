@@ -136,6 +136,8 @@ def _run(args) -> int:
         if st == "cure":
             c = res.cure
             extra = f"  {c['reason']} after {c['steps']} steps ({c['periods']:.1f} periods)"
+            if c.get("warning"):
+                print(f"warning: {c['warning']}", file=sys.stderr)
         if st == "cut":
             extra = "  specimens: " + ", ".join(f"{s.meta['angle']:g} deg {s.n}" for s in res.specimens)
         if st == "test":

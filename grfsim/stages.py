@@ -80,7 +80,21 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
         if progress:
             progress(done, spec.max_steps)
     out = sim.to_body()
-    result = {"cured": reason in ("tolerance", "rounding_floor"), "reason": reason, "steps": done,
+    # a body whose residual energy blew it apart is not a cured body (the thesis warns of
+    # this at high O_max): say so, with the pieces, instead of returning it silently
+    from .isotropy import integrity
+
+    whole_before, whole_after = integrity(body), integrity(out)
+    fragmented = whole_after["largest_fraction"] < 0.99 * whole_before["largest_fraction"] or \
+        whole_after["components"] > whole_before["components"] + max(1, body.n // 1000)
+    result = {"cured": reason in ("tolerance", "rounding_floor") and not fragmented, "reason": reason,
+              "fragmented": bool(fragmented), "integrity_before": whole_before, "integrity": whole_after,
+              "warning": (f"the body came apart while curing: {whole_after['components']} pieces (was "
+                          f"{whole_before['components']}), the largest holds {whole_after['largest_fraction']:.1%} "
+                          f"of the particles, {whole_after['isolated_particles']} on their own. Its residual energy "
+                          "(overlaps from the fill) exceeded what its bonds hold: lower fill.o_max, or raise the "
+                          "damping (material.c_c / cure.background_damping)") if fragmented else None,
+              "steps": done,
               "periods": done * sim.dt / (2 * math.pi), "kinetic_per_particle": history[-1]["kinetic_per_particle"],
               "max_speed": history[-1]["max_speed"], "seconds": time.perf_counter() - t0,
               "accelerator": spec.accelerator, "dt": sim.dt / u.omega0, "dt_limited_by": sim.dt_limited_by,

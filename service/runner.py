@@ -132,7 +132,7 @@ def _summary(result) -> dict:
     s = {"n": result.body.n, "seconds": result.seconds, "device": result.device,
          "isotropic_deviation": result.isotropic_deviation}
     if result.cure:
-        s["cure"] = {k: result.cure[k] for k in ("reason", "steps", "periods", "cured")}
+        s["cure"] = {k: result.cure[k] for k in ("reason", "steps", "periods", "cured", "fragmented", "warning")}
     if result.fill:
         s["fill"] = {k: result.fill[k] for k in ("n", "packing_fraction") if k in result.fill}
     if result.test:

@@ -272,3 +272,20 @@ def test_heavy_damping_is_stable_and_dissipative():
     diags = sim.run(600, sample_every=100)
     E = [d.total for d in diags]
     assert all(b <= a + 1e-9 * abs(a) for a, b in zip(E, E[1:])), E
+
+
+def test_cure_reports_a_body_that_comes_apart():
+    """Residual overlap energy with nothing to hold the particles (no attraction, no
+    damping) blows a dense body apart: the cure says so instead of returning it as cured."""
+    from grfsim.synthetic import dense_random_body
+
+    body = dense_random_body(300, 2, packing=1.6, tension=False, damping_ratio=0.0, seed=4)  # percolating
+    _, info = stages.cure(body, Cure(max_steps=3000, accelerator="none", check_every=500), device="cpu")
+    assert info["integrity_before"]["largest_fraction"] > 0.8  # random centres: a few strays at start
+    assert info["fragmented"] and not info["cured"]
+    assert info["integrity"]["largest_fraction"] < 0.5 and "o_max" in info["warning"]
+
+
+def test_cured_tiny_body_is_whole(tiny_result):
+    assert not tiny_result.cure["fragmented"] and tiny_result.cure["warning"] is None
+    assert tiny_result.cure["integrity"]["largest_fraction"] > 0.99
