@@ -72,10 +72,13 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--spp", type=float, nargs="+", default=[10, 20, 35, 50, 100, 200, 400])
     ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--only", nargs="+", help="run only the cases whose names start with these")
     ap.add_argument("--json")
     a = ap.parse_args()
     rows = []
     for name, body in cases().items():
+        if a.only and not any(name.startswith(o) for o in a.only):
+            continue
         res = {spp: run(body, spp, a.steps) for spp in a.spp}
         stable = [s for s, (ok, _, _) in res.items() if ok]
         default = res.get(50.0) or run(body, 50.0, a.steps)
