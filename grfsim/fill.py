@@ -154,6 +154,7 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     near_bufs = {}
     near_grid = wp.HashGrid(128, 128, 128 if dim == 3 else 1, device=device)
     dummy_near = wp.zeros(1, dtype=wp.int32, device=device)
+    near_ends = wp.zeros(2, dtype=wp.int32, device=device)
     span = float(np.max(np.abs(np.r_[region.lo, region.hi])))
 
     def buffers(nb):
@@ -185,7 +186,7 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
         if nb >= near_from:
             # which candidates have an earlier candidate of the batch close by: only those need
             # the serial scan's look at the batch's accepted particles (the rest are far apart)
-            ends = wp.zeros(2, dtype=wp.int32, device=device)
+            ends = near_ends  # the candidate count = last slot + last flag, read in one copy
             wp.copy(ends, b["slot"], 0, nb - 1, 1)
             wp.copy(ends, b["cand"], 1, nb - 1, 1)
             e = ends.numpy()

@@ -532,6 +532,9 @@ class Simulation:
         return total / self.n
 
 
+SAMPLE_LIMIT = 200_000  # particles the network damping estimate looks at
+
+
 def network_damping_rate(body: Body, units, force: BandedForce, walls, iterations: int = 60) -> float:
     """Largest decay rate (non-dimensional) of the dashpot network of ``body`` as it stands:
     the top eigenvalue of M^-1/2 C M^-1/2, C the damping matrix of every pair within
@@ -542,14 +545,27 @@ def network_damping_rate(body: Body, units, force: BandedForce, walls, iteration
     u = units
     x = np.asarray(body.position, np.float64) / u.D0
     n, dim = x.shape
-    m = np.broadcast_to(np.asarray(body.masses(), np.float64) / u.m0, (n,))
+    keep = None
+    if n > SAMPLE_LIMIT:
+        # a large body: the estimate from the SAMPLE_LIMIT particles nearest its centroid
+        # (host numpy, ~3 s per 1e5 particles: a 1.6e7 body would take minutes at every set-up).
+        # The bulk sets the fastest mode of a homogeneous body; the 1.5 of 2 margin covers
+        # the sampling and contacts that change later.
+        d2 = np.sum((x - x.mean(axis=0)) ** 2, axis=1)
+        keep = np.argpartition(d2, SAMPLE_LIMIT)[:SAMPLE_LIMIT]
+        x = x[keep]
+        n = SAMPLE_LIMIT
+    m = np.broadcast_to(np.asarray(body.masses(), np.float64) / u.m0, (body.n,))
+    m = m if keep is None else m[keep]
     beta_min = float(np.min(np.asarray(body.beta, np.float64)))
     reach = np.asarray(body.attraction_radii(), np.float64) / u.D0 + BAND_TAIL / beta_min
+    reach = reach if keep is None else reach[keep]
     i, j = contact_pairs(x, reach)
     cmax = np.zeros(i.size)
     for name in ("c_c", "c_t"):
         if name in force.fields:
-            c = np.broadcast_to(np.asarray(body.material(name), np.float64) / u.damping, (n,))
+            c = np.broadcast_to(np.asarray(body.material(name), np.float64) / u.damping, (body.n,))
+            c = c if keep is None else c[keep]
             with np.errstate(divide="ignore", invalid="ignore"):
                 cij = np.where(c[i] + c[j] > 0, c[i] * c[j] / (c[i] + c[j]), 0.0)
             cmax = np.maximum(cmax, cij)
