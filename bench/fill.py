@@ -59,11 +59,11 @@ def case_params(case, device, scale=1.0):
                 o_max=0.285, max_rejections=M)
 
 
-def run(case, device, scale=1.0, seed=0, near_batch=None):
+def run(case, device, scale=1.0, seed=0):
     p = case_params(case, device, scale)
-    grf(**{**p, "max_rejections": 1000}, seed=seed, device=device, near_batch=near_batch)  # compile, warm up
+    grf(**{**p, "max_rejections": 1000}, seed=seed, device=device)  # compile, warm up
     wp.synchronize_device(device)
-    f = grf(**p, seed=seed, device=device, near_batch=near_batch)
+    f = grf(**p, seed=seed, device=device)
     early, late = rates(f.stats["rate_log"])
     return {"case": case, "scale": scale, "device": device, "device_name": device_name(device),
             "dimension": f.position.shape[1], "n": f.n, "max_rejections": p["max_rejections"],
@@ -78,8 +78,6 @@ def main(argv=None):
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--case", nargs="+", default=["thesis", "large2d", "large3d", "scaling"])
     ap.add_argument("--scale", type=float, default=1.0, help="multiplies n and M of the large cases")
-    ap.add_argument("--near-batch", type=int, default=None,
-                    help="run the fill's near-candidate pass for batches of this many trials and more")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
     wp.config.log_level = 30
@@ -94,7 +92,7 @@ def main(argv=None):
         else:
             jobs.append((c, a.scale))
     for c, s in jobs:
-        r = run(c, a.device, s, near_batch=a.near_batch)
+        r = run(c, a.device, s)
         results.append(r)
         print(f"{c:>8} {r['dimension']:>3} {r['n']:>9} {r['max_rejections']:>10} {r['trials']:>11} {r['seconds']:>8.2f} "
               f"{r['trials_per_s']:>10.3e} {r['trials_per_s_early']:>10.3e} {r['trials_per_s_late']:>10.3e} "

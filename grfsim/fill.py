@@ -108,18 +108,26 @@ def _check_params(region: Region, r1, alpha, o_max, max_rejections, rejection_co
 
 def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_rejections: int, seed: int = 0, *,
         rejection_count: str = "total", sampling: str = "bbox", device: str | None = "auto",
-        batch: int | None = None, batch_accepts: int = 4096, progress=None, near_batch: int | None = None) -> Fill:
+        batch: int | None = None, batch_accepts: int | None = None, progress=None) -> Fill:
     """Graduated random fill (SPEC section 4).
 
     ``batch`` fixes the number of trials evaluated at once (default: adapted to the
-    acceptance rate); ``batch_accepts`` caps the particles accepted per batch;
-    ``near_batch`` turns on the parallel near-candidate pass for batches of that many trials
-    and more.  None of them changes the result.  ``progress(k, M)`` is called after each batch.
+    acceptance rate); ``batch_accepts`` caps the particles accepted per batch (default 4096
+    on the CPU, 16384 on a GPU).  Neither changes the result.  ``progress(k, M)`` is called
+    after each batch.
+
+    Each batch: every trial is tested in parallel against the particles placed before the
+    batch (``need``, see kernels/fill.py); the few candidates are laid out in order, those
+    with an earlier candidate within the largest in-batch overlap distance are marked (a
+    hash grid of the candidates); one thread then walks the candidates as the one-at-a-time
+    loop would, looking only at marked ones' neighbours; the accepted particles enter the
+    cell lists in parallel (a stable sort by cell).
     """
     if isinstance(region, dict):
         region = make_region(region)
     _check_params(region, r1, alpha, o_max, max_rejections, rejection_count, sampling)
     device = resolve_device(device)
+    cuda = device.startswith("cuda")
     dim = region.dim
     k = fill_kernels(dim, region.kind, sampling == "region", rejection_count == "consecutive")
     vec = k.vec
@@ -131,7 +139,9 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
         h *= 2.0
     dims = [int(max(1, math.ceil(e / h))) for e in ext] + [1] * (3 - dim)
     head = wp.full(int(np.prod(dims)), -1, dtype=wp.int32, device=device)
-    amax = int(batch_accepts)
+    amax = int(batch_accepts or (16384 if cuda else 4096))
+    if amax < 1:
+        raise InputError("fill.batch_accepts", f"must be >= 1, got {batch_accepts}")
     cap = 4096
     pos = wp.zeros(cap, dtype=vec, device=device)
     nxt = wp.zeros(cap, dtype=wp.int32, device=device)
@@ -144,17 +154,13 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     key = wp.uint64(int(stream_key(seed)))
     lo, w = vec(*region.lo), vec(*ext)
     glo = vec(*region.lo)
-    bmax = batch or (1 << 22 if device.startswith("cuda") else 1 << 16)
+    bmax = batch or (1 << 24 if cuda else 1 << 16)
     bsize = batch or 64
-    bufs = {}
-    # The near-candidate pass is meant for the GPU, where the serial scan is one slow thread:
-    # ``near_batch=N`` runs it for batches of N trials and more.  Exact (tested bit for bit on
-    # the CPU) but not yet timed on a GPU, so it is off unless asked for.
-    near_from = 1 << 62 if near_batch is None else int(near_batch)
-    near_bufs = {}
-    near_grid = wp.HashGrid(128, 128, 128 if dim == 3 else 1, device=device)
-    dummy_near = wp.zeros(1, dtype=wp.int32, device=device)
-    near_ends = wp.zeros(2, dtype=wp.int32, device=device)
+    bufs, cbufs = {}, {}
+    grid = wp.HashGrid(128, 128, 128 if dim == 3 else 1, device=device)
+    ends = wp.zeros(2, dtype=wp.int32, device=device)
+    keys = wp.zeros(2 * amax, dtype=wp.int32, device=device)
+    vals = wp.zeros(2 * amax, dtype=wp.int32, device=device)
     span = float(np.max(np.abs(np.r_[region.lo, region.hi])))
 
     def buffers(nb):
@@ -163,6 +169,16 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
             for name in ("need", "cand", "slot", "counted", "cprefix", "list"):
                 bufs[name] = wp.zeros(nb, dtype=wp.int32, device=device)
         return bufs
+
+    def cand_buffers(m):
+        if cbufs.get("n", 0) < m:
+            m = max(m, 2 * cbufs.get("n", 0), 256)
+            cbufs["n"] = m
+            cbufs["x"] = wp.zeros(m, dtype=vec, device=device)
+            cbufs["pt"] = wp.zeros(m, dtype=wp.vec3, device=device)
+            for name in ("need", "pre", "near", "acc"):
+                cbufs[name] = wp.zeros(m, dtype=wp.int32, device=device)
+        return cbufs
 
     t0, n, total_trials = 0, 0, 0
     log = []  # (draws, trials, n, seconds)
@@ -182,37 +198,36 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
         wp.utils.array_scan(b["cand"][:nb], b["slot"][:nb], inclusive=False)
         wp.utils.array_scan(b["counted"][:nb], b["cprefix"][:nb], inclusive=False)
         wp.launch(k.compact, nb, inputs=[b["cand"], b["slot"], b["list"]], device=device)
-        use_near = 0
-        if nb >= near_from:
-            # which candidates have an earlier candidate of the batch close by: only those need
-            # the serial scan's look at the batch's accepted particles (the rest are far apart)
-            ends = near_ends  # the candidate count = last slot + last flag, read in one copy
-            wp.copy(ends, b["slot"], 0, nb - 1, 1)
-            wp.copy(ends, b["cand"], 1, nb - 1, 1)
-            e = ends.numpy()
-            ncand = int(e[0] + e[1])
-            if ncand > 1:
-                if near_bufs.get("n", 0) < ncand:
-                    near_bufs["n"] = ncand
-                    near_bufs["pts"] = wp.zeros(ncand, dtype=wp.vec3, device=device)
-                    near_bufs["near"] = wp.zeros(ncand, dtype=wp.int32, device=device)
-                lim = keep * 2.0 * float(rad_np[n])
-                query = lim * (1.0 + 1e-5) + 4e-7 * span  # float32 grid: cover its rounding
-                wp.launch(k.candidate_points, ncand, inputs=[key, wp.int64(t0), lo, w, b["list"], near_bufs["pts"]],
-                          device=device)
-                near_grid.build(near_bufs["pts"][:ncand], query)
-                wp.launch(k.near_candidates, ncand, inputs=[near_grid.id, key, wp.int64(t0), lo, w, b["list"],
-                                                           near_bufs["pts"], query, lim, near_bufs["near"]],
-                          device=device)
-                use_near = 1
-        wp.launch(k.scan_candidates, 1, inputs=[key, wp.int64(t0), lo, w, nb, b["slot"], b["cand"], b["list"],
-                                                b["cprefix"], b["counted"], b["need"], glo, h, wp.vec3i(*dims),
-                                                head, nxt, pos, rad, rej_at, keep, n, amax,
-                                                wp.int64(int(max_rejections)), st, consumed,
-                                                near_bufs.get("near", dummy_near), use_near], device=device)
+        # the candidate count = last slot + last flag, read in one copy
+        wp.copy(ends, b["slot"], 0, nb - 1, 1)
+        wp.copy(ends, b["cand"], 1, nb - 1, 1)
+        e = ends.numpy()
+        ncand = int(e[0] + e[1])
+        cb = cand_buffers(max(ncand, 1))
+        # every in-batch overlap distance is below lim = (1 - O_max) 2 r_n; the float32 grid
+        # query covers its own rounding
+        lim = keep * 2.0 * float(rad_np[n])
+        query = lim * (1.0 + 1e-5) + 4e-7 * span
+        if ncand > 0:
+            wp.launch(k.gather_candidates, ncand, inputs=[key, wp.int64(t0), lo, w, b["list"], b["need"],
+                                                          b["cprefix"], cb["x"], cb["pt"], cb["need"], cb["pre"],
+                                                          cb["near"]], device=device)
+        if ncand > 1:
+            grid.build(cb["pt"][:ncand], query)
+            wp.launch(k.near_candidates, ncand, inputs=[grid.id, cb["x"], cb["pt"], query, lim, cb["near"]],
+                      device=device)
+        wp.launch(k.scan_candidates, 1, inputs=[nb, ncand, b["list"], cb["x"], cb["pt"], cb["need"], cb["pre"],
+                                                cb["near"], grid.id, query, b["cprefix"], b["counted"], pos, rad,
+                                                rej_at, cb["acc"], keep, n, amax, wp.int64(int(max_rejections)),
+                                                st, consumed], device=device)
         s = st.numpy()
         used = int(consumed.numpy()[0])
         accepted = int(s[0]) - n
+        if accepted > 0:
+            wp.launch(k.new_cells, accepted, inputs=[pos, n, glo, h, wp.vec3i(*dims), keys, vals], device=device)
+            wp.utils.radix_sort_pairs(keys, vals, accepted)
+            wp.launch(k.link_next, accepted, inputs=[keys, vals, head, nxt], device=device)
+            wp.launch(k.link_head, accepted, inputs=[keys, vals, accepted, head], device=device)
         n, total_trials = int(s[0]), int(s[4])
         t0 += used
         log.append((t0, total_trials, n, time.perf_counter() - start))
@@ -221,10 +236,11 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
         if s[3]:
             break
         if batch is None:
-            # aim for about a quarter of the accept cap per batch
+            # aim for about half the accept cap per batch
             rate = accepted / max(used, 1)
             target = 0.5 * amax / max(rate, 1.0 / bmax)
             bsize = int(min(bmax, max(64, min(target, 8 * bsize))))
+    wp.synchronize_device(device)
     seconds = time.perf_counter() - start
     position = pos.numpy()[:n].astype(np.float64).reshape(n, dim)
     radius = rad_np[:n].copy()

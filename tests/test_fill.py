@@ -80,11 +80,11 @@ def test_batched_fill_equals_one_at_a_time_loop(case):
     region = make_region(spec)
     ref_pos, ref_rad = reference_grf(region, r1, alpha, o_max, M, seed, counting, sampling)
     assert len(ref_rad) > 10
-    # (batch, accepts, near_batch): adaptive, odd fixed sizes, one at a time; and the
-    # near-candidate pass the GPU uses (forced on for every batch here)
-    for batch, accepts, near in ((None, 512, None), (37, 5, None), (1, 1, None), (None, 512, 1), (64, 64, 1)):
+    # (batch, accepts): adaptive, the GPU's default cap, odd fixed sizes, one at a time, and
+    # batches far larger than their accept cap (many candidates near each other)
+    for batch, accepts in ((None, 512), (None, 16384), (37, 5), (1, 1), (64, 64), (4096, 300)):
         f = grf(region, r1, alpha, o_max, M, seed, rejection_count=counting, sampling=sampling, device="cpu",
-                batch=batch, batch_accepts=accepts, near_batch=near)
+                batch=batch, batch_accepts=accepts)
         assert f.n == len(ref_rad), (batch, f.n, len(ref_rad))
         assert np.array_equal(f.position, ref_pos)
         assert np.array_equal(f.radius, ref_rad)

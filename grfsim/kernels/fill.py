@@ -9,10 +9,12 @@ A batch of B consecutive trials is evaluated in parallel against the particles p
 before the batch (``evaluate_trials``): for each trial, ``need`` is the smallest number a of
 particles accepted earlier in the batch such that the trial, carrying radius r[i0 + a],
 overlaps no earlier particle by more than O_max (radii only shrink, so the test is
-monotone in a).  A serial scan (``scan_candidates``) then walks the few candidate trials in
-order, accepting trial t when a >= need[t] and it clears the particles accepted in this
-batch, and counts rejections (the gaps between candidates in bulk) exactly as the
-one-at-a-time loop does.
+monotone in a).  The few candidate trials are gathered in order and those with an earlier
+candidate close enough to overlap are marked, in parallel (``near_candidates``, a hash grid
+of the candidates).  One thread (``scan_candidates``) then walks the candidates in order,
+accepting trial t when a >= need[t] and, if marked, it clears the batch's accepted
+particles, and counts rejections (the gaps between candidates in bulk) exactly as the
+one-at-a-time loop does.  The accepted particles then enter the cell lists in parallel.
 """
 import functools
 
@@ -179,115 +181,169 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
             out[slot[b]] = b
 
     @kernel
-    def candidate_points(key: wp.uint64, t0: wp.int64, lo: vec, w: vec, cand_list: wp.array(dtype=wp.int32),
-                         out: wp.array(dtype=wp.vec3)):
+    def gather_candidates(key: wp.uint64, t0: wp.int64, lo: vec, w: vec, cand_list: wp.array(dtype=wp.int32),
+                          need: wp.array(dtype=wp.int32), counted_prefix: wp.array(dtype=wp.int32),
+                          cx: wp.array(dtype=vec), cpt: wp.array(dtype=wp.vec3), cneed: wp.array(dtype=wp.int32),
+                          cpre: wp.array(dtype=wp.int32), near: wp.array(dtype=wp.int32)):
+        """Lay the candidates out contiguously (point, float32 grid point, need, counted
+        trials before it) so that the serial scan reads them in order."""
         c = wp.tid()
-        x = trial_point(key, t0 + wp.int64(cand_list[c]), lo, w)
+        b = cand_list[c]
+        x = trial_point(key, t0 + wp.int64(b), lo, w)
+        cx[c] = x
         p = wp.vec3(0.0, 0.0, 0.0)
         for a in range(wp.static(dim)):
             p[a] = float(x[a])
-        out[c] = p
+        cpt[c] = p
+        cneed[c] = need[b]
+        cpre[c] = counted_prefix[b]
+        near[c] = 0
 
     @kernel
-    def near_candidates(grid: wp.uint64, key: wp.uint64, t0: wp.int64, lo: vec, w: vec,
-                        cand_list: wp.array(dtype=wp.int32), pts: wp.array(dtype=wp.vec3), query: float,
+    def near_candidates(grid: wp.uint64, cx: wp.array(dtype=vec), cpt: wp.array(dtype=wp.vec3), query: float,
                         lim: d, near: wp.array(dtype=wp.int32)):
         """near[c] = 1 if an earlier candidate of the batch lies within lim (float64) of
         candidate c: lim = (1 - O_max) * 2 * r_i0 bounds every in-batch overlap distance, so a
         candidate with near = 0 clears the batch's accepted particles without looking."""
         c = wp.tid()
-        x = trial_point(key, t0 + wp.int64(cand_list[c]), lo, w)
+        x = cx[c]
         found = int(0)
-        q = wp.hash_grid_query(grid, pts[c], query)
+        q = wp.hash_grid_query(grid, cpt[c], query)
         j = int(0)
         while wp.hash_grid_query_next(q, j):
             if j < c and found == 0:
-                y = trial_point(key, t0 + wp.int64(cand_list[j]), lo, w)
-                dv = y - x
+                dv = cx[j] - x
                 if wp.dot(dv, dv) < lim * lim:
                     found = 1
         near[c] = found
 
+    stv = wp.types.vector(5, wp.int64)  # [n, k, total rejections, stopped, trials]
+
     @wp.func
-    def rejections(gap: wp.int64, st: wp.array(dtype=wp.int64), max_rej: wp.int64) -> bool:
-        """Count ``gap`` rejections; returns True if the fill stops among them.
-        st: [n, k, total rejections, stopped, trials]"""
-        k = st[1]
-        stop = bool(False)
+    def rejections(gap: wp.int64, s: stv, max_rej: wp.int64) -> stv:
+        """Count ``gap`` rejections; s[3] becomes 1 if the fill stops among them."""
+        out = s
         if gap > wp.int64(0):
+            k = s[1]
             if k + gap <= max_rej:
-                st[1] = k + gap
-                st[2] = st[2] + gap
-                st[4] = st[4] + gap
+                out[1] = k + gap
+                out[2] = s[2] + gap
+                out[4] = s[4] + gap
             else:
                 used = max_rej - k + wp.int64(1)  # the last of these is the rejection that stops the fill
-                st[1] = max_rej
-                st[2] = st[2] + used
-                st[4] = st[4] + used
-                st[3] = wp.int64(1)
-                stop = bool(True)
-        return stop
+                out[1] = max_rej
+                out[2] = s[2] + used
+                out[4] = s[4] + used
+                out[3] = wp.int64(1)
+        return out
 
     @kernel
-    def scan_candidates(key: wp.uint64, t0: wp.int64, lo: vec, w: vec, nb: int,
-                        flag_slot: wp.array(dtype=wp.int32), flag: wp.array(dtype=wp.int32),
-                        cand_list: wp.array(dtype=wp.int32), counted_prefix: wp.array(dtype=wp.int32),
-                        counted: wp.array(dtype=wp.int32), need: wp.array(dtype=wp.int32),
-                        glo: vec, h: d, dims: wp.vec3i, head: wp.array(dtype=wp.int32),
-                        nxt: wp.array(dtype=wp.int32), pos: wp.array(dtype=vec), rad: wp.array(dtype=d),
-                        rej_at: wp.array(dtype=wp.int64), keep: d, i0: int, amax: int, max_rej: wp.int64,
-                        st: wp.array(dtype=wp.int64), consumed: wp.array(dtype=wp.int32),
-                        near: wp.array(dtype=wp.int32), use_near: int):
-        ncand = flag_slot[nb - 1] + flag[nb - 1]
+    def scan_candidates(nb: int, ncand: int, cand_list: wp.array(dtype=wp.int32), cx: wp.array(dtype=vec),
+                        cpt: wp.array(dtype=wp.vec3), cneed: wp.array(dtype=wp.int32),
+                        cpre: wp.array(dtype=wp.int32), near: wp.array(dtype=wp.int32), grid: wp.uint64,
+                        query: float, counted_prefix: wp.array(dtype=wp.int32), counted: wp.array(dtype=wp.int32),
+                        pos: wp.array(dtype=vec), rad: wp.array(dtype=d), rej_at: wp.array(dtype=wp.int64),
+                        acc: wp.array(dtype=wp.int32), keep: d, i0: int, amax: int, max_rej: wp.int64,
+                        st: wp.array(dtype=wp.int64), consumed: wp.array(dtype=wp.int32)):
+        """One thread walks the candidates in trial order: the one-at-a-time loop's decisions.
+        A candidate is accepted when a >= need (a = particles accepted earlier in the batch)
+        and, if an earlier candidate is near, it clears the earlier accepted ones (looked up
+        among the candidates on the hash grid: the same float64 test as ``clears``)."""
         total_counted = counted_prefix[nb - 1] + counted[nb - 1]
+        s = stv(st[0], st[1], st[2], st[3], st[4])
         prev_counted = int(0)  # counted trials before the current position
         done = int(nb)
         stopped = bool(False)
         for c in range(ncand):
             if not stopped:
                 b = cand_list[c]
+                pre = cpre[c]
                 # every counted trial between the previous candidate and this one is a rejection
-                gap = wp.int64(counted_prefix[b] - prev_counted)
-                if rejections(gap, st, max_rej):
+                s = rejections(wp.int64(pre - prev_counted), s, max_rej)
+                if s[3] != wp.int64(0):
                     stopped = bool(True)
                     done = b
                 if not stopped:
-                    n = int(st[0])
+                    n = int(s[0])
                     a = n - i0
                     if a > amax - 1:
                         done = b  # radii beyond this batch's table: finish here, resume at b
                         stopped = bool(True)
                     else:
-                        prev_counted = counted_prefix[b] + 1
-                        x = trial_point(key, t0 + wp.int64(b), lo, w)
-                        ok = need[b] <= a
-                        if ok and (use_near == 0 or near[c] != 0):
-                            ok = clears(x, rad[n], i0, glo, h, dims, head, nxt, pos, rad, keep)
+                        prev_counted = pre + 1
+                        x = cx[c]
+                        ok = cneed[c] <= a
+                        if ok and near[c] != 0:
+                            r = rad[n]
+                            q = wp.hash_grid_query(grid, cpt[c], query)
+                            j = int(0)
+                            while wp.hash_grid_query_next(q, j):
+                                if ok and j < c:
+                                    nj = acc[j]
+                                    if nj >= 0:
+                                        dv = pos[nj] - x
+                                        D2 = wp.dot(dv, dv)
+                                        lim = keep * (r + rad[nj])
+                                        if D2 < lim * lim:
+                                            ok = bool(False)
                         if ok:
                             pos[n] = x
-                            rej_at[n] = st[2]
-                            ci = cell_index(cell_of(x, glo, h, dims), dims)
-                            nxt[n] = head[ci]
-                            head[ci] = n
-                            st[0] = wp.int64(n + 1)
-                            st[4] = st[4] + wp.int64(1)
+                            rej_at[n] = s[2]
+                            acc[c] = n
+                            s[0] = wp.int64(n + 1)
+                            s[4] = s[4] + wp.int64(1)
                             if wp.static(consecutive):
-                                st[1] = wp.int64(0)
+                                s[1] = wp.int64(0)
                         else:
-                            if rejections(wp.int64(1), st, max_rej):
+                            acc[c] = -1
+                            s = rejections(wp.int64(1), s, max_rej)
+                            if s[3] != wp.int64(0):
                                 stopped = bool(True)
                                 done = b + 1
         if not stopped:
-            if rejections(wp.int64(total_counted - prev_counted), st, max_rej):
+            s = rejections(wp.int64(total_counted - prev_counted), s, max_rej)
+            if s[3] != wp.int64(0):
                 done = nb  # stopped inside the tail (exact index not needed)
+        for e in range(5):
+            st[e] = s[e]
         consumed[0] = done
+
+    # ---- the batch's new particles into the cell lists, in parallel ----------------------------
+    # Lists must run newest first (``clears`` stops at the first particle before j_from): sort
+    # the new particles by cell (a stable sort keeps index order inside a cell) and chain each
+    # to the one before it in its cell, the oldest to the cell's old head.
+    @kernel
+    def new_cells(pos: wp.array(dtype=vec), i0: int, glo: vec, h: d, dims: wp.vec3i, keys: wp.array(dtype=wp.int32),
+                  vals: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        keys[i] = cell_index(cell_of(pos[i0 + i], glo, h, dims), dims)
+        vals[i] = i0 + i
+
+    @kernel
+    def link_next(keys: wp.array(dtype=wp.int32), vals: wp.array(dtype=wp.int32), head: wp.array(dtype=wp.int32),
+                  nxt: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        ci = keys[i]
+        if i > 0 and keys[i - 1] == ci:
+            nxt[vals[i]] = vals[i - 1]
+        else:
+            nxt[vals[i]] = head[ci]
+
+    @kernel
+    def link_head(keys: wp.array(dtype=wp.int32), vals: wp.array(dtype=wp.int32), m: int,
+                  head: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        ci = keys[i]
+        if i == m - 1 or keys[i + 1] != ci:
+            head[ci] = vals[i]
 
     class K:
         pass
 
     k = K()
-    k.evaluate_trials, k.compact, k.scan_candidates = evaluate_trials, compact, scan_candidates
-    k.candidate_points, k.near_candidates = candidate_points, near_candidates
+    k.evaluate_trials, k.compact, k.gather_candidates = evaluate_trials, compact, gather_candidates
+    k.near_candidates, k.scan_candidates = near_candidates, scan_candidates
+    k.new_cells, k.link_next, k.link_head = new_cells, link_next, link_head
     k.vec = vec
     return k
 
