@@ -52,7 +52,7 @@ def commit() -> str:
         return "unknown"
 
 
-def grf_like_body(n, dim, scene, device):
+def grf_like_body(n, dim, scene, device, ratio=1.5):
     """A GRF body of about n particles, radii falling from 1 to 0.5 (alpha = 0.5^(1/n)),
     O_max = 0.15 (packing ~0.76 in 2D), with the thesis material: overlaps bounded as a
     fill leaves them, centres in fill (random) order."""
@@ -66,18 +66,45 @@ def grf_like_body(n, dim, scene, device):
     else:
         region = {"shape": "sphere", "center": [0, 0, 0], "radius": (n * mean_r3 / 0.55) ** (1 / 3)}
     f = grf(region, 1.0, 0.5 ** (1.0 / n), 0.15, 30 * n, seed=1, device=device if device.startswith("cuda") else "cpu")
-    return make_body(f, attraction_ratio=1.5 if scene == "banded" else 1.0,
+    return make_body(f, attraction_ratio=ratio if scene == "banded" else 1.0,
                      k_t=20.94 if scene == "banded" else 0.0)
 
 
-def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind="grf", skin=0.3):
+def kernel_profile(sim, steps):
+    """CUDA kernel times (ms per step) over ``steps`` plain-launched steps, and of one rebuild."""
+    graphs, sim.graphs = sim.graphs, False
+    sim._steps_to_check = 10**9
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_KERNEL_BUILTIN | wp.TIMING_MEMCPY | wp.TIMING_MEMSET)
+    sim.step(steps)
+    res = wp.timing_end()
+    per_step = {}
+    for r in res:
+        per_step[r.name] = per_step.get(r.name, 0.0) + r.elapsed / steps
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_KERNEL_BUILTIN | wp.TIMING_MEMCPY | wp.TIMING_MEMSET)
+    sim.rebuild()
+    res = wp.timing_end()
+    rebuild = {}
+    for r in res:
+        rebuild[r.name] = rebuild.get(r.name, 0.0) + r.elapsed
+    sim.graphs = graphs
+    short = lambda d: {k.replace("forward kernel ", "").split("__locals__")[-1]: round(v, 4) for k, v in
+                       sorted(d.items(), key=lambda kv: -kv[1])}
+    return {"ms_per_step": short(per_step), "ms_per_rebuild": short(rebuild)}
+
+
+def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind="grf", skin=0.3, graphs=None,
+            profile=False, ratio=1.5):
     packing = 0.8 if dim == 2 else 0.6
+    t_body = time.perf_counter()
     if body_kind == "grf":
-        body = grf_like_body(n, dim, scene, device)
+        body = grf_like_body(n, dim, scene, device, ratio)
         n = body.n
     else:
         body = dense_random_body(n, dim, packing=packing, tension=(scene == "banded"), seed=1)
-    sim = Simulation(body, device=device, precision=precision, skin=skin)
+    t_body = time.perf_counter() - t_body
+    t_setup = time.perf_counter()
+    sim = Simulation(body, device=device, precision=precision, skin=skin, graphs=graphs)
+    t_setup = time.perf_counter() - t_setup
     sim.step(warmup)
     wp.synchronize_device(device)
     r0 = sim.rebuilds
@@ -93,14 +120,22 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
     t_rebuild = (time.perf_counter() - t1) / 3
     sim._steps_to_check = 10**9
     k = max(5, steps // 4)
+    sim.step(1)  # capture outside the timing
+    wp.synchronize_device(device)
     t1 = time.perf_counter()
     sim.step(k)
     wp.synchronize_device(device)
     t_step = (time.perf_counter() - t1) / k
-    return {"rebuild_seconds": t_rebuild, "step_only_particle_steps_per_s": n / t_step,"device": device, "device_name": device_name(device), "dimension": dim, "n": n, "scene": scene,
-            "precision": precision, "steps": steps, "seconds": dt, "particle_steps_per_s": n * steps / dt,
-            "body": body_kind, "skin": skin, "rebuilds": sim.rebuilds - r0, "neighbours_per_particle": sim.n_pairs_listed / n,
-            "bytes_per_particle": sim.bytes_per_particle(), "commit": commit()}
+    out = {"rebuild_seconds": t_rebuild, "step_only_particle_steps_per_s": n / t_step, "device": device,
+           "device_name": device_name(device), "dimension": dim, "n": n, "scene": scene,
+           "precision": precision, "steps": steps, "seconds": dt, "particle_steps_per_s": n * steps / dt,
+           "body": body_kind, "skin": skin, "attraction_ratio": ratio, "graphs": sim.graphs,
+           "rebuilds": sim.rebuilds - r0, "neighbours_per_particle": sim.n_pairs_listed / n,
+           "bytes_per_particle": sim.bytes_per_particle(), "body_seconds": t_body, "setup_seconds": t_setup,
+           "commit": commit()}
+    if profile and device.startswith("cuda"):
+        out["profile"] = kernel_profile(sim, 10)
+    return out
 
 
 def main(argv=None):
@@ -116,6 +151,10 @@ def main(argv=None):
                    help="grf: a GRF fill (radii 1-0.5, O_max 0.15, the issue's GRF-like body); random: random "
                         "centres at packing 0.8 (overlapping, explodes: a worst case for rebuilds)")
     p.add_argument("--skin", type=float, default=0.3, help="neighbour-list buffer in D0 (the engine's default 0.3)")
+    p.add_argument("--graphs", choices=["auto", "on", "off", "both"], default="auto",
+                   help="replay steps from captured graphs (auto: on for CUDA); both: measure each")
+    p.add_argument("--profile", action="store_true", help="CUDA kernel times per step and per rebuild")
+    p.add_argument("--attraction-ratio", type=float, default=1.5, help="R / r of the banded scene's body")
     p.add_argument("--json")
     a = p.parse_args(argv)
     wp.config.log_level = 30
@@ -129,11 +168,18 @@ def main(argv=None):
         for scene in a.scene:
             for n in sizes:
                 steps = a.steps or (200 if cuda else max(10, int(3e7 // n)))
-                r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision, a.body, a.skin)
-                results.append(r)
-                print(f"{dim:>3} {scene:>8} {n:>10} {r['particle_steps_per_s']:>17.3e} "
-                      f"{r['step_only_particle_steps_per_s']:>10.3e} {r['rebuilds']:>8} {r['rebuild_seconds']:>9.4f} "
-                      f"{r['neighbours_per_particle']:>5.1f} {r['bytes_per_particle']:>10.1f}", flush=True)
+                modes = {"auto": [None], "on": [True], "off": [False], "both": [False, True]}[a.graphs]
+                for g in modes:
+                    r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision, a.body, a.skin, g,
+                                a.profile, a.attraction_ratio)
+                    results.append(r)
+                    print(f"{dim:>3} {scene:>8} {n:>10} {r['particle_steps_per_s']:>17.3e} "
+                          f"{r['step_only_particle_steps_per_s']:>10.3e} {r['rebuilds']:>8} "
+                          f"{r['rebuild_seconds']:>9.4f} {r['neighbours_per_particle']:>5.1f} "
+                          f"{r['bytes_per_particle']:>10.1f} graphs={r['graphs']}", flush=True)
+                    if "profile" in r:
+                        print("   ms/step:", r["profile"]["ms_per_step"], flush=True)
+                        print("   ms/rebuild:", r["profile"]["ms_per_rebuild"], flush=True)
     out = {"results": results}
     if a.json:
         with open(a.json, "w") as f:

@@ -102,13 +102,14 @@ class Simulation:
     Parameters: ``force`` (default: banded bilinear, with the tensile band when the body has
     one, damping when any damping constant is non-zero); ``walls``; ``device`` ('auto',
     'cpu', 'cuda:N'); ``precision`` ('float32' | 'float64'); ``steps_per_period`` (dt_bar =
-    2 pi / steps_per_period); ``skin`` (neighbour buffer, in D0).
+    2 pi / steps_per_period); ``skin`` (neighbour buffer, in D0); ``graphs`` (replay steps
+    from captured graphs; default on for CUDA).
     """
 
     def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
                  device: str | None = "auto", precision: str = "float32", steps_per_period: float = 50,
                  skin: float = 0.3, energy_growth_tolerance: float = 0.5, wall_groups: np.ndarray | None = None,
-                 drag: float | None = None):
+                 drag: float | None = None, graphs: bool | None = None):
         if precision not in ("float32", "float64"):
             raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
         if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period)
@@ -117,6 +118,11 @@ class Simulation:
         if not (skin > 0):
             raise InputError("skin", f"must be > 0, got {skin}")
         self.device = resolve_device(device)
+        # on a GPU, runs of steps between neighbour checks replay captured CUDA graphs (a
+        # launch costs more host time than a small body's kernel takes); ``graphs`` True / False
+        # forces it on or off (Warp also records CPU graphs: the tests use that)
+        self.graphs = self.device.startswith("cuda") if graphs is None else bool(graphs)
+        self._graphs = {}
         self.body = body
         self.dim = body.dim
         self.precision = precision
@@ -280,7 +286,8 @@ class Simulation:
         self.perm = wp.zeros(n, dtype=wp.int32, device=dev)
         self._scratch_s = wp.zeros(n, dtype=k.scalar, device=dev)
         self.step_count = 0
-        self.t = 0.0  # non-dimensional time
+        self.t = 0.0  # non-dimensional time (host copy of the device clock)
+        self.clock = wp.zeros(1, dtype=wp.float64, device=dev)
         self.rebuilds = 0
         self._steps_to_check = 0
         self._last_E = None
@@ -328,6 +335,7 @@ class Simulation:
                                    "Move one of them: the direction between coincident centres is undefined.")
         if last > self.nbr.shape[0]:
             self.nbr = wp.zeros(int(last * 1.2) + 16, dtype=wp.int32, device=dev)
+            self._graphs = {}  # captured steps point at the old list
         wp.launch(k.fill_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
                                                 float(self.max_reach), k.scalar(self.skin), self.nbr_start,
                                                 self.nbr], device=dev)
@@ -369,20 +377,50 @@ class Simulation:
         return [self.x, self.v, self.nbr_start, self.nbr, self.mat, self.wall_point, self.wall_normal,
                 self.wall_vel, self.wall_inv_k, self.wall_c, self.wall_force]
 
+    def _launch_steps(self, m: int):
+        """Launch m RK2 steps (no checks in between): plain launches, or on a GPU the
+        captured graphs of 64, 32, ..., 1 steps that add up to m."""
+        k, dev = self.k, self.device
+        ins = self._stage_inputs()
+        tail = [self.clock, k.scalar(self.dt), self.x1, self.v1, self.a1]
+
+        def launch_one():
+            wp.launch(k.rk2_stage1, self.n, inputs=ins + tail, device=dev)
+            wp.launch(k.rk2_stage2, self.n, inputs=ins + tail, device=dev)
+            wp.launch(k.advance_clock, 1, inputs=[self.clock, wp.float64(self.dt)], device=dev)
+
+        if not self.graphs:
+            for _ in range(m):
+                launch_one()
+            return
+        while m > 0:
+            c = 1 << min(6, m.bit_length() - 1)
+            g = self._graphs.get(c)
+            if g is None:
+                wp.capture_begin(device=dev, force_module_load=False)
+                try:
+                    for _ in range(c):
+                        launch_one()
+                finally:
+                    g = wp.capture_end(device=dev)
+                self._graphs[c] = g
+            wp.capture_launch(g)
+            m -= c
+
     def step(self, n_steps: int = 1):
         """Advance ``n_steps`` RK2 steps."""
-        k, dev, dt = self.k, self.device, self.k.scalar(self.dt)
-        outs = [self.x1, self.v1, self.a1]
-        track_walls = bool(self.walls)
-        for _ in range(int(n_steps)):
-            ins = self._stage_inputs()
-            t = self.k.scalar(self.t)
-            wp.launch(k.rk2_stage1, self.n, inputs=ins + [t, dt] + outs, device=dev)
-            wp.launch(k.rk2_stage2, self.n, inputs=ins + [t, dt] + outs, device=dev)
-            self.t += self.dt
-            self.step_count += 1
+        remaining = int(n_steps)
+        while remaining > 0:
+            # steps up to and including the next neighbour check run back to back
+            m = min(remaining, self._steps_to_check + 1)
+            self._launch_steps(m)
+            for _ in range(m):
+                self.t += self.dt  # the device clock's additions, on the host
+            self.step_count += m
+            remaining -= m
+            self._steps_to_check -= m - 1
             self._maybe_rebuild()  # after the step: a1 then holds this step's accelerations
-        if track_walls:
+        if self.walls:
             # the force arrays accumulate over all steps since the last read: average per step
             wf = self.wall_force.numpy().reshape(2, -1, self.dim)
             self._wall_force_sum += 0.5 * (wf[0] + wf[1])

@@ -127,6 +127,27 @@ def test_skin_does_not_change_results():
     np.testing.assert_allclose(a.positions(), b.positions(), rtol=0, atol=1e-9)
 
 
+def test_captured_graphs_replay_the_same_steps():
+    """Steps replayed from captured graphs (the GPU path; Warp records CPU graphs too) equal
+    plain launches bit for bit, with rebuilds and a moving wall that reads the device clock."""
+    from grfsim.simulation import Wall
+    x, r = random_body_arrays(300, seed=7, packing=0.7)
+    body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)
+    top = float(np.max(x[:, 1] + r))
+    walls = [Wall(point=(0.0, top), normal=(0.0, -1.0), velocity=(0.0, -0.01))]
+    runs = []
+    for graphs in (False, True):
+        sim = Simulation(body, walls=walls, device="cpu", graphs=graphs)
+        sim.step(137)
+        sim.step(263)
+        d = sim.diagnostics()
+        runs.append((sim.positions(), sim.t, sim.rebuilds, d.wall_forces, len(sim._graphs)))
+    (xa, ta, ra, fa, ga), (xb, tb, rb, fb, gb) = runs
+    assert ga == 0 and gb >= 1 and ra >= 2
+    assert np.array_equal(xa, xb) and ta == tb and ra == rb
+    assert fa == fb and abs(fa[0][1]) > 0  # the wall met the body
+
+
 def test_2d_and_3d_agree_on_a_planar_problem():
     x, r = random_body_arrays(200, seed=9, packing=0.7)
     kw = dict(radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)

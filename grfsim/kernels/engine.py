@@ -366,10 +366,12 @@ def engine_kernels(spec: KernelSpec):
                    nbr: wp.array(dtype=wp.int32), m: Material,
                    wall_point: wp.array(dtype=vec), wall_normal: wp.array(dtype=vec), wall_vel: wp.array(dtype=vec),
                    wall_inv_k: wp.array(dtype=s), wall_c: wp.array(dtype=s), wall_force: wp.array(dtype=vec),
-                   t: s, dt: s,
+                   clock: wp.array(dtype=wp.float64), dt: s,
                    X1: wp.array(dtype=vec), V1: wp.array(dtype=vec), A1: wp.array(dtype=vec)):
-        # g1 = F(z); z1 = z + dt g1
+        # g1 = F(z); z1 = z + dt g1.  The time lives on the device (clock, float64) so that
+        # steps can be captured in a CUDA graph.
         i = wp.tid()
+        t = s(clock[0])
         a = accel(i, X, V, nbr_start, nbr, m, wall_point, wall_normal, wall_vel, wall_inv_k, wall_c,
                   wall_force, 0, t)
         A1[i] = a
@@ -381,16 +383,21 @@ def engine_kernels(spec: KernelSpec):
                    nbr: wp.array(dtype=wp.int32), m: Material,
                    wall_point: wp.array(dtype=vec), wall_normal: wp.array(dtype=vec), wall_vel: wp.array(dtype=vec),
                    wall_inv_k: wp.array(dtype=s), wall_c: wp.array(dtype=s), wall_force: wp.array(dtype=vec),
-                   t: s, dt: s,
+                   clock: wp.array(dtype=wp.float64), dt: s,
                    X1: wp.array(dtype=vec), V1: wp.array(dtype=vec), A1: wp.array(dtype=vec)):
         # g2 = F(z1); z_new = z + dt/2 (g1 + g2).  Reads only X1, V1 of neighbours, so the
         # in-place update of X, V (own index only) is race-free.
         i = wp.tid()
+        t = s(clock[0])
         a = accel(i, X1, V1, nbr_start, nbr, m, wall_point, wall_normal, wall_vel, wall_inv_k, wall_c,
                   wall_force, 1, t + dt)
         h = s(0.5) * dt
         X[i] = X[i] + h * (V[i] + V1[i])
         V[i] = V[i] + h * (A1[i] + a)
+
+    @kernel
+    def advance_clock(clock: wp.array(dtype=wp.float64), dt: wp.float64):
+        clock[0] = clock[0] + dt  # the host's t += dt, the same float64 addition
 
     @kernel
     def to_grid_points(X: wp.array(dtype=vec), out: wp.array(dtype=wp.vec3)):

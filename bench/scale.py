@@ -1,0 +1,144 @@
+"""One large 2D GRF body through the pipeline's stages on one device: fill, cure, cut, test,
+with the memory each needs and the time each takes.
+
+    python bench/scale.py --n 1e8 [--device cuda:0] [--cure-steps S] [--test-steps S] [--json PATH]
+
+The body is ``grfsim paper``'s GRF body scaled to about n particles (disk, thesis material,
+alpha and M scaled as the paper does).  Curing to equilibrium and a full compression test
+take a number of steps that grows with the body's size (waves must cross it many times), so
+both stages run a bounded number of steps here and report their rate; the steps a full run
+would need come from the paper's own runs at smaller sizes (see bench/RESULTS.md).
+The test runs one specimen (the 0 degree cut) under the thesis protocol's walls.
+"""
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+import numpy as np  # noqa: E402
+import warp as wp  # noqa: E402
+
+from step import commit, device_name  # noqa: E402
+
+
+def gpu_memory_used(device):
+    """Device memory in use (bytes, nvidia-smi: all of it, the CUDA context included)."""
+    if not device.startswith("cuda"):
+        return None
+    try:
+        out = subprocess.check_output(["nvidia-smi", "--query-gpu=memory.used", "--format=csv,noheader,nounits"],
+                                      text=True)
+        return int(out.split()[0]) * 2**20
+    except Exception:
+        return None
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=float, default=1e5)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--cure-steps", type=int, default=200)
+    ap.add_argument("--test-steps", type=int, default=200)
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    wp.config.log_level = 30
+    wp.init()
+    from grfsim import stages
+    from grfsim.paper import scenes
+    from grfsim.scene import Scene
+    from grfsim.simulation import Simulation, Wall
+    from grfsim.units import units_for
+
+    dev = a.device
+    scale = a.n / 4659.0
+    doc = scenes(scale, seeds=(0,), device=dev)["grf"][0]
+    scene = Scene.from_dict(doc)
+    rows = {}
+    mem = {}
+
+    def mark(stage, seconds, **kw):
+        rows[stage] = {"seconds": seconds, **kw}
+        print(f"{stage:>12} {seconds:9.2f} s  " + "  ".join(f"{k}={v}" for k, v in kw.items()), flush=True)
+
+    t = time.perf_counter()
+    f, body = stages.fill(scene, device=dev)
+    wp.synchronize()
+    mark("fill", time.perf_counter() - t, n=f.n, trials=f.stats["trials"],
+         trials_per_s=round(f.stats["trials_per_s"]), packing=round(f.stats["packing_fraction"], 4))
+    mem["after_fill"] = gpu_memory_used(dev)
+    n = body.n
+    # cure: the cure stage's simulation (background drag), a bounded number of steps
+    spec = scene.cure
+    u = units_for(body)
+    t = time.perf_counter()
+    sim = Simulation(body, device=dev, precision=scene.precision,
+                     steps_per_period=scene.integrator.steps_per_period, skin=scene.integrator.skin,
+                     drag=2.0 * spec.background_damping * u.omega0)
+    wp.synchronize()
+    mark("cure_setup", time.perf_counter() - t, bytes_per_particle=round(sim.bytes_per_particle(), 1),
+         neighbours=round(sim.n_pairs_listed / n, 2), dt_limited_by=sim.dt_limited_by)
+    mem["cure_simulation"] = gpu_memory_used(dev)
+    sim.step(10)
+    wp.synchronize()
+    r0 = sim.rebuilds
+    t = time.perf_counter()
+    sim.step(a.cure_steps)
+    d = sim.diagnostics()
+    sim.check(d)
+    wp.synchronize()
+    sec = time.perf_counter() - t
+    mark("cure_steps", sec, steps=a.cure_steps, particle_steps_per_s=round(n * a.cure_steps / sec),
+         rebuilds=sim.rebuilds - r0, kinetic_per_particle=d.kinetic / n / (u.m0 * u.velocity**2))
+    t = time.perf_counter()
+    cured = sim.to_body()
+    del sim
+    mark("cure_readback", time.perf_counter() - t)
+    t = time.perf_counter()
+    specimens = stages.cut(cured, scene.cut)
+    mark("cut", time.perf_counter() - t, specimens=[s.n for s in specimens])
+    # test: one specimen between the thesis protocol's walls (its damping, its wall speed)
+    s0 = stages._thesis_damping(specimens[0], stages.THESIS_DAMPING_RATIO)
+    p = s0.position
+    up = np.eye(2)[1]
+    y_bot, y_top = float(np.min(p[:, 1] - s0.radius)), float(np.max(p[:, 1] + s0.radius))
+    u0 = units_for(s0)
+    duration = (scene.test.strain / (2 * 10.0 / 300.0)) * 5 * 2 * math.pi / u0.omega0
+    vw = scene.test.strain * (y_top - y_bot) / (2.0 * duration)
+    c_wall = float(np.max(s0.c_c))
+    walls = [Wall(point=up * y_bot, normal=up, velocity=up * vw, damping=c_wall),
+             Wall(point=up * y_top, normal=-up, velocity=-up * vw, damping=c_wall)]
+    t = time.perf_counter()
+    tsim = Simulation(s0, walls=walls, device=dev, precision=scene.precision,
+                      steps_per_period=scene.integrator.steps_per_period, skin=scene.integrator.skin)
+    wp.synchronize()
+    full_steps = int(math.ceil(duration * tsim.units.omega0 / tsim.dt))
+    mark("test_setup", time.perf_counter() - t, n=s0.n, bytes_per_particle=round(tsim.bytes_per_particle(), 1),
+         full_test_steps=full_steps)
+    mem["test_simulation"] = gpu_memory_used(dev)
+    tsim.step(10)
+    wp.synchronize()
+    t = time.perf_counter()
+    tsim.step(a.test_steps)
+    d = tsim.diagnostics()
+    tsim.check(d)
+    wp.synchronize()
+    sec = time.perf_counter() - t
+    mark("test_steps", sec, steps=a.test_steps, particle_steps_per_s=round(s0.n * a.test_steps / sec),
+         wall_force=d.wall_forces[1][1] if d.wall_forces else None,
+         projected_full_test_s=round(sec / a.test_steps * full_steps, 1))
+    out = {"device": dev, "device_name": device_name(dev), "commit": commit(), "n": n, "scale": scale,
+           "stages": rows, "gpu_memory_bytes": mem,
+           "gpu_memory_bytes_per_particle": {k: (v / n if v else None) for k, v in mem.items()}}
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(out, fh, indent=1, default=float)
+    print(json.dumps(out, default=float))
+
+
+if __name__ == "__main__":
+    main()
