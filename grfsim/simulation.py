@@ -149,8 +149,16 @@ class Simulation:
         # Heavy damping (the thesis code's damping ratio of hundreds) needs a smaller step
         # than the stiffness rule gives.
         self.drag = 0.0 if drag is None else float(drag) / self.units.omega0
-        rate = self._largest_damping_rate()
         self.dt_limited_by = "stiffness"
+        # Band edges make the pair force stiffer than its k's where the force steps up across
+        # an edge away from contact (a slope ~ beta), or where a band's k is a constant above
+        # the material's: shorten the step by the square root of the slope bound over the
+        # bound the thesis's omega0 rule already covers (1 for the bilinear model)
+        self.band_slope_ratio = band_slope_ratio(body, self.force, self.units)
+        if self.band_slope_ratio > 1.0:
+            self.dt /= math.sqrt(self.band_slope_ratio)
+            self.dt_limited_by = "band slope"
+        rate = self._largest_damping_rate()
         if rate * self.dt > 1.0:
             self.dt = 1.0 / rate
             self.dt_limited_by = "damping"
@@ -571,6 +579,58 @@ class Simulation:
 
 
 SAMPLE_LIMIT = 200_000  # particles the network damping estimate looks at
+def _pair_value(body: Body, value, scale: float) -> float:
+    """Largest pair value of a band law's k (a material field in series, or a constant)."""
+    from .units import _largest_pair
+
+    if isinstance(value, str):
+        return _largest_pair(body.material(value)) / scale
+    return float(value) / scale
+
+
+def band_slope_ratio(body: Body, force: BandedForce, units) -> float:
+    """How much stiffer the banded force can be than the thesis's step rule assumes:
+    band_slope_bound(sharp=True) over the same bound with the beta-growing terms left out and
+    the largest k taken as the material's (what omega0 is built on: 1/2, non-dimensional).
+    1 for the bilinear model at any beta; above 1 for a stiffening edge away from contact or
+    a band constant stiffer than the material."""
+    return max(1.0, band_slope_bound(body, force, units) / band_slope_bound(body, force, units, sharp=False))
+
+
+def band_slope_bound(body: Body, force: BandedForce, units, sharp: bool = True) -> float:
+    """Upper bound of the slope df/dD of the banded pair force (non-dimensional stiffness).
+
+    f = sum_r k_r g B_r(D), g = D - (r_i + r_j), B_r = (E_r - E_r+1) / 2, E_e = erf(beta (D - e)):
+        df/dD = sum_r k_r B_r + g sum_e dk_e (beta / sqrt(pi)) exp(-beta^2 (D - e)^2),
+    dk_e = k(band starting at e) - k(band ending at e).  The first sum is at most max_r k_r.
+    Near edge e, g = g_e + u and the edge's term is at most
+        max(0, g_e dk_e) beta / sqrt(pi) + 0.242 |dk_e|     (max |u| beta exp(-beta^2 u^2) = e^-1/2 / sqrt 2).
+    Only an edge away from contact where the force steps up in the restoring sense
+    (g_e dk_e > 0) grows with beta.  The bilinear model has none: at contact g_e = 0 (a
+    bounded 0.242 |k_c - k_t|), at the attraction edge the tension ends (g_e > 0, dk < 0:
+    softening, and a pair just inside is pulled away from the edge, so none rests there).
+    Summed over edges (an upper bound when edges are close).  ``sharp=False``: without the
+    beta-growing terms, with the material's stiffest pair (1/2) as the largest k."""
+    u = units
+    ks = [_pair_value(body, b.k, u.stiffness) for b in force.bands]
+    r = np.asarray(body.radius, np.float64) / u.D0
+    R = np.broadcast_to(np.asarray(body.attraction_radii(), np.float64) / u.D0, r.shape)
+    from .units import _largest_pair
+    beta = 2.0 * _largest_pair(body.beta)  # pair beta is a series value: at most the largest beta
+    bound = max(ks) if sharp else 0.5
+    for e_idx, edge in enumerate(force.edges):
+        k_in = ks[e_idx - 1] if e_idx > 0 else 0.0
+        k_out = ks[e_idx] if e_idx < len(ks) else 0.0
+        dk = k_out - k_in
+        if edge.base == "zero":
+            g = -2.0 * r  # pairs of equal particles: the extremes of g_e over the body
+        elif edge.base == "contact":
+            g = (edge.scale - 1.0) * 2.0 * r
+        else:
+            g = edge.scale * 2.0 * R - 2.0 * r
+        steep = max(0.0, float(np.max(g * dk))) if sharp else 0.0
+        bound += steep * beta / math.sqrt(math.pi) + 0.242 * abs(dk)
+    return bound
 
 
 def network_damping_rate(body: Body, units, force: BandedForce, walls, iterations: int = 60) -> float:

@@ -54,3 +54,106 @@ def test_attraction_far_above_repulsion_is_caught(fill):
     other): at any step the guard stops the run rather than returning garbage."""
     with pytest.raises(InstabilityError):
         run(make_body(fill, k_t=100 * 62.83), 50)
+
+
+# ---- every case of the map (bench/stability.py builds them) ----------------------------------
+@pytest.fixture(scope="module")
+def map_cases():
+    import os
+    import sys
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "bench"))
+    from stability import cases
+    return cases()
+
+
+MAP_STABLE = ["default (thesis material)", "stiffness ratio 1e6", "beta D0 = 1", "beta D0 = 10", "beta D0 = 1000",
+              "beta D0 = 10000", "radius ratio 100", "O_max = 0.9 at fill", "zero damping"]
+
+
+@pytest.mark.parametrize("case", MAP_STABLE)
+def test_every_stable_case_of_the_map_stays_quiet(map_cases, case):
+    body = map_cases[case]
+    steps = 300 if case.startswith("O_max") else 1500  # 253 neighbours each: the slow one
+    sim = run(body, 50, steps)
+    assert np.isfinite(sim.diagnostics().total)
+
+
+@pytest.mark.parametrize("case,spp", [("zero damping", 10), ("zero damping", 20), ("k_t = 100 k_c", 50),
+                                      ("k_t = 100 k_c", 400)])
+def test_every_unstable_case_of_the_map_is_caught(map_cases, case, spp):
+    with pytest.raises(InstabilityError) as e:
+        run(map_cases[case], spp, 3000)
+    assert "Change:" in str(e.value)  # the message says what to change
+
+
+# ---- band edges: the slope bound and the dt rule built on it ----------------------------------
+def _pair_force(D, rs, Rs, beta, laws, edges):
+    """Independent numpy evaluation of the banded force of one pair (user units):
+    f = sum_r k_r g band_r, band_r = (erf(beta (D - e_r)) - erf(beta (D - e_r+1))) / 2."""
+    from math import erf
+    verf = np.vectorize(erf)
+    g = D - rs
+    E = [verf(beta * (D - e)) for e in edges]
+    return sum(k * g * 0.5 * (E[i] - E[i + 1]) for i, k in enumerate(laws))
+
+
+@pytest.mark.parametrize("beta", [1.0, 50.0, 1e4])
+def test_band_slope_bound_holds_and_is_tight_for_the_bilinear_model(fill, beta):
+    from grfsim.bands import BandedForce
+    from grfsim.simulation import band_slope_bound, band_slope_ratio
+    from grfsim.units import units_for
+    body = make_body(fill, beta=beta)
+    u = units_for(body)
+    r = float(np.max(body.radius))
+    rs, Rs = 2 * r, 2 * 1.5 * r
+    kc, kt = 62.83 / 2, 20.94 / 2  # series values of equal particles
+    pb = beta / 2 / u.D0  # pair beta (series), per length
+    D = np.linspace(0.3 * rs, Rs + 8 / pb, 400_001)
+    f = _pair_force(D, rs, Rs, pb, [kc, kt], [0.0, rs, Rs])
+    slope = np.max(np.gradient(f, D)) / u.stiffness
+    bound = band_slope_bound(body, BandedForce.bilinear(), u)
+    assert slope <= bound
+    if beta >= 50:  # (a wide band smears the laws together: its slope is far under max k)
+        assert bound <= 1.6 * slope  # an upper bound, not a wild one: no beta growth in the bilinear model
+    assert band_slope_ratio(body, BandedForce.bilinear(), u) == 1.0  # so the thesis's step rule stands
+
+
+def test_band_slope_rule_keeps_a_sharp_stiffening_edge_stable(fill, monkeypatch):
+    """A hard core (10x stiffer inside 10% overlap) with a sharp edge, undamped: the force
+    steps up across the edge, a slope ~ beta.  The rule on the thesis's omega0 alone, even
+    counting the core's k (157 steps per its period), blows up; the band-slope rule runs."""
+    import grfsim.simulation as S
+    from grfsim.bands import CONTACT, ATTRACTION, ZERO, Band, BandedForce, Edge
+    core = Edge("contact", 0.9)
+    force = BandedForce((Band(ZERO, core, 10 * 62.83), Band(core, CONTACT, "k_c"), Band(CONTACT, ATTRACTION, "k_t")))
+    f = grf({"shape": "disk", "center": [0, 0], "radius": 14.0}, 1.0, 0.9995, 0.15, 5000, seed=2, device="cpu")
+    body = make_body(f, beta=1e3, c_c=0.0, c_t=0.0)
+    sim = Simulation(body, force=force, device="cpu")
+    assert sim.dt_limited_by == "band slope" and sim.effective_steps_per_period > 400
+    for _ in range(20):
+        sim.step(100)
+        sim.check(sim.diagnostics())
+    monkeypatch.setattr(S, "band_slope_ratio", lambda *a: 1.0)  # the rule off
+    with pytest.raises(InstabilityError):
+        bad = Simulation(body, force=force, device="cpu", steps_per_period=157)
+        for _ in range(30):
+            bad.step(100)
+            bad.check(bad.diagnostics())
+
+
+def test_sharp_bilinear_bands_under_load_stay_stable(fill):
+    """Pulled apart (an expansion velocity field, undamped), pairs cross the attraction
+    edge: at beta D0 = 1e4 the run stays within the guard at the default and its energy
+    error is that of a smooth band within 2x (the edge softens: no beta-stiff mode)."""
+    errs = {}
+    for beta in (50.0, 1e4):
+        b = make_body(fill, beta=beta, c_c=0.0, c_t=0.0)
+        b = b.with_state(b.position, 0.05 * (b.position - b.position.mean(axis=0)))
+        sim = Simulation(b, device="cpu")
+        assert sim.dt_limited_by == "stiffness"
+        E0 = sim.diagnostics().total
+        for _ in range(10):
+            sim.step(100)
+            sim.check(sim.diagnostics())
+        errs[beta] = abs(sim.diagnostics().total - E0) / abs(E0)
+    assert errs[1e4] < 2 * errs[50.0] + 1e-3
