@@ -22,6 +22,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import numpy as np  # noqa: E402
 
 from grfsim import InstabilityError, Simulation  # noqa: E402
+from grfsim.bands import ATTRACTION, CONTACT, ZERO, Band, BandedForce, Edge  # noqa: E402
 from grfsim.fill import grf, make_body  # noqa: E402
 from step import commit, device_name  # noqa: E402
 
@@ -50,12 +51,26 @@ def cases():
     out["O_max = 0.9 at fill"] = make_body(base(o_max=0.9, M=3000, radius=6.0))
     out["zero damping"] = make_body(f, c_c=0.0, c_t=0.0)
     out["k_t = 100 k_c"] = make_body(f, k_t=100 * 62.83)
+    # under load: pulled apart (an expansion velocity field), undamped, pairs cross the edge
+    for beta in (50.0, 1e4):
+        bb = make_body(f, beta=beta, c_c=0.0, c_t=0.0)
+        out[f"pulled apart, undamped, beta D0 = {beta:g}"] = bb.with_state(
+            bb.position, 0.05 * (bb.position - bb.position.mean(axis=0)))
+    # a force that does step up across a sharp edge away from contact: a hard core 10x k_c
+    # inside 10% overlap (O_max 0.15 fill: pairs sit on the edge), undamped
+    core = Edge("contact", 0.9)
+    hard = BandedForce((Band(ZERO, core, 10 * 62.83), Band(core, CONTACT, "k_c"), Band(CONTACT, ATTRACTION, "k_t")))
+    hc = make_body(base(o_max=0.15), beta=1e3, c_c=0.0, c_t=0.0)
+    out["hard core, sharp edge (beta D0 = 1e3), undamped"] = (hc, hard)
     return out
 
 
 def run(body, spp, steps):
+    force = None
+    if isinstance(body, tuple):
+        body, force = body
     try:
-        sim = Simulation(body, device="cpu", precision="float32", steps_per_period=spp)
+        sim = Simulation(body, force=force, device="cpu", precision="float32", steps_per_period=spp)
     except InstabilityError as e:
         return False, f"at start: {e}", None
     eff = sim.effective_steps_per_period
@@ -82,7 +97,8 @@ def main():
         res = {spp: run(body, spp, a.steps) for spp in a.spp}
         stable = [s for s, (ok, _, _) in res.items() if ok]
         default = res.get(50.0) or run(body, 50.0, a.steps)
-        row = {"case": name, "n": body.n, "smallest_stable_steps_per_period": min(stable) if stable else None,
+        nb = body[0].n if isinstance(body, tuple) else body.n
+        row = {"case": name, "n": nb, "smallest_stable_steps_per_period": min(stable) if stable else None,
                "stable": {f"{s:g}": ok for s, (ok, _, _) in res.items()},
                "effective_steps_per_period": {f"{s:g}": e for s, (_, _, e) in res.items()},
                "default_stable": default[0], "default_note": default[1],
@@ -90,7 +106,7 @@ def main():
         rows.append(row)
         marks = " ".join(("ok" if res[s][0] else "--") + f"({res[s][2]:.0f})" if res[s][2] else "--"
                          for s in a.spp)
-        print(f"{name:>28} n={body.n:4d} | {marks} | smallest stable {row['smallest_stable_steps_per_period']} | "
+        print(f"{name:>28} n={nb:4d} | {marks} | smallest stable {row['smallest_stable_steps_per_period']} | "
               f"default: {'stable' if default[0] else 'UNSTABLE'} ({default[1]})", flush=True)
     out = {"device": device_name("cpu"), "commit": commit(), "steps": a.steps, "spp": a.spp, "results": rows}
     if a.json:
