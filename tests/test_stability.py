@@ -15,7 +15,8 @@ def fill():
 
 
 def run(body, spp, steps=3000):
-    sim = Simulation(body, device="cpu", steps_per_period=spp)
+    body, force = body if isinstance(body, tuple) else (body, None)
+    sim = Simulation(body, force=force, device="cpu", steps_per_period=spp)
     for _ in range(steps // 100):
         sim.step(100)
         sim.check(sim.diagnostics())
@@ -67,7 +68,9 @@ def map_cases():
 
 
 MAP_STABLE = ["default (thesis material)", "stiffness ratio 1e6", "beta D0 = 1", "beta D0 = 10", "beta D0 = 1000",
-              "beta D0 = 10000", "radius ratio 100", "O_max = 0.9 at fill", "zero damping"]
+              "beta D0 = 10000", "radius ratio 100", "O_max = 0.9 at fill", "zero damping",
+              "pulled apart, undamped, beta D0 = 50", "pulled apart, undamped, beta D0 = 10000",
+              "hard core, sharp edge (beta D0 = 1e3), undamped"]
 
 
 @pytest.mark.parametrize("case", MAP_STABLE)
@@ -79,7 +82,9 @@ def test_every_stable_case_of_the_map_stays_quiet(map_cases, case):
 
 
 @pytest.mark.parametrize("case,spp", [("zero damping", 10), ("zero damping", 20), ("k_t = 100 k_c", 50),
-                                      ("k_t = 100 k_c", 400)])
+                                      ("k_t = 100 k_c", 400), ("pulled apart, undamped, beta D0 = 50", 20),
+                                      ("pulled apart, undamped, beta D0 = 10000", 35),
+                                      ("hard core, sharp edge (beta D0 = 1e3), undamped", 10)])
 def test_every_unstable_case_of_the_map_is_caught(map_cases, case, spp):
     with pytest.raises(InstabilityError) as e:
         run(map_cases[case], spp, 3000)
