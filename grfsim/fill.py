@@ -157,7 +157,8 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     bmax = batch or (1 << 24 if cuda else 1 << 16)
     bsize = batch or 64
     bufs, cbufs = {}, {}
-    grid = wp.HashGrid(128, 128, 128 if dim == 3 else 1, device=device)
+    # the candidate grid: a batch has at most a few thousand candidates (the hash wraps beyond)
+    grid = wp.HashGrid(*((128, 128, 1) if dim == 2 else (32, 32, 32)), device=device)
     ends = wp.zeros(2, dtype=wp.int32, device=device)
     keys = wp.zeros(2 * amax, dtype=wp.int32, device=device)
     vals = wp.zeros(2 * amax, dtype=wp.int32, device=device)
