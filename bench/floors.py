@@ -119,7 +119,7 @@ def pair_rate(device, dim, threads):
 
     region = {"shape": "disk", "center": [0, 0], "radius": 10.0} if dim == 2 else \
         {"shape": "sphere", "center": [0, 0, 0], "radius": 5.0}
-    body = make_body(grf(region, 1.0, 0.999, 0.15, 500, seed=1, device="cpu"), attraction_ratio=1.5)
+    body = make_body(grf(region, 1.0, 0.999, 0.15, 500, seed=1, device=device), attraction_ratio=1.5)
     sim = Simulation(body, device=device)
     m = sim.mat
     kern, v4, s = pair_kernel(sim.spec)

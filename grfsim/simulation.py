@@ -109,7 +109,7 @@ class Simulation:
     def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
                  device: str | None = "auto", precision: str = "float32", steps_per_period: float = 50,
                  skin: float = 0.3, energy_growth_tolerance: float = 0.5, wall_groups: np.ndarray | None = None,
-                 drag: float | None = None, graphs: bool | None = None):
+                 drag: float | None = None, graphs: bool | None = None, grid_cell: float = 1.0):
         if precision not in ("float32", "float64"):
             raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
         if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period)
@@ -123,6 +123,9 @@ class Simulation:
         # forces it on or off (Warp also records CPU graphs: the tests use that)
         self.graphs = self.device.startswith("cuda") if graphs is None else bool(graphs)
         self._graphs = {}
+        if not (0.2 <= grid_cell <= 1.0):
+            raise InputError("grid_cell", f"must be between 0.2 and 1 (a fraction of the largest reach), got {grid_cell}")
+        self.grid_cell = float(grid_cell)
         self.body = body
         self.dim = body.dim
         self.precision = precision
@@ -280,7 +283,10 @@ class Simulation:
         # Hash grid cells of the largest reach; as many as the body's extent needs, at most
         # ~2 per particle (beyond that the hash wraps: still correct, a little slower).
         extent = np.ptp(body.position, axis=0) / u.D0 if n > 1 else np.zeros(self.dim)
-        dims = [max(1, int(math.ceil(e / self.max_reach)) + 1) for e in extent]
+        # cells of grid_cell x the largest reach: a query visits (2 / grid_cell + 1)^dim cells,
+        # smaller cells test fewer candidates per particle
+        self.cell_size = self.max_reach * self.grid_cell
+        dims = [max(1, int(math.ceil(e / self.cell_size)) + 1) for e in extent]
         while np.prod(dims) > max(2 * n, 8):
             dims = [max(1, (d + 1) // 2) for d in dims]
         dims += [1] * (3 - self.dim)
@@ -318,7 +324,7 @@ class Simulation:
         """Sort the state by grid cell, then build the full (CSR) neighbour list."""
         k, dev, n = self.k, self.device, self.n
         wp.launch(k.to_grid_points, n, inputs=[self.x, self.grid_points], device=dev)
-        self.grid.build(self.grid_points, float(self.max_reach))
+        self.grid.build(self.grid_points, float(self.cell_size))
         wp.launch(k.cell_order, n, inputs=[self.grid.id, self.perm], device=dev)
         for a in (self.x, self.v):  # a1 is rewritten by stage 1 before it is read
             self._gather(a, "vec")
@@ -328,7 +334,7 @@ class Simulation:
         for name in self._per_particle:
             self._gather(getattr(self.mat, name), "s")
         wp.launch(k.to_grid_points, n, inputs=[self.x, self.grid_points], device=dev)
-        self.grid.build(self.grid_points, float(self.max_reach))
+        self.grid.build(self.grid_points, float(self.cell_size))
         self.coincident.zero_()
         wp.launch(k.count_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
                                                  float(self.max_reach), k.scalar(self.skin), self.counts,
