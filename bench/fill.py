@@ -59,18 +59,30 @@ def case_params(case, device, scale=1.0):
                 o_max=0.285, max_rejections=M)
 
 
-def run(case, device, scale=1.0, seed=0):
+def run(case, device, scale=1.0, seed=0, profile=False):
     p = case_params(case, device, scale)
     grf(**{**p, "max_rejections": 1000}, seed=seed, device=device)  # compile, warm up
     wp.synchronize_device(device)
     f = grf(**p, seed=seed, device=device)
+    prof = None
+    if profile and device.startswith("cuda"):
+        # kernel times of a second, identical fill (timing adds a little overhead per launch)
+        wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_KERNEL_BUILTIN | wp.TIMING_MEMCPY |
+                        wp.TIMING_MEMSET)
+        grf(**p, seed=seed, device=device)
+        res = wp.timing_end()
+        prof = {}
+        for r in res:
+            name = r.name.replace("forward kernel ", "").split("__locals__")[-1]
+            prof[name] = prof.get(name, 0.0) + r.elapsed / 1000.0
+        prof = dict(sorted(((k, round(v, 4)) for k, v in prof.items()), key=lambda kv: -kv[1]))
     early, late = rates(f.stats["rate_log"])
     return {"case": case, "scale": scale, "device": device, "device_name": device_name(device),
             "dimension": f.position.shape[1], "n": f.n, "max_rejections": p["max_rejections"],
             "trials": f.stats["trials"], "seconds": f.stats["seconds"], "trials_per_s": f.stats["trials_per_s"],
             "trials_per_s_early": early, "trials_per_s_late": late, "batches": f.stats["batches"],
             "packing_fraction": f.stats["packing_fraction"], "rn_over_r1": f.stats["rn_over_r1"],
-            "commit": commit()}
+            "kernel_seconds": prof, "commit": commit()}
 
 
 def main(argv=None):
@@ -78,6 +90,7 @@ def main(argv=None):
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--case", nargs="+", default=["thesis", "large2d", "large3d", "scaling"])
     ap.add_argument("--scale", type=float, default=1.0, help="multiplies n and M of the large cases")
+    ap.add_argument("--profile", action="store_true", help="CUDA kernel seconds over the whole fill")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
     wp.config.log_level = 30
@@ -92,11 +105,13 @@ def main(argv=None):
         else:
             jobs.append((c, a.scale))
     for c, s in jobs:
-        r = run(c, a.device, s)
+        r = run(c, a.device, s, profile=a.profile)
         results.append(r)
         print(f"{c:>8} {r['dimension']:>3} {r['n']:>9} {r['max_rejections']:>10} {r['trials']:>11} {r['seconds']:>8.2f} "
               f"{r['trials_per_s']:>10.3e} {r['trials_per_s_early']:>10.3e} {r['trials_per_s_late']:>10.3e} "
               f"{r['packing_fraction']:>6.3f}", flush=True)
+        if r["kernel_seconds"]:
+            print("   kernel s:", r["kernel_seconds"], flush=True)
     out = {"results": results}
     if a.json:
         with open(a.json, "w") as f:
