@@ -5,7 +5,6 @@ export GRFSIM_COMMIT=${GRFSIM_COMMIT:-unknown}
 f() { grep -v "^Module\|^{\|^Warp"; }
 timeout 50 python3 bench/floors.py --device cuda:0 --step-json bench/data/device/s3/step2d.json --json $OUT/floors.json 2>&1 | f
 timeout 40 python3 bench/fill.py --device cuda:0 --case large2d --profile --json $OUT/fill_profile.json 2>&1 | f
-timeout 120 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 16000000 --grid-cell 1.0 0.5 --json $OUT/step2d_cells.json 2>&1 | f
 timeout 100 python3 bench/step.py --device cuda:0 --dimension 3 --scene banded --n 8000000 --profile --json $OUT/step3d.json 2>&1 | f
 timeout 25 python3 bench/floors.py --device cuda:0 --step-json $OUT/step3d.json 2>&1 | f | tail -2
 timeout 100 python3 bench/paper.py --scale thesis --device cuda:0 --protocol both --json $OUT/paper_thesis_cuda.json 2>&1 | f | tail -8
