@@ -133,11 +133,14 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     vec = k.vec
     keep = 1.0 - float(o_max)
     # cell grid over the bounding box, cells no smaller than the largest interaction distance
-    h = max(2.0 * r1 * keep, 1e-300)
+    # (1 + 1e-9): wider than the largest interaction distance by far more than rounding, so
+    # a 3^dim block of cells around a trial holds every particle that can conflict with it
+    h = max(2.0 * r1 * keep * (1.0 + 1e-9), 1e-300)
     ext = region.hi - region.lo
     while np.prod(np.maximum(np.ceil(ext / h), 1)) > 2**26:
         h *= 2.0
     dims = [int(max(1, math.ceil(e / h))) for e in ext] + [1] * (3 - dim)
+    h = 1.0 / h  # the kernels take the inverse cell width
     head = wp.full(int(np.prod(dims)), -1, dtype=wp.int32, device=device)
     amax = int(batch_accepts or (16384 if cuda else 4096))
     if amax < 1:

@@ -97,10 +97,12 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
             return c
 
     @wp.func
-    def cell_of(x: vec, glo: vec, h: d, dims: wp.vec3i) -> wp.vec3i:
+    def cell_of(x: vec, glo: vec, inv_h: d, dims: wp.vec3i) -> wp.vec3i:
+        # the cell only has to be the same for a particle and for a trial at its position
+        # (cells are wider than any interaction distance), so a multiply does, not a divide
         c = wp.vec3i(0, 0, 0)
         for a in range(wp.static(dim)):
-            ia = int((x[a] - glo[a]) / h)
+            ia = int((x[a] - glo[a]) * inv_h)
             c[a] = wp.clamp(ia, 0, dims[a] - 1)
         return c
 
