@@ -162,7 +162,7 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     bufs, cbufs = {}, {}
     # the candidate grid: a batch has at most a few thousand candidates (the hash wraps beyond)
     grid = wp.HashGrid(*((128, 128, 1) if dim == 2 else (32, 32, 32)), device=device)
-    ends = wp.zeros(2, dtype=wp.int32, device=device)
+    ends = wp.zeros(4, dtype=wp.int32, device=device)
     keys = wp.zeros(2 * amax, dtype=wp.int32, device=device)
     vals = wp.zeros(2 * amax, dtype=wp.int32, device=device)
     span = float(np.max(np.abs(np.r_[region.lo, region.hi])))
@@ -178,13 +178,14 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
         if cbufs.get("n", 0) < m:
             m = max(m, 2 * cbufs.get("n", 0), 256)
             cbufs["n"] = m
+            m += 1  # hcum holds one more
             cbufs["x"] = wp.zeros(m, dtype=vec, device=device)
             cbufs["pt"] = wp.zeros(m, dtype=wp.vec3, device=device)
-            for name in ("need", "pre", "near", "acc"):
+            for name in ("need", "pre", "near", "acc", "hard", "hslot", "hlist", "hres", "hcum", "flag", "before"):
                 cbufs[name] = wp.zeros(m, dtype=wp.int32, device=device)
         return cbufs
 
-    t0, n, total_trials = 0, 0, 0
+    t0, n, total_trials, k_now, fast_batches = 0, 0, 0, 0, 0
     log = []  # (draws, trials, n, seconds)
     start = time.perf_counter()
     while True:
@@ -202,11 +203,14 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
         wp.utils.array_scan(b["cand"][:nb], b["slot"][:nb], inclusive=False)
         wp.utils.array_scan(b["counted"][:nb], b["cprefix"][:nb], inclusive=False)
         wp.launch(k.compact, nb, inputs=[b["cand"], b["slot"], b["list"]], device=device)
-        # the candidate count = last slot + last flag, read in one copy
+        # the candidate count = last slot + last flag, and the counted trials, read in one copy
         wp.copy(ends, b["slot"], 0, nb - 1, 1)
         wp.copy(ends, b["cand"], 1, nb - 1, 1)
+        wp.copy(ends, b["cprefix"], 2, nb - 1, 1)
+        wp.copy(ends, b["counted"], 3, nb - 1, 1)
         e = ends.numpy()
         ncand = int(e[0] + e[1])
+        total_counted = int(e[2] + e[3])
         cb = cand_buffers(max(ncand, 1))
         # every in-batch overlap distance is below lim = (1 - O_max) 2 r_n; the float32 grid
         # query covers its own rounding
@@ -220,10 +224,28 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
             grid.build(cb["pt"][:ncand], query)
             wp.launch(k.near_candidates, ncand, inputs=[grid.id, cb["x"], cb["pt"], query, lim, cb["near"]],
                       device=device)
-        wp.launch(k.scan_candidates, 1, inputs=[nb, ncand, b["list"], cb["x"], cb["pt"], cb["need"], cb["pre"],
-                                                cb["near"], grid.id, query, b["cprefix"], b["counted"], pos, rad,
-                                                rej_at, cb["acc"], keep, n, amax, wp.int64(int(max_rejections)),
-                                                st, consumed], device=device)
+        if 0 < ncand <= amax and k_now + total_counted <= max_rejections:
+            # this batch cannot stop the fill nor outrun its radii: decide only the hard candidates
+            # serially, the rest in parallel
+            m = ncand
+            wp.launch(k.classify, m, inputs=[cb["need"], cb["near"], cb["hard"]], device=device)
+            wp.utils.array_scan(cb["hard"][:m], cb["hslot"][:m], inclusive=False)
+            wp.launch(k.compact, m, inputs=[cb["hard"], cb["hslot"], cb["hlist"]], device=device)
+            wp.launch(k.scan_hard, 1, inputs=[m, cb["hard"], cb["hslot"], cb["hlist"], cb["x"], cb["pt"], cb["need"],
+                                              cb["near"], grid.id, query, rad, keep, n, cb["hres"], cb["hcum"]],
+                      device=device)
+            wp.launch(k.accept_flags, m, inputs=[cb["hard"], cb["hslot"], cb["hres"], cb["flag"]], device=device)
+            wp.utils.array_scan(cb["flag"][:m], cb["before"][:m], inclusive=False)
+            wp.launch(k.commit, m, inputs=[cb["flag"], cb["before"], cb["x"], cb["pre"], n, st, pos, rej_at],
+                      device=device)
+            wp.launch(k.finish, 1, inputs=[m, nb, cb["flag"], cb["before"], cb["pre"], b["cprefix"], b["counted"],
+                                           st, consumed], device=device)
+            fast_batches += 1
+        else:
+            wp.launch(k.scan_candidates, 1, inputs=[nb, ncand, b["list"], cb["x"], cb["pt"], cb["need"], cb["pre"],
+                                                    cb["near"], grid.id, query, b["cprefix"], b["counted"], pos, rad,
+                                                    rej_at, cb["acc"], keep, n, amax, wp.int64(int(max_rejections)),
+                                                    st, consumed], device=device)
         s = st.numpy()
         used = int(consumed.numpy()[0])
         accepted = int(s[0]) - n
@@ -232,7 +254,7 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
             wp.utils.radix_sort_pairs(keys, vals, accepted)
             wp.launch(k.link_next, accepted, inputs=[keys, vals, head, nxt], device=device)
             wp.launch(k.link_head, accepted, inputs=[keys, vals, accepted, head], device=device)
-        n, total_trials = int(s[0]), int(s[4])
+        n, total_trials, k_now = int(s[0]), int(s[4]), int(s[1])
         t0 += used
         log.append((t0, total_trials, n, time.perf_counter() - start))
         if progress:
@@ -252,7 +274,7 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     stats = fill_stats(region, radius, rejections_before, int(s[2]), int(s[1]), total_trials, t0, seconds, r1)
     stats.update({"seed": int(seed), "device": device, "rejection_count": rejection_count, "sampling": sampling,
                   "r1": float(r1), "alpha": float(alpha), "o_max": float(o_max),
-                  "max_rejections": int(max_rejections), "batches": len(log),
+                  "max_rejections": int(max_rejections), "batches": len(log), "parallel_batches": fast_batches,
                   "rate_log": [list(x) for x in _thin(log, 64)]})
     return Fill(position=position, radius=radius, region=region, stats=stats, rejections_before=rejections_before)
 

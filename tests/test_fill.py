@@ -9,13 +9,13 @@ from grfsim.fill import close_pack, grf, make_body, radii_table, trial_points, t
 from grfsim.regions import make_region
 
 
-def reference_grf(region, r1, alpha, o_max, M, seed, rejection_count="total", sampling="bbox"):
+def reference_grf(region, r1, alpha, o_max, M, seed, rejection_count="total", sampling="bbox", with_rejections=False):
     """SPEC section 4, steps A-E, one trial at a time, written plainly.  Trial t takes its
     coordinates from the library's stream (trial_points); all tests are float64 IEEE
     operations in the same order as the kernels."""
     keep = 1.0 - o_max
-    pos, rad = [], []
-    k, t, r = 0, 0, r1
+    pos, rad, rej_before = [], [], []
+    k, t, r, total = 0, 0, r1, 0
     chunk = 4096
     buf, buf_t0 = trial_points(seed, 0, chunk, region.lo, region.hi), 0
     while True:
@@ -41,13 +41,17 @@ def reference_grf(region, r1, alpha, o_max, M, seed, rejection_count="total", sa
         if ok:
             pos.append(x)
             rad.append(r)
+            rej_before.append(total)
             r = alpha * r
             if rejection_count == "consecutive":
                 k = 0
         elif k < M:
             k += 1
+            total += 1
         else:
             break
+    if with_rejections:
+        return np.asarray(pos).reshape(-1, region.dim), np.asarray(rad), np.asarray(rej_before)
     return np.asarray(pos).reshape(-1, region.dim), np.asarray(rad)
 
 
@@ -63,6 +67,9 @@ CASES = [
     ({"shape": "box", "min": [0, 0, 0], "max": [6, 5, 4]}, 1.0, 0.995, 0.0, 300, 4, "total", "bbox"),
     ({"shape": "cylinder", "center": [0, 0], "radius": 4.0, "height": 6.0}, 1.0, 0.99, 0.2, 300, 5, "total",
      "region"),
+    # radii falling fast (1% a particle): in-batch neighbours' radii must be the exact ones
+    ({"shape": "rectangle", "min": [0, 0], "max": [12, 12]}, 1.0, 0.99, 0.3, 2000, 8, "total", "bbox"),
+    ({"shape": "rectangle", "min": [0, 0], "max": [12, 12]}, 1.0, 0.95, 0.3, 400, 3, "total", "bbox"),
 ]
 
 
@@ -78,16 +85,21 @@ def test_device_stream_is_the_numpy_stream():
 def test_batched_fill_equals_one_at_a_time_loop(case):
     spec, r1, alpha, o_max, M, seed, counting, sampling = case
     region = make_region(spec)
-    ref_pos, ref_rad = reference_grf(region, r1, alpha, o_max, M, seed, counting, sampling)
+    ref_pos, ref_rad, ref_rej = reference_grf(region, r1, alpha, o_max, M, seed, counting, sampling,
+                                              with_rejections=True)
     assert len(ref_rad) > 10
     # (batch, accepts): adaptive, the GPU's default cap, odd fixed sizes, one at a time, and
     # batches far larger than their accept cap (many candidates near each other)
-    for batch, accepts in ((None, 512), (None, 16384), (37, 5), (1, 1), (64, 64), (4096, 300)):
+    parallel = 0
+    for batch, accepts in ((None, 512), (None, 16384), (None, 8), (37, 5), (1, 1), (64, 64), (4096, 300)):
         f = grf(region, r1, alpha, o_max, M, seed, rejection_count=counting, sampling=sampling, device="cpu",
                 batch=batch, batch_accepts=accepts)
         assert f.n == len(ref_rad), (batch, f.n, len(ref_rad))
         assert np.array_equal(f.position, ref_pos)
         assert np.array_equal(f.radius, ref_rad)
+        assert np.array_equal(f.rejections_before, ref_rej)  # the acceptance curve's data
+        parallel += f.stats["parallel_batches"]
+    assert parallel > 0  # the parallel path ran
     if counting == "total":
         assert f.stats["k_final"] == M
 

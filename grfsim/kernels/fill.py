@@ -310,6 +310,103 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
             st[e] = s[e]
         consumed[0] = done
 
+    # ---- the fast path: a batch that can neither stop the fill nor fill its radius table -------
+    # (ncand <= amax and k + counted trials <= M, checked on the host).  Every candidate with
+    # need 0 and no near earlier candidate ("sure") is accepted whatever the others do, so
+    # one thread decides only the rest ("hard": need > 0 or near), in order; a_c, the
+    # particles accepted before candidate c, is then a prefix sum, and the accepted ones
+    # are written in parallel.  For any j < c: a_j = (j - hs_j) + hcum[hs_j], hs_j the hard
+    # candidates before j, hcum[h] the hard ones accepted among the first h.
+    @kernel
+    def classify(cneed: wp.array(dtype=wp.int32), near: wp.array(dtype=wp.int32), hard: wp.array(dtype=wp.int32)):
+        c = wp.tid()
+        hard[c] = 0
+        if cneed[c] != 0 or near[c] != 0:
+            hard[c] = 1
+
+    @kernel
+    def scan_hard(ncand: int, hard: wp.array(dtype=wp.int32), hard_slot: wp.array(dtype=wp.int32),
+                  hard_list: wp.array(dtype=wp.int32), cx: wp.array(dtype=vec), cpt: wp.array(dtype=wp.vec3),
+                  cneed: wp.array(dtype=wp.int32), near: wp.array(dtype=wp.int32), grid: wp.uint64, query: float,
+                  rad: wp.array(dtype=d), keep: d, i0: int, hres: wp.array(dtype=wp.int32),
+                  hcum: wp.array(dtype=wp.int32)):
+        nhard = hard_slot[ncand - 1] + hard[ncand - 1]
+        hacc = int(0)
+        for h in range(nhard):
+            c = hard_list[h]
+            hcum[h] = hacc
+            a = c - h + hacc
+            ok = cneed[c] <= a
+            if ok and near[c] != 0:
+                x = cx[c]
+                r = rad[i0 + a]
+                q = wp.hash_grid_query(grid, cpt[c], query)
+                j = int(0)
+                while wp.hash_grid_query_next(q, j):
+                    if ok and j < c:
+                        hs = hard_slot[j]
+                        taken = bool(True)
+                        if hard[j] != 0:
+                            taken = hres[hs] != 0
+                        if taken:
+                            aj = j - hs + hcum[hs]
+                            dv = cx[j] - x
+                            D2 = wp.dot(dv, dv)
+                            lim = keep * (r + rad[i0 + aj])
+                            if D2 < lim * lim:
+                                ok = bool(False)
+            hres[h] = 0
+            if ok:
+                hres[h] = 1
+                hacc += 1
+        hcum[nhard] = hacc
+
+    @kernel
+    def accept_flags(hard: wp.array(dtype=wp.int32), hard_slot: wp.array(dtype=wp.int32),
+                     hres: wp.array(dtype=wp.int32), flag: wp.array(dtype=wp.int32)):
+        c = wp.tid()
+        flag[c] = 1
+        if hard[c] != 0:
+            flag[c] = hres[hard_slot[c]]
+
+    @kernel
+    def commit(flag: wp.array(dtype=wp.int32), before: wp.array(dtype=wp.int32), cx: wp.array(dtype=vec),
+               cpre: wp.array(dtype=wp.int32), i0: int, st: wp.array(dtype=wp.int64), pos: wp.array(dtype=vec),
+               rej_at: wp.array(dtype=wp.int64)):
+        c = wp.tid()
+        if flag[c] != 0:
+            a = before[c]
+            pos[i0 + a] = cx[c]
+            # rejections so far: every counted trial before this one that was not accepted
+            rej_at[i0 + a] = st[2] + wp.int64(cpre[c] - a)
+
+    @kernel
+    def finish(ncand: int, nb: int, flag: wp.array(dtype=wp.int32), before: wp.array(dtype=wp.int32),
+               cpre: wp.array(dtype=wp.int32), counted_prefix: wp.array(dtype=wp.int32),
+               counted: wp.array(dtype=wp.int32), st: wp.array(dtype=wp.int64), consumed: wp.array(dtype=wp.int32)):
+        total_counted = counted_prefix[nb - 1] + counted[nb - 1]
+        acc = int(0)
+        last = int(-1)  # the last accepted candidate
+        if ncand > 0:
+            acc = before[ncand - 1] + flag[ncand - 1]
+            c = ncand - 1
+            while c >= 0 and last < 0:
+                if flag[c] != 0:
+                    last = c
+                c -= 1
+        rej = wp.int64(total_counted - acc)
+        st[0] = st[0] + wp.int64(acc)
+        st[2] = st[2] + rej
+        st[4] = st[4] + wp.int64(total_counted)
+        if wp.static(consecutive):
+            if last >= 0:
+                st[1] = wp.int64(total_counted - (cpre[last] + 1))
+            else:
+                st[1] = st[1] + wp.int64(total_counted)
+        else:
+            st[1] = st[1] + rej
+        consumed[0] = nb
+
     # ---- the batch's new particles into the cell lists, in parallel ----------------------------
     # Lists must run newest first (``clears`` stops at the first particle before j_from): sort
     # the new particles by cell (a stable sort keeps index order inside a cell) and chain each
@@ -346,6 +443,7 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
     k.evaluate_trials, k.compact, k.gather_candidates = evaluate_trials, compact, gather_candidates
     k.near_candidates, k.scan_candidates = near_candidates, scan_candidates
     k.new_cells, k.link_next, k.link_head = new_cells, link_next, link_head
+    k.classify, k.scan_hard, k.accept_flags, k.commit, k.finish = classify, scan_hard, accept_flags, commit, finish
     k.vec = vec
     return k
 
