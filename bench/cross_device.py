@@ -31,11 +31,14 @@ TINY = os.path.join(os.path.dirname(__file__), "..", "examples", "tiny.toml")
 SIM_STEPS = 2000
 
 
-def compute(device: str) -> dict:
+def compute(device: str, fills_only: bool = False) -> dict:
     out = {}
     for k, (spec, r1, alpha, o, M, seed) in enumerate(FILLS):
         f = grf(spec, r1, alpha, o, M, seed, device=device)
         out[f"fill{k}_position"], out[f"fill{k}_radius"] = f.position, f.radius
+        out[f"fill{k}_rejections_before"] = f.rejections_before
+    if fills_only:
+        return out
     f = grf({"shape": "disk", "center": [0, 0], "radius": 20.0}, 1.0, 0.999925, 0.285, 20_000, 0, device=device)
     body = make_body(f)
     for prec in ("float64", "float32"):
@@ -59,8 +62,13 @@ def compare(ref: dict, new: dict) -> dict:
         a, b = ref[f"fill{k}_position"], new[f"fill{k}_position"]
         same = a.shape == b.shape and np.array_equal(a, b) and np.array_equal(ref[f"fill{k}_radius"],
                                                                                new[f"fill{k}_radius"])
+        key = f"fill{k}_rejections_before"
+        if key in ref:
+            same = same and np.array_equal(ref[key], new[key])
         rep["fills"].append({"shape": spec["shape"], "n_cpu": len(a), "n_cuda": len(b), "identical": bool(same)})
     for prec in ("float64", "float32"):
+        if f"sim_{prec}" not in new:
+            continue
         d = float(np.max(np.abs(ref[f"sim_{prec}"] - new[f"sim_{prec}"])))
         rep["simulation"].append({"precision": prec, "steps": SIM_STEPS, "n": len(ref[f"sim_{prec}"]),
                                   "max_abs_position_diff": d})
@@ -80,6 +88,7 @@ def main(argv=None):
     ap.add_argument("--save")
     ap.add_argument("--compare")
     ap.add_argument("--device", default=None)
+    ap.add_argument("--fills-only", action="store_true", help="compare the fills only (fast)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
     if a.save:
@@ -89,7 +98,7 @@ def main(argv=None):
         print(f"wrote {a.save} ({len(data)} arrays)")
         return 0
     ref = dict(np.load(a.compare))
-    rep = compare(ref, compute(a.device or "cuda:0"))
+    rep = compare(ref, compute(a.device or "cuda:0", a.fills_only))
     rep["commit"] = commit()
     for f in rep["fills"]:
         print(f"fill {f['shape']:>9}: n cpu {f['n_cpu']}, cuda {f['n_cuda']}, identical {f['identical']}")
