@@ -158,7 +158,7 @@ class Simulation:
         # the material's: shorten the step by the square root of the slope bound over the
         # bound the thesis's omega0 rule already covers (1 for the bilinear model)
         self.band_slope_ratio = band_slope_ratio(body, self.force, self.units)
-        if self.band_slope_ratio > 1.0:
+        if self.band_slope_ratio > 1.0 + 1e-9:  # (not for a rounding of the two bounds' common part)
             self.dt /= math.sqrt(self.band_slope_ratio)
             self.dt_limited_by = "band slope"
         rate = self._largest_damping_rate()
