@@ -555,10 +555,11 @@ class Simulation:
 
     # ---- results, in user units and original order ------------------------------------------------
     def _unsort(self, a: wp.array, scale: float) -> np.ndarray:
-        ids = self.ids.numpy()
-        out = np.empty((self.n,) + a.shape[1:] + ((self.dim,) if a.dtype == self.k.vec else ()))
-        out[ids] = a.numpy().astype(np.float64) * scale
-        return out
+        """A per-particle vector array in the original particle order (the permutation runs on
+        the device: a host scatter of 1e8 rows took 20 s)."""
+        # x1 is free outside a step (stage 1 rewrites it before it is read)
+        wp.launch(self.k.scatter_vec, self.n, inputs=[a, self.ids, self.x1], device=self.device)
+        return self.x1.numpy().astype(np.float64).reshape(self.n, self.dim) * scale
 
     def positions(self) -> np.ndarray:
         """(n, dim) positions in the user's length unit, original particle order."""

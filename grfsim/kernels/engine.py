@@ -516,6 +516,12 @@ def engine_kernels(spec: KernelSpec):
         dst[i] = src[perm[i]]
 
     @kernel
+    def scatter_vec(src: wp.array(dtype=vec), perm: wp.array(dtype=wp.int32), dst: wp.array(dtype=vec)):
+        # back to the original particle order: slot i holds particle perm[i]
+        i = wp.tid()
+        dst[perm[i]] = src[i]
+
+    @kernel
     def gather_scalar(src: wp.array(dtype=s), perm: wp.array(dtype=wp.int32), dst: wp.array(dtype=s)):
         i = wp.tid()
         dst[i] = src[perm[i]]
