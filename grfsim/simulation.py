@@ -109,7 +109,8 @@ class Simulation:
     def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
                  device: str | None = "auto", precision: str = "float32", steps_per_period: float = 50,
                  skin: float = 0.3, energy_growth_tolerance: float = 0.5, wall_groups: np.ndarray | None = None,
-                 drag: float | None = None, graphs: bool | None = None, grid_cell: float = 1.0):
+                 drag: float | None = None, graphs: bool | None = None, grid_cell: float = 1.0,
+                 one_pass: bool = True):
         if precision not in ("float32", "float64"):
             raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
         if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period)
@@ -126,6 +127,9 @@ class Simulation:
         if not (0.2 <= grid_cell <= 1.0):
             raise InputError("grid_cell", f"must be between 0.2 and 1 (a fraction of the largest reach), got {grid_cell}")
         self.grid_cell = float(grid_cell)
+        # rebuilds after the first query the grid once, into room sized from the last count
+        # (a recount only when a particle outgrows it); False: count, then fill, every time
+        self.one_pass = bool(one_pass)
         self.body = body
         self.dim = body.dim
         self.precision = precision
@@ -177,6 +181,11 @@ class Simulation:
                 self.dt = 1.5 / net
                 self.dt_limited_by = "damping"
         self._build(body)
+
+    @property
+    def n_pairs_listed(self) -> int:
+        """Pairs in the neighbour list (each counted from both sides), padding not counted."""
+        return int(self.nbr_count.numpy().sum())
 
     @property
     def effective_steps_per_period(self) -> float:
@@ -296,6 +305,11 @@ class Simulation:
         self.nbr_start = wp.zeros(n + 1, dtype=wp.int32, device=dev)
         self.nbr = wp.zeros(1, dtype=wp.int32, device=dev)  # sized at the first build
         self.coincident = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.overflow = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.nbr_count = wp.zeros(n, dtype=wp.int32, device=dev)  # pairs listed per particle
+        self._counts_known = False
+        self.one_pass_builds = 0
+        self.list_overflows = 0
         self.maxima = wp.zeros((3, MAX_SLOTS), dtype=k.scalar, device=dev)
         self.perm = wp.zeros(n, dtype=wp.int32, device=dev)
         self._scratch_s = wp.zeros(n, dtype=k.scalar, device=dev)
@@ -329,6 +343,8 @@ class Simulation:
         for a in (self.x, self.v):  # a1 is rewritten by stage 1 before it is read
             self._gather(a, "vec")
         self._gather(self.ids, "i")
+        if self._counts_known:
+            self._gather(self.nbr_count, "i")
         if self.wall_groups is not None:
             self._gather(self.mat.group, "i")
         for name in self._per_particle:
@@ -336,25 +352,51 @@ class Simulation:
         wp.launch(k.to_grid_points, n, inputs=[self.x, self.grid_points], device=dev)
         self.grid.build(self.grid_points, float(self.cell_size))
         self.coincident.zero_()
-        wp.launch(k.count_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
-                                                 float(self.max_reach), k.scalar(self.skin), self.counts,
-                                                 self.coincident], device=dev)
-        wp.utils.array_scan(self.counts, self.nbr_start[:n], inclusive=False)
-        last = self.nbr_start[n - 1: n].numpy()[0] + self.counts[n - 1: n].numpy()[0]
-        self.nbr_start[n: n + 1].fill_(int(last))
-        coincident = int(self.coincident.numpy()[0])
+        done = False
+        if self._counts_known:
+            # one pass: room from the last build's counts (carried through the sort above)
+            wp.launch(k.room_from_counts, n, inputs=[self.nbr_count, self.counts], device=dev)
+            wp.utils.array_scan(self.counts, self.nbr_start[:n], inclusive=False)
+            last = int(self.nbr_start[n - 1: n].numpy()[0] + self.counts[n - 1: n].numpy()[0])
+            self.nbr_start[n: n + 1].fill_(last)
+            if last > self.nbr.shape[0]:
+                self.nbr = wp.zeros(int(last * 1.1) + 16, dtype=wp.int32, device=dev)
+                self._graphs = {}  # captured steps point at the old list
+            self.overflow.zero_()
+            wp.launch(k.fill_neighbours_capped, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
+                                                           float(self.max_reach), k.scalar(self.skin), self.nbr_start,
+                                                           self.nbr, self.nbr_count, self.overflow, self.coincident],
+                      device=dev)
+            flags = np.r_[self.overflow.numpy(), self.coincident.numpy()]
+            done = not flags[0]
+            self.one_pass_builds += int(done)
+            if not done:
+                self.list_overflows += 1
+                self.coincident.zero_()
+        if not done:
+            wp.launch(k.count_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
+                                                     float(self.max_reach), k.scalar(self.skin), self.counts,
+                                                     self.coincident], device=dev)
+            wp.copy(self.nbr_count, self.counts)
+            wp.utils.array_scan(self.counts, self.nbr_start[:n], inclusive=False)
+            last = int(self.nbr_start[n - 1: n].numpy()[0] + self.counts[n - 1: n].numpy()[0])
+            self.nbr_start[n: n + 1].fill_(last)
+            flags = np.r_[0, self.coincident.numpy()]
+        coincident = int(flags[1])
         if coincident:
             pid = int(self.ids.numpy()[coincident - 1])
             raise InstabilityError(self.step_count, f"particle {pid} sits on top of another particle (same centre)",
                                    "Move one of them: the direction between coincident centres is undefined.")
-        if last > self.nbr.shape[0]:
-            self.nbr = wp.zeros(int(last * 1.2) + 16, dtype=wp.int32, device=dev)
-            self._graphs = {}  # captured steps point at the old list
-        wp.launch(k.fill_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
-                                                float(self.max_reach), k.scalar(self.skin), self.nbr_start,
-                                                self.nbr], device=dev)
+        if not done:
+            if last > self.nbr.shape[0]:
+                self.nbr = wp.zeros(int(last * 1.2) + 16, dtype=wp.int32, device=dev)
+                self._graphs = {}  # captured steps point at the old list
+            wp.launch(k.fill_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
+                                                    float(self.max_reach), k.scalar(self.skin), self.nbr_start,
+                                                    self.nbr], device=dev)
+        self._counts_known = self.one_pass
+        self.list_length = int(last)
         wp.copy(self.x_build, self.x)
-        self.n_pairs_listed = int(last)
         self.rebuilds += 1
         self._steps_to_check = 0
 
@@ -388,7 +430,7 @@ class Simulation:
 
     # ---- stepping ---------------------------------------------------------------------------
     def _stage_inputs(self):
-        return [self.x, self.v, self.nbr_start, self.nbr, self.mat, self.wall_point, self.wall_normal,
+        return [self.x, self.v, self.nbr_start, self.nbr, self.nbr_count, self.mat, self.wall_point, self.wall_normal,
                 self.wall_vel, self.wall_inv_k, self.wall_c, self.wall_force]
 
     def _launch_steps(self, m: int):
@@ -456,7 +498,7 @@ class Simulation:
         mom = wp.zeros(3, dtype=wp.float64, device=dev)
         vmax2 = wp.zeros(1, dtype=wp.float64, device=dev)
         min_gap = wp.full(1, 1e300, dtype=wp.float64, device=dev)
-        wp.launch(k.diagnostics, self.n, inputs=[self.x, self.v, self.nbr_start, self.nbr, self.mat,
+        wp.launch(k.diagnostics, self.n, inputs=[self.x, self.v, self.nbr_start, self.nbr, self.nbr_count, self.mat,
                                                  self.wall_point, self.wall_normal, self.wall_vel, self.wall_inv_k,
                                                  k.scalar(self.t), sums, mom, vmax2, min_gap], device=dev)
         s = sums.numpy()
@@ -577,7 +619,7 @@ class Simulation:
 
     def bytes_per_particle(self) -> float:
         arrays = [self.x, self.v, self.x1, self.v1, self.a1, self.x_build, self.ids, self.grid_points, self.counts,
-                  self.nbr_start, self.nbr, self.perm, self._scratch_s]
+                  self.nbr_start, self.nbr, self.perm, self._scratch_s, self.nbr_count]
         arrays += [getattr(self.mat, nm) for nm in self._per_particle]
         total = sum(a.capacity for a in arrays)
         # hash grid: cell and point ids, doubled for the radix sort, and cell starts/ends

@@ -148,6 +148,30 @@ def test_captured_graphs_replay_the_same_steps():
     assert fa == fb and abs(fa[0][1]) > 0  # the wall met the body
 
 
+def test_one_pass_rebuild_equals_count_then_fill():
+    """Rebuilds that query the grid once (room from the last count, padded) give the very
+    same steps as count-then-fill, and a particle outgrowing its room falls back to a recount."""
+    x, r = random_body_arrays(300, seed=7, packing=0.7)
+    body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)
+    a = Simulation(body, device="cpu", one_pass=False)
+    b = Simulation(body, device="cpu")
+    a.step(200)
+    a.rebuild()  # the same rebuilds in both: a rebuild re-sorts, and sums change order
+    a.step(100)
+    b.step(200)
+    before = b.list_overflows
+    b.nbr_count.zero_()  # as if every particle had had no neighbour: room 2, most overflow
+    b.rebuild()
+    assert b.list_overflows == before + 1
+    b.step(100)
+    assert b.one_pass_builds >= 2 and a.one_pass_builds == 0
+    assert b.rebuilds == a.rebuilds
+    assert np.array_equal(a.positions(), b.positions())
+    assert a.n_pairs_listed == b.n_pairs_listed
+    da, db = a.diagnostics(), b.diagnostics()
+    assert da.contacts == db.contacts and da.elastic == db.elastic  # padding is no contact, no energy
+
+
 def test_2d_and_3d_agree_on_a_planar_problem():
     x, r = random_body_arrays(200, seed=9, packing=0.7)
     kw = dict(radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)

@@ -308,7 +308,7 @@ def engine_kernels(spec: KernelSpec):
 
     @wp.func
     def accel(i: int, X: wp.array(dtype=vec), V: wp.array(dtype=vec), nbr_start: wp.array(dtype=wp.int32),
-              nbr: wp.array(dtype=wp.int32), m: Material,
+              nbr: wp.array(dtype=wp.int32), nbr_count: wp.array(dtype=wp.int32), m: Material,
               wall_point: wp.array(dtype=vec), wall_normal: wp.array(dtype=vec), wall_vel: wp.array(dtype=vec),
               wall_inv_k: wp.array(dtype=s), wall_c: wp.array(dtype=s), wall_force: wp.array(dtype=vec),
               stage: int, t: s) -> vec:
@@ -316,7 +316,8 @@ def engine_kernels(spec: KernelSpec):
         vi = V[i]
         ri = m.radius[i]
         f = vec()
-        for q in range(nbr_start[i], nbr_start[i + 1]):
+        q0 = nbr_start[i]
+        for q in range(q0, q0 + nbr_count[i]):
             j = nbr[q]
             d = X[j] - xi
             D = wp.length(d)
@@ -363,7 +364,7 @@ def engine_kernels(spec: KernelSpec):
 
     @kernel
     def rk2_stage1(X: wp.array(dtype=vec), V: wp.array(dtype=vec), nbr_start: wp.array(dtype=wp.int32),
-                   nbr: wp.array(dtype=wp.int32), m: Material,
+                   nbr: wp.array(dtype=wp.int32), nbr_count: wp.array(dtype=wp.int32), m: Material,
                    wall_point: wp.array(dtype=vec), wall_normal: wp.array(dtype=vec), wall_vel: wp.array(dtype=vec),
                    wall_inv_k: wp.array(dtype=s), wall_c: wp.array(dtype=s), wall_force: wp.array(dtype=vec),
                    clock: wp.array(dtype=wp.float64), dt: s,
@@ -372,7 +373,7 @@ def engine_kernels(spec: KernelSpec):
         # steps can be captured in a CUDA graph.
         i = wp.tid()
         t = s(clock[0])
-        a = accel(i, X, V, nbr_start, nbr, m, wall_point, wall_normal, wall_vel, wall_inv_k, wall_c,
+        a = accel(i, X, V, nbr_start, nbr, nbr_count, m, wall_point, wall_normal, wall_vel, wall_inv_k, wall_c,
                   wall_force, 0, t)
         A1[i] = a
         X1[i] = X[i] + dt * V[i]
@@ -380,7 +381,7 @@ def engine_kernels(spec: KernelSpec):
 
     @kernel
     def rk2_stage2(X: wp.array(dtype=vec), V: wp.array(dtype=vec), nbr_start: wp.array(dtype=wp.int32),
-                   nbr: wp.array(dtype=wp.int32), m: Material,
+                   nbr: wp.array(dtype=wp.int32), nbr_count: wp.array(dtype=wp.int32), m: Material,
                    wall_point: wp.array(dtype=vec), wall_normal: wp.array(dtype=vec), wall_vel: wp.array(dtype=vec),
                    wall_inv_k: wp.array(dtype=s), wall_c: wp.array(dtype=s), wall_force: wp.array(dtype=vec),
                    clock: wp.array(dtype=wp.float64), dt: s,
@@ -389,7 +390,7 @@ def engine_kernels(spec: KernelSpec):
         # in-place update of X, V (own index only) is race-free.
         i = wp.tid()
         t = s(clock[0])
-        a = accel(i, X1, V1, nbr_start, nbr, m, wall_point, wall_normal, wall_vel, wall_inv_k, wall_c,
+        a = accel(i, X1, V1, nbr_start, nbr, nbr_count, m, wall_point, wall_normal, wall_vel, wall_inv_k, wall_c,
                   wall_force, 1, t + dt)
         h = s(0.5) * dt
         X[i] = X[i] + h * (V[i] + V1[i])
@@ -450,6 +451,40 @@ def engine_kernels(spec: KernelSpec):
                     q += 1
 
     @kernel
+    def fill_neighbours_capped(grid: wp.uint64, G: wp.array(dtype=wp.vec3), X: wp.array(dtype=vec), m: Material,
+                               query_radius: float, skin: s, nbr_start: wp.array(dtype=wp.int32),
+                               nbr: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32),
+                               overflow: wp.array(dtype=wp.int32), coincident: wp.array(dtype=wp.int32)):
+        """One query per particle into room sized from the last build's count: the list in
+        the same order as fill_neighbours (the kernels read counts[i] entries from
+        nbr_start[i]).  overflow[0] = 1 if any particle had too little room."""
+        i = wp.tid()
+        xi = X[i]
+        q0 = nbr_start[i]
+        room = nbr_start[i + 1] - q0
+        c = int(0)
+        query = wp.hash_grid_query(grid, G[i], query_radius)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            if j != i:
+                D = wp.length(X[j] - xi)
+                if D < pair_reach(m, i, j, skin):
+                    if c < room:
+                        nbr[q0 + c] = j
+                    c += 1
+                    if D <= s(1.0e-6) * (m.radius[i] + m.radius[j]):
+                        coincident[0] = i + 1
+        counts[i] = c
+        if c > room:
+            overflow[0] = 1
+
+    @kernel
+    def room_from_counts(counts: wp.array(dtype=wp.int32), room: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        c = counts[i]
+        room[i] = c + c / 8 + 2  # 12% and two more than last time
+
+    @kernel
     def motion_maxima(X: wp.array(dtype=vec), X0: wp.array(dtype=vec), V: wp.array(dtype=vec),
                       A: wp.array(dtype=vec), out: wp.array(dtype=s, ndim=2)):
         # max displacement since the last build, max speed, max acceleration (squared)
@@ -464,7 +499,7 @@ def engine_kernels(spec: KernelSpec):
 
     @kernel
     def diagnostics(X: wp.array(dtype=vec), V: wp.array(dtype=vec), nbr_start: wp.array(dtype=wp.int32),
-                    nbr: wp.array(dtype=wp.int32), m: Material,
+                    nbr: wp.array(dtype=wp.int32), nbr_count: wp.array(dtype=wp.int32), m: Material,
                     wall_point: wp.array(dtype=vec), wall_normal: wp.array(dtype=vec), wall_vel: wp.array(dtype=vec),
                     wall_inv_k: wp.array(dtype=s), t: s,
                     sums: wp.array(dtype=d), momentum: wp.array(dtype=d), vmax2: wp.array(dtype=d),
@@ -482,7 +517,8 @@ def engine_kernels(spec: KernelSpec):
         ri = m.radius[i]
         e = d(0.0)
         contacts = int(0)
-        for q in range(nbr_start[i], nbr_start[i + 1]):
+        q0 = nbr_start[i]
+        for q in range(q0, q0 + nbr_count[i]):
             j = nbr[q]
             D = wp.length(X[j] - xi)
             rs = ri + m.radius[j]
