@@ -335,7 +335,9 @@ class Simulation:
         wp.copy(a, scratch)
 
     def rebuild(self):
-        """Sort the state by grid cell, then build the full (CSR) neighbour list."""
+        """Sort the state by grid cell, then build the full neighbour list (CSR: particle i's
+        nbr_count[i] neighbours from nbr_start[i]; after the first build in room sized from the
+        last count, so one grid query does, with a recount only when a particle outgrows it)."""
         k, dev, n = self.k, self.device, self.n
         wp.launch(k.to_grid_points, n, inputs=[self.x, self.grid_points], device=dev)
         self.grid.build(self.grid_points, float(self.cell_size))
