@@ -38,6 +38,19 @@ def gpu_memory_used(device):
         return None
 
 
+def timed_steps(sim, steps):
+    """Seconds for ``steps`` steps after 10 warm-up steps, and the diagnostics at the end
+    (checked by the stability guard)."""
+    sim.step(10)
+    wp.synchronize()
+    t = time.perf_counter()
+    sim.step(steps)
+    d = sim.diagnostics()
+    sim.check(d)
+    wp.synchronize()
+    return time.perf_counter() - t, d
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=float, default=1e5)
@@ -51,7 +64,7 @@ def main(argv=None):
     from grfsim import stages
     from grfsim.paper import scenes
     from grfsim.scene import Scene
-    from grfsim.simulation import Simulation, Wall
+    from grfsim.simulation import Simulation
     from grfsim.units import units_for
 
     dev = a.device
@@ -83,15 +96,8 @@ def main(argv=None):
     mark("cure_setup", time.perf_counter() - t, bytes_per_particle=round(sim.bytes_per_particle(), 1),
          neighbours=round(sim.n_pairs_listed / n, 2), dt_limited_by=sim.dt_limited_by)
     mem["cure_simulation"] = gpu_memory_used(dev)
-    sim.step(10)
-    wp.synchronize()
     r0 = sim.rebuilds
-    t = time.perf_counter()
-    sim.step(a.cure_steps)
-    d = sim.diagnostics()
-    sim.check(d)
-    wp.synchronize()
-    sec = time.perf_counter() - t
+    sec, d = timed_steps(sim, a.cure_steps)
     mark("cure_steps", sec, steps=a.cure_steps, particle_steps_per_s=round(n * a.cure_steps / sec),
          rebuilds=sim.rebuilds - r0, kinetic_per_particle=d.kinetic / n / (u.m0 * u.velocity**2))
     t = time.perf_counter()
@@ -103,15 +109,9 @@ def main(argv=None):
     mark("cut", time.perf_counter() - t, specimens=[s.n for s in specimens])
     # test: one specimen between the thesis protocol's walls (its damping, its wall speed)
     s0 = stages._thesis_damping(specimens[0], stages.THESIS_DAMPING_RATIO)
-    p = s0.position
-    up = np.eye(2)[1]
-    y_bot, y_top = float(np.min(p[:, 1] - s0.radius)), float(np.max(p[:, 1] + s0.radius))
-    u0 = units_for(s0)
-    duration = (scene.test.strain / (2 * 10.0 / 300.0)) * 5 * 2 * math.pi / u0.omega0
-    vw = scene.test.strain * (y_top - y_bot) / (2.0 * duration)
-    c_wall = float(np.max(s0.c_c))
-    walls = [Wall(point=up * y_bot, normal=up, velocity=up * vw, damping=c_wall),
-             Wall(point=up * y_top, normal=-up, velocity=-up * vw, damping=c_wall)]
+    y_bot, y_top = float(np.min(s0.position[:, 1] - s0.radius)), float(np.max(s0.position[:, 1] + s0.radius))
+    duration = stages.loading_duration(scene.test.model_copy(update={"protocol": "thesis"}), s0, [y_top - y_bot])
+    walls = stages.loading_walls(s0, y_bot, y_top, scene.test.strain, duration)
     t = time.perf_counter()
     tsim = Simulation(s0, walls=walls, device=dev, precision=scene.precision,
                       steps_per_period=scene.integrator.steps_per_period, skin=scene.integrator.skin)
@@ -120,14 +120,7 @@ def main(argv=None):
     mark("test_setup", time.perf_counter() - t, n=s0.n, bytes_per_particle=round(tsim.bytes_per_particle(), 1),
          full_test_steps=full_steps)
     mem["test_simulation"] = gpu_memory_used(dev)
-    tsim.step(10)
-    wp.synchronize()
-    t = time.perf_counter()
-    tsim.step(a.test_steps)
-    d = tsim.diagnostics()
-    tsim.check(d)
-    wp.synchronize()
-    sec = time.perf_counter() - t
+    sec, d = timed_steps(tsim, a.test_steps)
     mark("test_steps", sec, steps=a.test_steps, particle_steps_per_s=round(s0.n * a.test_steps / sec),
          wall_force=d.wall_forces[1][1] if d.wall_forces else None,
          projected_full_test_s=round(sec / a.test_steps * full_steps, 1))

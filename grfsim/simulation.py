@@ -19,7 +19,7 @@ from .bands import BandedForce
 from .body import MATERIAL_FIELDS, Body
 from .errors import InputError, InstabilityError
 from .kernels import BAND_TAIL, MAX_SLOTS, KernelSpec, engine_kernels
-from .units import Units, units_for
+from .units import Units, _largest_pair, units_for
 
 _warp_ready = False
 
@@ -109,8 +109,7 @@ class Simulation:
     def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
                  device: str | None = "auto", precision: str = "float32", steps_per_period: float = 50,
                  skin: float = 0.3, energy_growth_tolerance: float = 0.5, wall_groups: np.ndarray | None = None,
-                 drag: float | None = None, graphs: bool | None = None, grid_cell: float = 1.0,
-                 one_pass: bool = True):
+                 drag: float | None = None, graphs: bool | None = None, one_pass: bool = True):
         if precision not in ("float32", "float64"):
             raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
         if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period)
@@ -124,9 +123,6 @@ class Simulation:
         # forces it on or off (Warp also records CPU graphs: the tests use that)
         self.graphs = self.device.startswith("cuda") if graphs is None else bool(graphs)
         self._graphs = {}
-        if not (0.2 <= grid_cell <= 1.0):
-            raise InputError("grid_cell", f"must be between 0.2 and 1 (a fraction of the largest reach), got {grid_cell}")
-        self.grid_cell = float(grid_cell)
         # rebuilds after the first query the grid once, into room sized from the last count
         # (a recount only when a particle outgrows it); False: count, then fill, every time
         self.one_pass = bool(one_pass)
@@ -184,7 +180,7 @@ class Simulation:
 
     @property
     def n_pairs_listed(self) -> int:
-        """Pairs in the neighbour list (each counted from both sides), padding not counted."""
+        """Pairs in the neighbour list (each counted from both sides)."""
         return int(self.nbr_count.numpy().sum())
 
     @property
@@ -292,10 +288,7 @@ class Simulation:
         # Hash grid cells of the largest reach; as many as the body's extent needs, at most
         # ~2 per particle (beyond that the hash wraps: still correct, a little slower).
         extent = np.ptp(body.position, axis=0) / u.D0 if n > 1 else np.zeros(self.dim)
-        # cells of grid_cell x the largest reach: a query visits (2 / grid_cell + 1)^dim cells,
-        # smaller cells test fewer candidates per particle
-        self.cell_size = self.max_reach * self.grid_cell
-        dims = [max(1, int(math.ceil(e / self.cell_size)) + 1) for e in extent]
+        dims = [max(1, int(math.ceil(e / self.max_reach)) + 1) for e in extent]
         while np.prod(dims) > max(2 * n, 8):
             dims = [max(1, (d + 1) // 2) for d in dims]
         dims += [1] * (3 - self.dim)
@@ -340,7 +333,7 @@ class Simulation:
         last count, so one grid query does, with a recount only when a particle outgrows it)."""
         k, dev, n = self.k, self.device, self.n
         wp.launch(k.to_grid_points, n, inputs=[self.x, self.grid_points], device=dev)
-        self.grid.build(self.grid_points, float(self.cell_size))
+        self.grid.build(self.grid_points, float(self.max_reach))
         wp.launch(k.cell_order, n, inputs=[self.grid.id, self.perm], device=dev)
         for a in (self.x, self.v):  # a1 is rewritten by stage 1 before it is read
             self._gather(a, "vec")
@@ -352,55 +345,48 @@ class Simulation:
         for name in self._per_particle:
             self._gather(getattr(self.mat, name), "s")
         wp.launch(k.to_grid_points, n, inputs=[self.x, self.grid_points], device=dev)
-        self.grid.build(self.grid_points, float(self.cell_size))
-        self.coincident.zero_()
-        done = False
+        self.grid.build(self.grid_points, float(self.max_reach))
+        overflow = True
         if self._counts_known:
             # one pass: room from the last build's counts (carried through the sort above)
             wp.launch(k.room_from_counts, n, inputs=[self.nbr_count, self.counts], device=dev)
-            wp.utils.array_scan(self.counts, self.nbr_start[:n], inclusive=False)
-            last = int(self.nbr_start[n - 1: n].numpy()[0] + self.counts[n - 1: n].numpy()[0])
-            self.nbr_start[n: n + 1].fill_(last)
-            if last > self.nbr.shape[0]:
-                self.nbr = wp.zeros(int(last * 1.1) + 16, dtype=wp.int32, device=dev)
-                self._graphs = {}  # captured steps point at the old list
-            self.overflow.zero_()
-            wp.launch(k.fill_neighbours_capped, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
-                                                           float(self.max_reach), k.scalar(self.skin), self.nbr_start,
-                                                           self.nbr, self.nbr_count, self.overflow, self.coincident],
-                      device=dev)
-            flags = np.r_[self.overflow.numpy(), self.coincident.numpy()]
-            done = not flags[0]
-            self.one_pass_builds += int(done)
-            if not done:
-                self.list_overflows += 1
-                self.coincident.zero_()
-        if not done:
+            overflow = self._fill_lists()
+            self.one_pass_builds += int(not overflow)
+            self.list_overflows += int(overflow)
+        if overflow:
+            # count, then fill into exactly that room (cannot overflow)
             wp.launch(k.count_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
-                                                     float(self.max_reach), k.scalar(self.skin), self.counts,
-                                                     self.coincident], device=dev)
-            wp.copy(self.nbr_count, self.counts)
-            wp.utils.array_scan(self.counts, self.nbr_start[:n], inclusive=False)
-            last = int(self.nbr_start[n - 1: n].numpy()[0] + self.counts[n - 1: n].numpy()[0])
-            self.nbr_start[n: n + 1].fill_(last)
-            flags = np.r_[0, self.coincident.numpy()]
-        coincident = int(flags[1])
+                                                     float(self.max_reach), k.scalar(self.skin), self.counts],
+                      device=dev)
+            self._fill_lists()
+        self._counts_known = self.one_pass
+        wp.copy(self.x_build, self.x)
+        self.rebuilds += 1
+        self._steps_to_check = 0
+
+    def _fill_lists(self) -> bool:
+        """List every particle's neighbours into room ``self.counts`` (CSR starts from its
+        prefix sum); stops on coincident centres.  Returns True if some particle had too
+        little room (its list is then incomplete)."""
+        k, dev, n = self.k, self.device, self.n
+        wp.utils.array_scan(self.counts, self.nbr_start[:n], inclusive=False)
+        last = int(self.nbr_start[n - 1: n].numpy()[0] + self.counts[n - 1: n].numpy()[0])
+        self.nbr_start[n: n + 1].fill_(last)
+        if last > self.nbr.shape[0]:
+            self.nbr = wp.zeros(int(last * 1.2) + 16, dtype=wp.int32, device=dev)
+            self._graphs = {}  # captured steps point at the old list
+        self.overflow.zero_()
+        self.coincident.zero_()
+        wp.launch(k.fill_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
+                                                float(self.max_reach), k.scalar(self.skin), self.nbr_start,
+                                                self.nbr, self.nbr_count, self.overflow, self.coincident],
+                  device=dev)
+        overflow, coincident = int(self.overflow.numpy()[0]), int(self.coincident.numpy()[0])
         if coincident:
             pid = int(self.ids.numpy()[coincident - 1])
             raise InstabilityError(self.step_count, f"particle {pid} sits on top of another particle (same centre)",
                                    "Move one of them: the direction between coincident centres is undefined.")
-        if not done:
-            if last > self.nbr.shape[0]:
-                self.nbr = wp.zeros(int(last * 1.2) + 16, dtype=wp.int32, device=dev)
-                self._graphs = {}  # captured steps point at the old list
-            wp.launch(k.fill_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
-                                                    float(self.max_reach), k.scalar(self.skin), self.nbr_start,
-                                                    self.nbr], device=dev)
-        self._counts_known = self.one_pass
-        self.list_length = int(last)
-        wp.copy(self.x_build, self.x)
-        self.rebuilds += 1
-        self._steps_to_check = 0
+        return bool(overflow)
 
     def _maybe_rebuild(self):
         """Skin rule: rebuild once any particle has moved half the skin since the last build.
@@ -630,10 +616,10 @@ class Simulation:
 
 
 SAMPLE_LIMIT = 200_000  # particles the network damping estimate looks at
+
+
 def _pair_value(body: Body, value, scale: float) -> float:
     """Largest pair value of a band law's k (a material field in series, or a constant)."""
-    from .units import _largest_pair
-
     if isinstance(value, str):
         return _largest_pair(body.material(value)) / scale
     return float(value) / scale
@@ -666,8 +652,7 @@ def band_slope_bound(body: Body, force: BandedForce, units, sharp: bool = True) 
     ks = [_pair_value(body, b.k, u.stiffness) for b in force.bands]
     r = np.asarray(body.radius, np.float64) / u.D0
     R = np.broadcast_to(np.asarray(body.attraction_radii(), np.float64) / u.D0, r.shape)
-    from .units import _largest_pair
-    beta = 2.0 * _largest_pair(body.beta)  # pair beta is a series value: at most the largest beta
+    beta = _largest_pair(body.beta)  # the kernels' pair beta: the series value, largest over pairs
     bound = max(ks) if sharp else 0.5
     for e_idx, edge in enumerate(force.edges):
         k_in = ks[e_idx - 1] if e_idx > 0 else 0.0

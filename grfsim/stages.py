@@ -204,6 +204,32 @@ def side_by_side(specimens: list[Body]) -> tuple[Body, np.ndarray]:
     return body, np.cumsum([0] + [s.n for s in specimens])
 
 
+def loading_duration(spec: Test, body: Body, heights) -> float:
+    """How long the walls take to reach ``spec.strain`` (user time units): from the wall
+    speed if given; the thesis code's 6.7% in 5 periods; or 40 compression-wave transits of
+    the mean specimen height (quasi-static)."""
+    from .units import units_for
+
+    u0 = units_for(body)
+    if spec.wall_speed is not None:
+        return spec.strain * float(np.mean(heights)) / (2.0 * spec.wall_speed * u0.velocity)
+    if spec.protocol == "thesis":
+        return (spec.strain / (2 * 10.0 / 300.0)) * 5 * 2 * math.pi / u0.omega0
+    return QUASI_STATIC_TRANSITS * float(np.mean(heights)) / wave_speed(body)
+
+
+def loading_walls(body: Body, y_bot: float, y_top: float, strain: float, duration: float) -> list:
+    """The two rigid walls of one specimen (bottom moving up, top down) that close by
+    ``strain`` of its height y_top - y_bot in ``duration``, damped with the body's largest c_c."""
+    from .simulation import Wall
+
+    vw = strain * (y_top - y_bot) / (2.0 * duration)  # the specimen reaches the target strain at the end
+    up = np.eye(body.dim)[1]
+    c_wall = float(np.max(body.c_c))
+    return [Wall(point=up * y_bot, normal=up, velocity=up * vw, damping=c_wall),
+            Wall(point=up * y_top, normal=-up, velocity=-up * vw, damping=c_wall)]
+
+
 def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrator | None = None,
                      device: str | None = "auto", precision: str = "float32", relax: Cure | None = None,
                      progress=None) -> dict:
@@ -218,7 +244,7 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
     Poisson's ratio) and run statistics."""
     import time
 
-    from .simulation import Simulation, Wall
+    from .simulation import Simulation
     from .units import units_for
 
     integrator = integrator or Integrator()
@@ -244,20 +270,9 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
         I["ref"] = (p[I["top"], 1].mean() - p[I["bottom"], 1].mean(), p[I["right"], 0].mean() - p[I["left"], 0].mean())
         info.append(I)
     groups = np.concatenate([np.full(s.n, g, dtype=np.int32) for g, s in enumerate(specimens)])
-    u0 = units_for(body)
-    if spec.wall_speed is not None:
-        duration = spec.strain * float(np.mean(heights)) / (2.0 * spec.wall_speed * u0.velocity)
-    elif spec.protocol == "thesis":
-        duration = (spec.strain / (2 * 10.0 / 300.0)) * 5 * 2 * math.pi / u0.omega0
-    else:
-        duration = QUASI_STATIC_TRANSITS * float(np.mean(heights)) / wave_speed(body)
-    c_wall = float(np.max(body.c_c))
-    for g, h in enumerate(heights):
-        vw = spec.strain * h / (2.0 * duration)  # each specimen reaches the target strain at the end
-        dim = body.dim
-        up = np.eye(dim)[1]
-        walls.append(Wall(point=up * info[g]["y_bot"], normal=up, velocity=up * vw, damping=c_wall))
-        walls.append(Wall(point=up * info[g]["y_top"], normal=-up, velocity=-up * vw, damping=c_wall))
+    duration = loading_duration(spec, body, heights)
+    for g in range(len(specimens)):
+        walls += loading_walls(body, info[g]["y_bot"], info[g]["y_top"], spec.strain, duration)
     sim = Simulation(body, walls=walls, wall_groups=groups, device=device, precision=precision,
                      steps_per_period=integrator.steps_per_period, skin=integrator.skin)
     steps = int(math.ceil(duration * sim.units.omega0 / sim.dt))

@@ -418,8 +418,7 @@ def engine_kernels(spec: KernelSpec):
 
     @kernel
     def count_neighbours(grid: wp.uint64, G: wp.array(dtype=wp.vec3), X: wp.array(dtype=vec), m: Material,
-                         query_radius: float, skin: s, counts: wp.array(dtype=wp.int32),
-                         coincident: wp.array(dtype=wp.int32)):
+                         query_radius: float, skin: s, counts: wp.array(dtype=wp.int32)):
         i = wp.tid()
         xi = X[i]
         c = int(0)
@@ -427,37 +426,18 @@ def engine_kernels(spec: KernelSpec):
         j = int(0)
         while wp.hash_grid_query_next(query, j):
             if j != i:
-                D = wp.length(X[j] - xi)
-                if D < pair_reach(m, i, j, skin):
+                if wp.length(X[j] - xi) < pair_reach(m, i, j, skin):
                     c += 1
-                    if D <= s(1.0e-6) * (m.radius[i] + m.radius[j]):
-                        coincident[0] = i + 1
         counts[i] = c
 
     @kernel
     def fill_neighbours(grid: wp.uint64, G: wp.array(dtype=wp.vec3), X: wp.array(dtype=vec), m: Material,
                         query_radius: float, skin: s, nbr_start: wp.array(dtype=wp.int32),
-                        nbr: wp.array(dtype=wp.int32)):
-        i = wp.tid()
-        xi = X[i]
-        q = nbr_start[i]
-        query = wp.hash_grid_query(grid, G[i], query_radius)
-        j = int(0)
-        while wp.hash_grid_query_next(query, j):
-            if j != i:
-                D = wp.length(X[j] - xi)
-                if D < pair_reach(m, i, j, skin):
-                    nbr[q] = j
-                    q += 1
-
-    @kernel
-    def fill_neighbours_capped(grid: wp.uint64, G: wp.array(dtype=wp.vec3), X: wp.array(dtype=vec), m: Material,
-                               query_radius: float, skin: s, nbr_start: wp.array(dtype=wp.int32),
-                               nbr: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32),
-                               overflow: wp.array(dtype=wp.int32), coincident: wp.array(dtype=wp.int32)):
-        """One query per particle into room sized from the last build's count: the list in
-        the same order as fill_neighbours (the kernels read counts[i] entries from
-        nbr_start[i]).  overflow[0] = 1 if any particle had too little room."""
+                        nbr: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32),
+                        overflow: wp.array(dtype=wp.int32), coincident: wp.array(dtype=wp.int32)):
+        """Particle i's neighbours into its room nbr_start[i] .. nbr_start[i + 1], in query
+        order; counts[i] = how many there are (the kernels read that many).  overflow[0] = 1 if
+        a particle had too little room; coincident[0] = i + 1 for a centre on another's."""
         i = wp.tid()
         xi = X[i]
         q0 = nbr_start[i]
