@@ -50,6 +50,8 @@ def cases():
     out["radius ratio 100"] = make_body(big)
     out["O_max = 0.9 at fill"] = make_body(base(o_max=0.9, M=3000, radius=6.0))
     out["zero damping"] = make_body(f, c_c=0.0, c_t=0.0)
+    out["k_t = k_c / 2"] = make_body(f, k_t=62.83 / 2)
+    out["k_t = k_c"] = make_body(f, k_t=62.83)
     out["k_t = 100 k_c"] = make_body(f, k_t=100 * 62.83)
     # under load: pulled apart (an expansion velocity field), undamped, pairs cross the edge
     for beta in (50.0, 1e4):

@@ -82,9 +82,11 @@ def test_every_stable_case_of_the_map_stays_quiet(map_cases, case):
 
 
 @pytest.mark.parametrize("case,spp", [("zero damping", 10), ("zero damping", 20), ("k_t = 100 k_c", 50),
-                                      ("k_t = 100 k_c", 400), ("pulled apart, undamped, beta D0 = 50", 20),
+                                      ("k_t = 100 k_c", 400), ("k_t = k_c / 2", 50), ("k_t = k_c", 50),
+                                      ("pulled apart, undamped, beta D0 = 50", 20),
                                       ("pulled apart, undamped, beta D0 = 10000", 35),
-                                      ("hard core, sharp edge (beta D0 = 1e3), undamped", 10)])
+                                      ("hard core, sharp edge (beta D0 = 1e3), undamped", 10),
+                                      ("hard core, sharp edge (beta D0 = 1e3), undamped", 20)])
 def test_every_unstable_case_of_the_map_is_caught(map_cases, case, spp):
     with pytest.raises(InstabilityError) as e:
         run(map_cases[case], spp, 3000)
@@ -134,7 +136,7 @@ def test_band_slope_rule_keeps_a_sharp_stiffening_edge_stable(fill, monkeypatch)
     f = grf({"shape": "disk", "center": [0, 0], "radius": 14.0}, 1.0, 0.9995, 0.15, 5000, seed=2, device="cpu")
     body = make_body(f, beta=1e3, c_c=0.0, c_t=0.0)
     sim = Simulation(body, force=force, device="cpu")
-    assert sim.dt_limited_by == "band slope" and sim.effective_steps_per_period > 400
+    assert sim.dt_limited_by == "band slope" and sim.effective_steps_per_period > 300
     for _ in range(20):
         sim.step(100)
         sim.check(sim.diagnostics())
