@@ -20,7 +20,7 @@ import warp as wp
 
 from .body import Body
 from .errors import InputError
-from .kernels.fill import fill_kernels, stream_kernel
+from .kernels.fill import NEAR_SLOTS, fill_kernels, stream_kernel
 from .regions import Region, make_region
 from .simulation import resolve_device
 
@@ -181,8 +181,11 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
             m += 1  # hcum holds one more
             cbufs["x"] = wp.zeros(m, dtype=vec, device=device)
             cbufs["pt"] = wp.zeros(m, dtype=wp.vec3, device=device)
-            for name in ("need", "pre", "near", "acc", "hard", "hslot", "hlist", "hres", "hcum", "flag", "before"):
+            for name in ("need", "pre", "near", "acc", "hard", "hslot", "hlist", "hres", "hcum", "flag", "before",
+                         "ncount"):
                 cbufs[name] = wp.zeros(m, dtype=wp.int32, device=device)
+            cbufs["nlist"] = wp.zeros(m * NEAR_SLOTS, dtype=wp.int32, device=device)
+            cbufs["nd2"] = wp.zeros(m * NEAR_SLOTS, dtype=wp.float64, device=device)
         return cbufs
 
     t0, n, total_trials, k_now, fast_batches = 0, 0, 0, 0, 0
@@ -222,8 +225,8 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
                                                           cb["near"]], device=device)
         if ncand > 1:
             grid.build(cb["pt"][:ncand], query)
-            wp.launch(k.near_candidates, ncand, inputs=[grid.id, cb["x"], cb["pt"], query, lim, cb["near"]],
-                      device=device)
+            wp.launch(k.near_candidates, ncand, inputs=[grid.id, cb["x"], cb["pt"], query, lim, cb["near"],
+                                                        cb["nlist"], cb["nd2"], cb["ncount"]], device=device)
         if 0 < ncand <= amax and k_now + total_counted <= max_rejections:
             # this batch cannot stop the fill nor outrun its radii: decide only the hard candidates
             # serially, the rest in parallel
@@ -232,7 +235,8 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
             wp.utils.array_scan(cb["hard"][:m], cb["hslot"][:m], inclusive=False)
             wp.launch(k.compact, m, inputs=[cb["hard"], cb["hslot"], cb["hlist"]], device=device)
             wp.launch(k.scan_hard, 1, inputs=[m, cb["hard"], cb["hslot"], cb["hlist"], cb["x"], cb["pt"], cb["need"],
-                                              cb["near"], grid.id, query, rad, keep, n, cb["hres"], cb["hcum"]],
+                                              cb["near"], grid.id, query, cb["nlist"], cb["nd2"], cb["ncount"], rad,
+                                              keep, n, cb["hres"], cb["hcum"]],
                       device=device)
             wp.launch(k.accept_flags, m, inputs=[cb["hard"], cb["hslot"], cb["hres"], cb["flag"]], device=device)
             wp.utils.array_scan(cb["flag"][:m], cb["before"][:m], inclusive=False)

@@ -23,6 +23,7 @@ import warp as wp
 wp.config.log_level = 30
 
 BIG = 1 << 30
+NEAR_SLOTS = 4  # earlier near candidates listed per candidate (more: the serial scan queries the grid)
 _OPTS = {"fuse_fp": False, "enable_backward": False}
 
 
@@ -203,21 +204,31 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
 
     @kernel
     def near_candidates(grid: wp.uint64, cx: wp.array(dtype=vec), cpt: wp.array(dtype=wp.vec3), query: float,
-                        lim: d, near: wp.array(dtype=wp.int32)):
+                        lim: d, near: wp.array(dtype=wp.int32), nlist: wp.array(dtype=wp.int32),
+                        nd2: wp.array(dtype=d), ncount: wp.array(dtype=wp.int32)):
         """near[c] = 1 if an earlier candidate of the batch lies within lim (float64) of
         candidate c: lim = (1 - O_max) * 2 * r_i0 bounds every in-batch overlap distance, so a
-        candidate with near = 0 clears the batch's accepted particles without looking."""
+        candidate with near = 0 clears the batch's accepted particles without looking.  The
+        first NEAR_SLOTS such candidates and their squared distances go to nlist / nd2
+        (ncount[c] of them in all), so that the serial scan need not query the grid again."""
         c = wp.tid()
         x = cx[c]
         found = int(0)
         q = wp.hash_grid_query(grid, cpt[c], query)
         j = int(0)
         while wp.hash_grid_query_next(q, j):
-            if j < c and found == 0:
+            if j < c:
                 dv = cx[j] - x
-                if wp.dot(dv, dv) < lim * lim:
-                    found = 1
-        near[c] = found
+                D2 = wp.dot(dv, dv)
+                if D2 < lim * lim:
+                    if found < NEAR_SLOTS:
+                        nlist[c * NEAR_SLOTS + found] = j
+                        nd2[c * NEAR_SLOTS + found] = D2
+                    found += 1
+        near[c] = 0
+        if found > 0:
+            near[c] = 1
+        ncount[c] = found
 
     stv = wp.types.vector(5, wp.int64)  # [n, k, total rejections, stopped, trials]
 
@@ -328,6 +339,7 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
     def scan_hard(ncand: int, hard: wp.array(dtype=wp.int32), hard_slot: wp.array(dtype=wp.int32),
                   hard_list: wp.array(dtype=wp.int32), cx: wp.array(dtype=vec), cpt: wp.array(dtype=wp.vec3),
                   cneed: wp.array(dtype=wp.int32), near: wp.array(dtype=wp.int32), grid: wp.uint64, query: float,
+                  nlist: wp.array(dtype=wp.int32), nd2: wp.array(dtype=d), ncount: wp.array(dtype=wp.int32),
                   rad: wp.array(dtype=d), keep: d, i0: int, hres: wp.array(dtype=wp.int32),
                   hcum: wp.array(dtype=wp.int32)):
         nhard = hard_slot[ncand - 1] + hard[ncand - 1]
@@ -340,21 +352,36 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
             if ok and near[c] != 0:
                 x = cx[c]
                 r = rad[i0 + a]
-                q = wp.hash_grid_query(grid, cpt[c], query)
-                j = int(0)
-                while wp.hash_grid_query_next(q, j):
-                    if ok and j < c:
-                        hs = hard_slot[j]
-                        taken = bool(True)
-                        if hard[j] != 0:
-                            taken = hres[hs] != 0
-                        if taken:
-                            aj = j - hs + hcum[hs]
-                            dv = cx[j] - x
-                            D2 = wp.dot(dv, dv)
-                            lim = keep * (r + rad[i0 + aj])
-                            if D2 < lim * lim:
-                                ok = bool(False)
+                cnt = ncount[c]
+                if cnt <= NEAR_SLOTS:
+                    # the earlier candidates within reach, listed by near_candidates
+                    for s_ in range(cnt):
+                        if ok:
+                            j = nlist[c * NEAR_SLOTS + s_]
+                            hs = hard_slot[j]
+                            taken = bool(True)
+                            if hard[j] != 0:
+                                taken = hres[hs] != 0
+                            if taken:
+                                lim = keep * (r + rad[i0 + j - hs + hcum[hs]])
+                                if nd2[c * NEAR_SLOTS + s_] < lim * lim:
+                                    ok = bool(False)
+                else:
+                    q = wp.hash_grid_query(grid, cpt[c], query)
+                    j = int(0)
+                    while wp.hash_grid_query_next(q, j):
+                        if ok and j < c:
+                            hs = hard_slot[j]
+                            taken = bool(True)
+                            if hard[j] != 0:
+                                taken = hres[hs] != 0
+                            if taken:
+                                aj = j - hs + hcum[hs]
+                                dv = cx[j] - x
+                                D2 = wp.dot(dv, dv)
+                                lim = keep * (r + rad[i0 + aj])
+                                if D2 < lim * lim:
+                                    ok = bool(False)
             hres[h] = 0
             if ok:
                 hres[h] = 1
