@@ -93,7 +93,7 @@ def kernel_profile(sim, steps):
 
 
 def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind="grf", skin=0.3, graphs=None,
-            profile=False, ratio=1.5, one_pass=True):
+            profile=False, ratio=1.5, one_pass=None):
     packing = 0.8 if dim == 2 else 0.6
     t_body = time.perf_counter()
     if body_kind == "grf":
@@ -129,7 +129,7 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
     out = {"rebuild_seconds": t_rebuild, "step_only_particle_steps_per_s": n / t_step, "device": device,
            "device_name": device_name(device), "dimension": dim, "n": n, "scene": scene,
            "precision": precision, "steps": steps, "seconds": dt, "particle_steps_per_s": n * steps / dt,
-           "body": body_kind, "skin": skin, "attraction_ratio": ratio, "graphs": sim.graphs, "one_pass": one_pass,
+           "body": body_kind, "skin": skin, "attraction_ratio": ratio, "graphs": sim.graphs, "one_pass": sim.one_pass,
            "list_overflows": sim.list_overflows,
            "rebuilds": sim.rebuilds - r0, "neighbours_per_particle": sim.n_pairs_listed / n,
            "bytes_per_particle": sim.bytes_per_particle(), "body_seconds": t_body, "setup_seconds": t_setup,
@@ -156,8 +156,9 @@ def main(argv=None):
                    help="replay steps from captured graphs (auto: on for CUDA); both: measure each")
     p.add_argument("--profile", action="store_true", help="CUDA kernel times per step and per rebuild")
     p.add_argument("--attraction-ratio", type=float, default=1.5, help="R / r of the banded scene's body")
-    p.add_argument("--lists", choices=["one-pass", "two-pass", "both"], default="one-pass",
-                   help="neighbour-list rebuilds: one grid query into room from the last count, or count then fill")
+    p.add_argument("--lists", choices=["auto", "one-pass", "two-pass", "both"], default="auto",
+                   help="neighbour-list rebuilds: one grid query into room from the last count, or count then fill "
+                        "(auto: the engine's default, one-pass on the CPU only)")
     p.add_argument("--json")
     a = p.parse_args(argv)
     wp.config.log_level = 30
@@ -172,7 +173,7 @@ def main(argv=None):
             for n in sizes:
                 steps = a.steps or (200 if cuda else max(10, int(3e7 // n)))
                 modes = {"auto": [None], "on": [True], "off": [False], "both": [False, True]}[a.graphs]
-                lists = {"one-pass": [True], "two-pass": [False], "both": [False, True]}[a.lists]
+                lists = {"auto": [None], "one-pass": [True], "two-pass": [False], "both": [False, True]}[a.lists]
                 for g, op in [(g, op) for g in modes for op in lists]:
                     r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision, a.body, a.skin, g,
                                 a.profile, a.attraction_ratio, op)
@@ -180,7 +181,7 @@ def main(argv=None):
                     print(f"{dim:>3} {scene:>8} {n:>10} {r['particle_steps_per_s']:>17.3e} "
                           f"{r['step_only_particle_steps_per_s']:>10.3e} {r['rebuilds']:>8} "
                           f"{r['rebuild_seconds']:>9.4f} {r['neighbours_per_particle']:>5.1f} "
-                          f"{r['bytes_per_particle']:>10.1f} graphs={r['graphs']} one_pass={op}", flush=True)
+                          f"{r['bytes_per_particle']:>10.1f} graphs={r['graphs']} one_pass={r['one_pass']}", flush=True)
                     if "profile" in r:
                         print("   ms/step:", r["profile"]["ms_per_step"], flush=True)
                         print("   ms/rebuild:", r["profile"]["ms_per_rebuild"], flush=True)

@@ -10,7 +10,7 @@ __version__ = "0.1.0"
 
 from .bands import Band, BandedForce, Edge  # noqa: E402
 from .body import Body  # noqa: E402
-from .errors import GrfsimError, InputError, InstabilityError  # noqa: E402
+from .errors import CollapseError, GrfsimError, InputError, InstabilityError  # noqa: E402
 from .simulation import Diagnostics, Simulation, Wall, resolve_device  # noqa: E402
 from .units import Units, units_for  # noqa: E402
 from .scene import Scene  # noqa: E402
@@ -19,6 +19,6 @@ from .stages import cure, cut  # noqa: E402
 from .stages import compression_test as test  # noqa: E402
 from .stages import fill  # noqa: E402  (the stage; the module stays importable as grfsim.fill)
 
-__all__ = ["Band", "BandedForce", "Body", "Diagnostics", "Edge", "GrfsimError", "InputError", "InstabilityError",
+__all__ = ["Band", "BandedForce", "Body", "CollapseError", "Diagnostics", "Edge", "GrfsimError", "InputError", "InstabilityError",
            "Result", "Scene", "Simulation", "Units", "Wall", "cure", "cut", "fill", "resolve_device", "run", "test",
            "units_for", "__version__"]

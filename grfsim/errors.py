@@ -28,3 +28,8 @@ class InstabilityError(GrfsimError, RuntimeError):
 
     def __reduce__(self):
         return (type(self), (self.step, self.reason, self.advice))
+
+
+class CollapseError(InstabilityError):
+    """The body collapsed under its own attraction: the model, not the step, has no
+    equilibrium for this packing (a smaller step does not help)."""

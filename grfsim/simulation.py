@@ -17,11 +17,23 @@ import warp as wp
 
 from .bands import BandedForce
 from .body import MATERIAL_FIELDS, Body
-from .errors import InputError, InstabilityError
+from .errors import CollapseError, InputError, InstabilityError
 from .kernels import BAND_TAIL, MAX_SLOTS, KernelSpec, engine_kernels
 from .units import Units, _largest_pair, units_for
 
 _warp_ready = False
+# the guard calls a body collapsing when particles overlap by more than COLLAPSE_OVERLAP of
+# r_i + r_j (a cured thesis body: 0.38; k_t = 0.45 k_c: 0.52) and it has shrunk to
+# COLLAPSE_RG of its radius of gyration (thesis body: 0.965; k_t = 0.45 k_c: 0.89; a
+# compression test to a few % strain changes it by well under 1%); see _collapse
+COLLAPSE_OVERLAP = 0.6
+COLLAPSE_RG = 0.75
+DAMPING_REFRESH_GROWTH = 1.1  # listed pairs grown by this factor since the last bound: bound it again
+
+
+def _gyration_radius(x) -> float:
+    x = np.asarray(x, np.float64)
+    return float(np.sqrt(np.mean(np.sum((x - x.mean(axis=0)) ** 2, axis=1))))
 
 
 def init_warp():
@@ -103,13 +115,14 @@ class Simulation:
     one, damping when any damping constant is non-zero); ``walls``; ``device`` ('auto',
     'cpu', 'cuda:N'); ``precision`` ('float32' | 'float64'); ``steps_per_period`` (dt_bar =
     2 pi / steps_per_period); ``skin`` (neighbour buffer, in D0); ``graphs`` (replay steps
-    from captured graphs; default on for CUDA).
+    from captured graphs; default on for CUDA); ``one_pass`` (rebuild lists in one grid query
+    where the last counts allow; default on the CPU only).
     """
 
     def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
                  device: str | None = "auto", precision: str = "float32", steps_per_period: float = 50,
                  skin: float = 0.3, energy_growth_tolerance: float = 0.5, wall_groups: np.ndarray | None = None,
-                 drag: float | None = None, graphs: bool | None = None, one_pass: bool = True):
+                 drag: float | None = None, graphs: bool | None = None, one_pass: bool | None = None):
         if precision not in ("float32", "float64"):
             raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
         if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period)
@@ -123,9 +136,11 @@ class Simulation:
         # forces it on or off (Warp also records CPU graphs: the tests use that)
         self.graphs = self.device.startswith("cuda") if graphs is None else bool(graphs)
         self._graphs = {}
-        # rebuilds after the first query the grid once, into room sized from the last count
-        # (a recount only when a particle outgrows it); False: count, then fill, every time
-        self.one_pass = bool(one_pass)
+        # one_pass: rebuilds after the first query the grid once, into room sized from the last
+        # count (a recount only when a particle outgrows it); False: count, then fill, every
+        # time.  Default on the CPU only: there it cut a 1e5 rebuild from 89 to 58 ms; on an
+        # H200 its fill into the larger room took longer than count + fill (bench/RESULTS.md)
+        self.one_pass = (not self.device.startswith("cuda")) if one_pass is None else bool(one_pass)
         self.body = body
         self.dim = body.dim
         self.precision = precision
@@ -170,12 +185,17 @@ class Simulation:
         # a network of dashpots decays its fastest mode faster than one pair does (a particle
         # with z neighbours feels z dashpots): bound that mode's rate by power iteration and
         # keep rate * dt <= 1.5 (RK2's limit on the real axis is 2; contacts grow under load)
+        self.network_damping_rate = None
+        self.damping_refreshes = 0
         if rate > 0 and rate * self.dt > 0.05:
-            net = network_damping_rate(body, self.units, self.force, self.walls) + self.drag
-            self.network_damping_rate = net
-            if net * self.dt > 1.5:
-                self.dt = 1.5 / net
+            self.network_damping_rate = network_damping_rate(body, self.units, self.force, self.walls) + self.drag
+            if self.network_damping_rate * self.dt > 1.5:
+                self.dt = 1.5 / self.network_damping_rate
                 self.dt_limited_by = "damping"
+        # the damping bound holds for the pairs of the body as built; a body that densifies
+        # (one shrinking under its attraction) gains dashpots: rebuilds bound it again once
+        # the listed pairs have grown by DAMPING_REFRESH_GROWTH
+        self._refresh_pairs = None
         self._build(body)
 
     @property
@@ -363,6 +383,30 @@ class Simulation:
         wp.copy(self.x_build, self.x)
         self.rebuilds += 1
         self._steps_to_check = 0
+        if self.network_damping_rate is not None:
+            pairs = self._listed_pairs()
+            if self.rebuilds == 1:
+                self._refresh_pairs = DAMPING_REFRESH_GROWTH * pairs
+            elif pairs > self._refresh_pairs:
+                self._refresh_damping_step(pairs)
+
+    def _listed_pairs(self) -> int:
+        """Neighbours listed, summed over particles (``counts`` is free once the lists are
+        built: the next rebuild recomputes it)."""
+        wp.utils.array_scan(self.nbr_count, self.counts, inclusive=True)
+        return int(self.counts[self.n - 1: self.n].numpy()[0])
+
+    def _refresh_damping_step(self, pairs: int):
+        """Bound the dashpot network's decay rate again on the body as it stands, and
+        shorten the step if the rule (rate * dt <= 1.5) now asks for it."""
+        net = network_damping_rate(self.to_body(), self.units, self.force, self.walls) + self.drag
+        self.network_damping_rate = max(self.network_damping_rate, net)
+        self.damping_refreshes += 1
+        self._refresh_pairs = DAMPING_REFRESH_GROWTH * pairs
+        if net * self.dt > 1.5:
+            self.dt = 1.5 / net
+            self.dt_limited_by = "damping"
+            self._graphs = {}  # captured steps hold the old dt
 
     def _fill_lists(self) -> bool:
         """List every particle's neighbours into room ``self.counts`` (CSR starts from its
@@ -506,6 +550,7 @@ class Simulation:
     def _check_start(self):
         d = self.diagnostics()
         self._start_overlap = 1.0 - self._min_gap if self._min_gap < 1e299 else 0.0
+        self._start_rg = _gyration_radius(self.body.position)
         self._E_ref = d.total / self.units.energy
         self._E_scale = (abs(d.kinetic) + abs(d.elastic)) / self.units.energy
         self._last_d = d
@@ -537,17 +582,65 @@ class Simulation:
             advice.append("raise integrator.steps_per_period or lower material.beta")
         return "; ".join(causes), "Change: " + "; ".join(advice) + "."
 
-    def _raise_unstable(self, what: str):
+    def _collapse(self, d: Diagnostics, blew_up: bool) -> CollapseError | None:
+        """A body whose attraction outweighs its repulsion shrinks, pairs overlapping ever
+        deeper: to a dense state no DEM material has, or until particles pass through each
+        other and the step fails at any size.  Call it a collapse when particles overlap by
+        more than COLLAPSE_OVERLAP of r_i + r_j (beyond the start's) and the body's radius of
+        gyration has shrunk to COLLAPSE_RG of the start's, or to 0.9 with particles passing
+        through each other (overlap > 0.9), or when the step already failed (``blew_up``)
+        with the energy fallen since the start (a step too large makes energy; a collapse
+        releases it)."""
+        if self._min_gap >= 1e299:
+            return None
+        overlap = 1.0 - self._min_gap
+        if overlap <= max(COLLAPSE_OVERLAP, self._start_overlap + 0.1):
+            return None
+        rg = _gyration_radius(self.positions()) / self._start_rg  # host copy: rare, only this deep
+        fell = math.isfinite(d.total) and d.total / self.units.energy < self._E_ref + self._wall_work
+        if not (rg < COLLAPSE_RG or (rg < 0.9 and overlap > 0.9) or (blew_up and fell)):
+            return None
+        what = (f"the body is collapsing: it shrank to {rg:.0%} of its radius of gyration, particles overlapping "
+                f"by up to {overlap:.0%} of r_i + r_j ({self._start_overlap:.0%} at the start), so the model holds "
+                f"no sound equilibrium here and a smaller step does not help")
+        causes, advice = [], []
+        tension = "k_t" in self.force.fields and self.body.has_tension
+        q = float(np.max(np.asarray(self.body.k_t) / np.asarray(self.body.k_c))) if tension else 0.0
+        if q > 0.34:  # above the thesis's k_c / 3
+            causes.append(f"the tensile band (k_t / k_c up to {q:.3g}) outweighs the repulsion")
+            advice.append("lower material.k_t (the thesis's k_c / 3 holds; k_c / 2 collapses a GRF body, see "
+                          "docs/accuracy.md) or material.attraction_ratio")
+        k = np.asarray(self.body.k_c, np.float64)
+        if k.size > 1 and float(k.max()) > 1e3 * float(k.min()):
+            causes.append(f"a stiffness ratio of {float(k.max() / k.min()):.3g} between particles (pairs take the "
+                          f"series stiffness, so stiff particles attract strongly but soft ones barely resist)")
+            advice.append("narrow the stiffness range between particles")
+        beta_d0 = float(np.min(self.body.beta))  # beta is per D0 already
+        if beta_d0 < 20:
+            causes.append(f"smooth band edges (beta D0 = {beta_d0:.3g}: the bands' tails attract well beyond contact)")
+            advice.append("raise material.beta (50 / D0 is the default)")
+        if causes:
+            what += " (likely cause: " + "; ".join(causes) + ")"
+        return CollapseError(self.step_count, what, "Change: " + ("; ".join(advice) or "lower the load") + ".")
+
+    def _raise_unstable(self, what: str, d: Diagnostics | None = None):
+        collapse = self._collapse(d, blew_up=True) if d is not None else None
+        if collapse is not None:
+            raise collapse
         cause, advice = self._likely_causes()
         raise InstabilityError(self.step_count, f"{what} (likely cause: {cause})", advice)
 
     def check(self, d: Diagnostics):
-        """The stability guard: non-finite values, or energy grown without external work."""
+        """The stability guard: a collapsing body, non-finite values, a particle jumping
+        more than half a diameter in a step, or energy grown without external work."""
         u = self.units
+        collapse = self._collapse(d, blew_up=False)
+        if collapse is not None:
+            raise collapse
         if not all(math.isfinite(v) for v in (d.kinetic, d.elastic, d.max_speed)):
-            self._raise_unstable("energy or speed became non-finite")
+            self._raise_unstable("energy or speed became non-finite", d)
         if d.max_speed / u.velocity * self.dt > 0.5:
-            self._raise_unstable(f"a particle moved {d.max_speed / u.velocity * self.dt:.2f} D0 in one step")
+            self._raise_unstable(f"a particle moved {d.max_speed / u.velocity * self.dt:.2f} D0 in one step", d)
         E = d.total / u.energy
         if self.walls:
             # work done by the walls on the particles since the last sample: -F_on_wall . v_wall dt

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grfsim import InstabilityError, Simulation
+from grfsim import CollapseError, InstabilityError, Simulation
 from grfsim.fill import grf, make_body
 
 
@@ -52,9 +52,34 @@ def test_zero_damping_too_few_steps_is_caught(fill):
 
 def test_attraction_far_above_repulsion_is_caught(fill):
     """k_t = 100 k_c has no equilibrium at contact (particles are pulled through each
-    other): at any step the guard stops the run rather than returning garbage."""
-    with pytest.raises(InstabilityError):
+    other): at any step the guard stops the run as a collapse, naming k_t."""
+    with pytest.raises(CollapseError, match="collapsing.*material.k_t"):
         run(make_body(fill, k_t=100 * 62.83), 50)
+
+
+def test_a_collapse_is_the_models_not_the_steps(fill):
+    """k_t = k_c collapses the body: the guard calls it a collapse at 50 and at 200 steps per
+    period, at nearly the same physical time (measured: 4.0 and 4.5 periods), so the step
+    is not the cause."""
+    body = make_body(fill, k_t=62.83)
+    at = []
+    for spp in (50, 200):
+        sim = Simulation(body, device="cpu", steps_per_period=spp)
+        with pytest.raises(CollapseError):
+            for _ in range(60):
+                sim.step(100)
+                sim.check(sim.diagnostics())
+        at.append(sim.step_count * sim.dt / (2 * np.pi))
+    assert at[0] < 15 and abs(at[1] - at[0]) < 0.3 * at[0]
+
+
+def test_a_bounded_shrink_is_not_a_collapse(fill):
+    """k_t = 0.45 k_c shrinks the body by 10% (radius of gyration) to an equilibrium with
+    overlaps up to 52%: 60 periods run quiet."""
+    from grfsim.simulation import _gyration_radius
+    body = make_body(fill, k_t=0.45 * 62.83)
+    sim = run(body, 50, 3000)
+    assert _gyration_radius(sim.positions()) < 0.93 * _gyration_radius(body.position)
 
 
 # ---- every case of the map (bench/stability.py builds them) ----------------------------------
@@ -67,10 +92,15 @@ def map_cases():
     return cases()
 
 
-MAP_STABLE = ["default (thesis material)", "stiffness ratio 1e6", "beta D0 = 1", "beta D0 = 10", "beta D0 = 1000",
-              "beta D0 = 10000", "radius ratio 100", "O_max = 0.9 at fill", "zero damping",
-              "pulled apart, undamped, beta D0 = 50", "pulled apart, undamped, beta D0 = 10000",
-              "hard core, sharp edge (beta D0 = 1e3), undamped"]
+MAP_STABLE = ["default (thesis material)", "stiffness ratio 1e6, no tension", "beta D0 = 1000",
+              "beta D0 = 10000", "beta D0 = 10, no tension", "radius ratio 100", "O_max = 0.9 at fill",
+              "zero damping", "k_t = 0.45 k_c", "k_t = 10 k_c, attraction ratio 1.05",
+              "k_t = 100 k_c, attraction ratio 1.05", "pulled apart, undamped, beta D0 = 50",
+              "pulled apart, undamped, beta D0 = 10000", "hard core, sharp edge (beta D0 = 1e3), undamped"]
+# the model has no equilibrium: the guard calls each a collapse, at every step (bench/stability.py)
+MAP_COLLAPSE = ["stiffness ratio 1e6", "beta D0 = 1", "beta D0 = 10", "beta D0 = 1, no tension", "k_t = k_c / 2",
+                "k_t = k_c",
+                "k_t = 100 k_c"]
 
 
 @pytest.mark.parametrize("case", MAP_STABLE)
@@ -81,8 +111,7 @@ def test_every_stable_case_of_the_map_stays_quiet(map_cases, case):
     assert np.isfinite(sim.diagnostics().total)
 
 
-@pytest.mark.parametrize("case,spp", [("zero damping", 10), ("zero damping", 20), ("k_t = 100 k_c", 50),
-                                      ("k_t = 100 k_c", 400), ("k_t = k_c / 2", 50), ("k_t = k_c", 50),
+@pytest.mark.parametrize("case,spp", [("zero damping", 10), ("zero damping", 20),
                                       ("pulled apart, undamped, beta D0 = 50", 20),
                                       ("pulled apart, undamped, beta D0 = 10000", 35),
                                       ("hard core, sharp edge (beta D0 = 1e3), undamped", 10),
@@ -90,7 +119,30 @@ def test_every_stable_case_of_the_map_stays_quiet(map_cases, case):
 def test_every_unstable_case_of_the_map_is_caught(map_cases, case, spp):
     with pytest.raises(InstabilityError) as e:
         run(map_cases[case], spp, 3000)
+    assert not isinstance(e.value, CollapseError)  # the step, not the model
     assert "Change:" in str(e.value)  # the message says what to change
+
+
+@pytest.mark.parametrize("case", MAP_COLLAPSE)
+def test_every_collapsing_case_of_the_map_is_called_a_collapse(map_cases, case):
+    with pytest.raises(CollapseError) as e:
+        run(map_cases[case], 50, 6000)
+    assert "smaller step does not help" in str(e.value) and "Change:" in str(e.value)
+
+
+def test_damping_bound_follows_a_densifying_body(map_cases, monkeypatch):
+    """The radius-ratio-100 body (particles 0.1 to 10, overlapping up to 92% at the start)
+    rearranges and gains dashpots: its network's decay rate times the start's step climbs
+    from 1.5 past RK2's limit of 2 by step ~10,000.  Rebuilds bound it again as the lists
+    grow and shorten the step: the run stays stable; without the refresh the guard stops it
+    (measured at step 12,600)."""
+    import grfsim.simulation as simulation
+    body = map_cases["radius ratio 100"]
+    sim = run(body, 50, 13000)
+    assert sim.damping_refreshes >= 3 and sim.effective_steps_per_period > 1.5 * 464  # measured 786
+    monkeypatch.setattr(simulation, "DAMPING_REFRESH_GROWTH", float("inf"))
+    with pytest.raises(InstabilityError):
+        run(body, 50, 13000)
 
 
 # ---- band edges: the slope bound and the dt rule built on it ----------------------------------
