@@ -54,7 +54,10 @@ def scenes(scale: str | float = "small", seeds=(0, 1, 2), protocol: str = "quasi
     common = {"dimension": 2, "device": device, "precision": "float32",
               "material": {"density": 1.0, "k_c": 20 * math.pi, "k_t": 20 * math.pi / 3, "c_c": "critical_middle",
                            "c_t": "critical_middle", "beta": 50.0, "attraction_ratio": 1.5},
-              "cure": {}, "cut": {"angles": ANGLES, "width": width, "height": 2 * width},
+              # steps to cure grow with the body (13,800 at s = 1, 40,800-48,200 at s = 10, over
+              # 200,000 at s = 100: bench/RESULTS.md): the limit grows faster, s^0.75
+              "cure": {"max_steps": int(max(200_000, 60_000 * s ** 0.75))},
+              "cut": {"angles": ANGLES, "width": width, "height": 2 * width},
               "test": {"strain": 0.04, "samples": 1375, "protocol": protocol}}
     region = {"shape": "disk", "center": [0.0, 0.0], "radius": R}
     grf = [{**common, "seed": int(seed), "fill": {"method": "grf", "region": region, "r1": 1.0,
@@ -265,5 +268,18 @@ def format_report(rep: dict) -> list[str]:
         ratio = mc / mg["mean"] if mg["mean"] else float("nan")
         lines.append(f"finding: CP/GRF mean delta = {ratio:.2f} (thesis: "
                      f"{np.mean(list(THESIS['cp'].values())) / np.mean(list(THESIS['grf'].values())):.2f})")
+    lines += cure_warnings(rep)
     lines.append(f"total {rep.get('seconds', float('nan')):.1f} s on {rep.get('device', '?')}")
     return lines
+
+
+def cure_warnings(rep: dict) -> list[str]:
+    """A line for each body the cure did not bring to rest: its deltas are not of a cured body."""
+    out = []
+    for b in rep.get("bodies", []):
+        cure = b.get("cure") or {}
+        if cure and not cure.get("cured", True):
+            out.append(f"WARNING: {b['name']} was not cured ({cure.get('reason')} after {cure.get('steps')} steps, "
+                       f"kinetic energy per particle {cure.get('kinetic_per_particle', float('nan')):.3g} "
+                       f"m0 (D0 omega0)^2): its deltas are of a body still moving; raise cure.max_steps")
+    return out

@@ -109,39 +109,59 @@ def cut(body: Body, spec: Cut) -> list[Body]:
     Specimen coordinates are the rotated ones, centred at the origin (load along y)."""
     m = body.masses()
     c = (body.position * m[:, None]).sum(axis=0) / m.sum()
+    p = body.position - c
+    hw, hh = spec.width / 2, spec.height / 2
+    reach = 4.0 * float(np.max(body.radius))  # the corner check's: a centre within two diameters
+    # every angle's box and corner checks lie inside this circle about the centroid: the
+    # rows outside it are left out once, not at every angle
+    lim = math.hypot(hw, hh) + 2.0 * reach
+    near = np.nonzero(p[:, 0] ** 2 + p[:, 1] ** 2 <= lim * lim)[0]
+    pn = p[near]
     out = []
     for ang in spec.angles:
         th = math.radians(ang)
         rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
-        p = body.position - c
-        q = p.copy()
-        q[:, :2] = p[:, :2] @ rot.T
-        v = body.velocity.copy()
-        v[:, :2] = body.velocity[:, :2] @ rot.T
-        keep = (np.abs(q[:, 0]) <= spec.width / 2) & (np.abs(q[:, 1]) <= spec.height / 2)
+        # a cheap elementwise rotation picks the rows that can matter (in the box, or near a
+        # corner, with a margin far above rounding); only those are rotated exactly (1e8-
+        # particle bodies: the full rotation and corner distances took most of the cut)
+        ax = np.abs(rot[0, 0] * pn[:, 0] + rot[0, 1] * pn[:, 1])
+        ay = np.abs(rot[1, 0] * pn[:, 0] + rot[1, 1] * pn[:, 1])
+        tol = 1e-9 * (1.0 + hw + hh + reach)
+        box = (ax <= hw + tol) & (ay <= hh + tol)
+        corner = (np.abs(ax - hw) <= reach + tol) & (np.abs(ay - hh) <= reach + tol)
+        del ax, ay
+        rows = near[box | corner]
+        q = p[rows].copy()
+        q[:, :2] = p[rows, :2] @ rot.T
+        keep = (np.abs(q[:, 0]) <= hw) & (np.abs(q[:, 1]) <= hh)
         if body.dim == 3:
             depth = spec.depth if spec.depth is not None else spec.width
             keep &= np.abs(q[:, 2]) <= depth / 2
-        _check_fits(q, body.radius, spec, ang)
-        if keep.sum() < 2:
-            raise InputError("cut.width", f"the {ang} degree specimen holds {int(keep.sum())} particles: "
+        _check_fits(q, reach, spec, ang, p)
+        idx = rows[keep]
+        if idx.size < 2:
+            raise InputError("cut.width", f"the {ang} degree specimen holds {int(idx.size)} particles: "
                                           "cut.width and cut.height must fit inside the body")
-        out.append(subset(body, keep, q[keep], v[keep], {"angle": float(ang), "source_index": np.nonzero(keep)[0]}))
+        v = body.velocity[idx].copy()
+        v[:, :2] = body.velocity[idx, :2] @ rot.T
+        sel = np.zeros(body.n, dtype=bool)
+        sel[idx] = True
+        out.append(subset(body, sel, q[keep], v, {"angle": float(ang), "source_index": idx}))
     return out
 
 
-def _check_fits(q: np.ndarray, radius: np.ndarray, spec: Cut, ang: float) -> None:
+def _check_fits(q: np.ndarray, reach: float, spec: Cut, ang: float, p: np.ndarray) -> None:
     """A specimen is a full rectangle only if the body covers its corners: each corner needs
-    a particle centre within two largest diameters."""
+    a particle centre within two largest diameters (``q``: at least every rotated centre that
+    near; ``p``: the body's centred positions, for the message)."""
     hw, hh = spec.width / 2, spec.height / 2
-    reach = 4.0 * float(np.max(radius))
     for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
         d = np.hypot(q[:, 0] - sx * hw, q[:, 1] - sy * hh)
-        if float(d.min()) > reach:
-            ext = np.ptp(q[:, :2], axis=0)
+        if d.size == 0 or float(d.min()) > reach:
+            extent = np.ptp(p[:, :2], axis=0)
             raise InputError("cut.width", f"the {ang:g} degree specimen's corner ({sx * hw:g}, {sy * hh:g}) lies "
-                                          f"outside the body (it spans about {ext[0]:.4g} x {ext[1]:.4g}): make "
-                                          "cut.width and cut.height smaller")
+                                          f"outside the body (it spans about {extent[0]:.4g} x {extent[1]:.4g}): "
+                                          "make cut.width and cut.height smaller")
 
 
 def subset(body: Body, keep: np.ndarray, position: np.ndarray, velocity: np.ndarray, meta: dict) -> Body:

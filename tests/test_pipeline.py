@@ -289,3 +289,16 @@ def test_cure_reports_a_body_that_comes_apart():
 def test_cured_tiny_body_is_whole(tiny_result):
     assert not tiny_result.cure["fragmented"] and tiny_result.cure["warning"] is None
     assert tiny_result.cure["integrity"]["largest_fraction"] > 0.99
+
+
+def test_paper_names_a_body_the_cure_did_not_bring_to_rest():
+    """At 100x the thesis's body the GRF cure ran into its step limit (H200 run, session 4):
+    the report must say so beside the deltas, and the limit grows with the body."""
+    from grfsim.paper import cure_warnings, scenes
+    rep = {"bodies": [{"name": "grf_seed0", "cure": {"cured": False, "reason": "step_limit", "steps": 200000,
+                                                      "kinetic_per_particle": 3e-6}},
+                      {"name": "cp", "cure": {"cured": True, "reason": "tolerance", "steps": 200}}]}
+    w = cure_warnings(rep)
+    assert len(w) == 1 and "grf_seed0 was not cured" in w[0] and "cure.max_steps" in w[0]
+    assert scenes(1.0)["grf"][0]["cure"]["max_steps"] == 200_000  # thesis scale unchanged
+    assert scenes(100.0)["grf"][0]["cure"]["max_steps"] > 1_000_000
