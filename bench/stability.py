@@ -120,13 +120,44 @@ def gyration(x):
     return float(np.sqrt(np.mean(np.sum((x - x.mean(axis=0)) ** 2, axis=1))))
 
 
+def markdown(doc: dict) -> str:
+    """The map as a markdown table (docs/accuracy.md), from a --json file."""
+    mark = {"stable": "ok", "unstable": "--", "collapse": "CC"}
+    head = " / ".join(f"{s:g}" for s in doc["spp"])
+    lines = [f"| case (2D GRF body, 219 particles unless noted) | requested {head} steps per period (effective at the "
+             "start in brackets) | smallest stable | at the default (50) | Rg / Rg0 at the end (default) |",
+             "|---|---|---|---|---|"]
+    for r in doc["results"]:
+        marks = " ".join(mark[v] + (f"({e:.0f})" if e else "")
+                         for v, e in zip(r["verdict"].values(), r["effective_steps_per_period"].values()))
+        name = r["case"]
+        if r["n"] != 219:
+            name += f" ({r['n']} particles)"
+        if r["periods"] != doc["periods"]:
+            name += f", {r['periods']:g} periods"
+        small = "none" if r["smallest_stable_steps_per_period"] is None else f"{r['smallest_stable_steps_per_period']:g}"
+        verdict = r["default_verdict"]
+        if verdict == "stable":
+            note = "stable: " + r["default_note"]
+        else:
+            note = f"**{verdict}** at period {r['periods_run'].get('50', float('nan')):.1f}"
+        rg = r["default_gyration_ratio"]
+        lines.append(f"| {name} | {marks} | {small} | {note} | {'-' if rg is None else f'{rg:.2f}'} |")
+    return "\n".join(lines)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--spp", type=float, nargs="+", default=[10, 20, 35, 50, 100, 200, 400])
     ap.add_argument("--periods", type=float, default=60.0, help="physical time of every run (default 60 periods)")
     ap.add_argument("--only", nargs="+", help="run only the cases whose names start with these")
     ap.add_argument("--json")
+    ap.add_argument("--table", metavar="JSON", help="print the map of a --json file as a markdown table and stop")
     a = ap.parse_args()
+    if a.table:
+        with open(a.table) as f:
+            print(markdown(json.load(f)))
+        return
     rows = []
     mark = {"stable": "ok", "unstable": "--", "collapse": "CC"}
     for name, body in cases().items():

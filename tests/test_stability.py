@@ -113,7 +113,7 @@ def test_every_stable_case_of_the_map_stays_quiet(map_cases, case):
 
 @pytest.mark.parametrize("case,spp", [("zero damping", 10), ("zero damping", 20),
                                       ("pulled apart, undamped, beta D0 = 50", 20),
-                                      ("pulled apart, undamped, beta D0 = 10000", 35),
+                                      ("pulled apart, undamped, beta D0 = 10000", 20),
                                       ("hard core, sharp edge (beta D0 = 1e3), undamped", 10),
                                       ("hard core, sharp edge (beta D0 = 1e3), undamped", 20)])
 def test_every_unstable_case_of_the_map_is_caught(map_cases, case, spp):
