@@ -59,8 +59,8 @@ def case_params(case, device, scale=1.0):
                 o_max=0.285, max_rejections=M)
 
 
-def run(case, device, scale=1.0, seed=0, profile=False):
-    p = case_params(case, device, scale)
+def run(case, device, scale=1.0, seed=0, profile=False, batch_accepts=None):
+    p = {**case_params(case, device, scale), "batch_accepts": batch_accepts}
     grf(**{**p, "max_rejections": 1000}, seed=seed, device=device)  # compile, warm up
     wp.synchronize_device(device)
     f = grf(**p, seed=seed, device=device)
@@ -82,7 +82,8 @@ def run(case, device, scale=1.0, seed=0, profile=False):
             "trials": f.stats["trials"], "seconds": f.stats["seconds"], "trials_per_s": f.stats["trials_per_s"],
             "trials_per_s_early": early, "trials_per_s_late": late, "batches": f.stats["batches"],
             "packing_fraction": f.stats["packing_fraction"], "rn_over_r1": f.stats["rn_over_r1"],
-            "kernel_seconds": prof, "commit": commit()}
+            "batch_accepts": batch_accepts, "kernel_seconds": prof, "rate_log": f.stats["rate_log"],
+            "commit": commit()}
 
 
 def main(argv=None):
@@ -91,6 +92,8 @@ def main(argv=None):
     ap.add_argument("--case", nargs="+", default=["thesis", "large2d", "large3d", "scaling"])
     ap.add_argument("--scale", type=float, default=1.0, help="multiplies n and M of the large cases")
     ap.add_argument("--profile", action="store_true", help="CUDA kernel seconds over the whole fill")
+    ap.add_argument("--batch-accepts", type=int, nargs="+", default=[None],
+                    help="accept caps per batch to compare (default: the fill's own; the result is the same)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
     wp.config.log_level = 30
@@ -104,19 +107,19 @@ def main(argv=None):
             jobs += [("large2d", a.scale * s) for s in (0.1, 0.3, 1.0)]
         else:
             jobs.append((c, a.scale))
-    for c, s in jobs:
-        r = run(c, a.device, s, profile=a.profile)
+    for (c, s), cap in [(j, cap) for j in jobs for cap in a.batch_accepts]:
+        r = run(c, a.device, s, profile=a.profile, batch_accepts=cap)
         results.append(r)
         print(f"{c:>8} {r['dimension']:>3} {r['n']:>9} {r['max_rejections']:>10} {r['trials']:>11} {r['seconds']:>8.2f} "
               f"{r['trials_per_s']:>10.3e} {r['trials_per_s_early']:>10.3e} {r['trials_per_s_late']:>10.3e} "
-              f"{r['packing_fraction']:>6.3f}", flush=True)
+              f"{r['packing_fraction']:>6.3f}" + (f"  accept cap {cap}" if cap else ""), flush=True)
         if r["kernel_seconds"]:
             print("   kernel s:", r["kernel_seconds"], flush=True)
     out = {"results": results}
     if a.json:
         with open(a.json, "w") as f:
             json.dump(out, f, indent=2)
-    print(json.dumps(out))
+    print(json.dumps({"results": [{k: v for k, v in r.items() if k != "rate_log"} for r in results]}))
 
 
 if __name__ == "__main__":
