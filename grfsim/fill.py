@@ -108,12 +108,14 @@ def _check_params(region: Region, r1, alpha, o_max, max_rejections, rejection_co
 
 def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_rejections: int, seed: int = 0, *,
         rejection_count: str = "total", sampling: str = "bbox", device: str | None = "auto",
-        batch: int | None = None, batch_accepts: int | None = None, progress=None) -> Fill:
+        batch: int | None = None, batch_accepts: int | None = None, cell_order: bool | None = None,
+        progress=None) -> Fill:
     """Graduated random fill (SPEC section 4).
 
     ``batch`` fixes the number of trials evaluated at once (default: adapted to the
     acceptance rate); ``batch_accepts`` caps the particles accepted per batch (default 4096
-    on the CPU, 16384 on a GPU).  Neither changes the result.  ``progress(k, M)`` is called
+    on the CPU, 16384 on a GPU); ``cell_order`` evaluates each batch's trials in the order of
+    their cells (default on the CPU).  None of these changes the result.  ``progress(k, M)`` is called
     after each batch.
 
     Each batch: every trial is tested in parallel against the particles placed before the
@@ -157,7 +159,10 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     key = wp.uint64(int(stream_key(seed)))
     lo, w = vec(*region.lo), vec(*ext)
     glo = vec(*region.lo)
-    bmax = batch or (1 << 24 if cuda else 1 << 16)
+    # on the CPU a large body's lists outgrow the cache: large batches evaluated in cell
+    # order keep them in it (on a GPU the trials run in parallel and the order buys nothing)
+    in_cell_order = (not cuda) if cell_order is None else bool(cell_order)
+    bmax = batch or (1 << 24 if cuda else 1 << 20)
     bsize = batch or 64
     bufs, cbufs = {}, {}
     # the candidate grid: a batch has at most a few thousand candidates (the hash wraps beyond)
@@ -172,6 +177,9 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
             bufs["n"] = nb
             for name in ("need", "cand", "slot", "counted", "cprefix", "list"):
                 bufs[name] = wp.zeros(nb, dtype=wp.int32, device=device)
+            if in_cell_order:
+                bufs["ckey"] = wp.zeros(2 * nb, dtype=wp.int32, device=device)
+                bufs["corder"] = wp.zeros(2 * nb, dtype=wp.int32, device=device)
         return bufs
 
     def cand_buffers(m):
@@ -200,9 +208,16 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
             cap = new
         nb = int(bsize)
         b = buffers(nb)
+        order = b["need"]  # (unused unless in cell order)
+        if in_cell_order:
+            wp.launch(k.trial_cells, nb, inputs=[key, wp.int64(t0), lo, w, glo, h, wp.vec3i(*dims), b["ckey"],
+                                                 b["corder"]], device=device)
+            wp.utils.radix_sort_pairs(b["ckey"], b["corder"], nb)
+            order = b["corder"]
         wp.launch(k.evaluate_trials, nb, inputs=[key, wp.int64(t0), lo, w, q, len(region.params), glo, h,
                                                  wp.vec3i(*dims), head, nxt, pos, rad, keep, n, amax,
-                                                 b["need"], b["cand"], b["counted"]], device=device)
+                                                 b["need"], b["cand"], b["counted"], order, int(in_cell_order)],
+                  device=device)
         wp.utils.array_scan(b["cand"][:nb], b["slot"][:nb], inclusive=False)
         wp.utils.array_scan(b["counted"][:nb], b["cprefix"][:nb], inclusive=False)
         wp.launch(k.compact, nb, inputs=[b["cand"], b["slot"], b["list"]], device=device)

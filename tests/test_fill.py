@@ -89,11 +89,13 @@ def test_batched_fill_equals_one_at_a_time_loop(case):
                                               with_rejections=True)
     assert len(ref_rad) > 10
     # (batch, accepts): adaptive, the GPU's default cap, odd fixed sizes, one at a time, and
-    # batches far larger than their accept cap (many candidates near each other)
+    # batches far larger than their accept cap (many candidates near each other); trials
+    # evaluated in cell order (the CPU's default) and in stream order (the GPU's), by turns
     parallel = 0
-    for batch, accepts in ((None, 512), (None, 16384), (None, 8), (37, 5), (1, 1), (64, 64), (4096, 300)):
+    shapes = ((None, 512), (None, 16384), (None, 8), (37, 5), (1, 1), (64, 64), (4096, 300))
+    for i, (batch, accepts) in enumerate(shapes):
         f = grf(region, r1, alpha, o_max, M, seed, rejection_count=counting, sampling=sampling, device="cpu",
-                batch=batch, batch_accepts=accepts)
+                batch=batch, batch_accepts=accepts, cell_order=i % 2 == 0)
         assert f.n == len(ref_rad), (batch, f.n, len(ref_rad))
         assert np.array_equal(f.position, ref_pos)
         assert np.array_equal(f.radius, ref_rad)

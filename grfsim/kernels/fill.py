@@ -113,10 +113,15 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
 
     @wp.func
     def clears(x: vec, r: d, j_from: int, glo: vec, h: d, dims: wp.vec3i, head: wp.array(dtype=wp.int32),
-               nxt: wp.array(dtype=wp.int32), pos: wp.array(dtype=vec), rad: wp.array(dtype=d), keep: d) -> bool:
+               nxt: wp.array(dtype=wp.int32), pos: wp.array(dtype=vec), rad: wp.array(dtype=d), keep: d,
+               r_lo: d) -> bool:
         """True if no particle j >= j_from overlaps x (radius r) beyond O_max:
-        D^2 >= ((1 - O_max)(r + r_j))^2 for all j (keep = 1 - O_max)."""
+        D^2 >= ((1 - O_max)(r + r_j))^2 for all j (keep = 1 - O_max).  r_lo <= every r_j
+        visited: a pair closer than (1 - O_max)(r + r_lo) conflicts without loading r_j (a
+        cache miss on a large body), and exactly so, since rounding is monotone."""
         c = cell_of(x, glo, h, dims)
+        lo = keep * (r + r_lo)
+        lo2 = lo * lo
         ok = bool(True)
         zr = int(0)
         if wp.static(dim == 3):
@@ -134,8 +139,11 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
                         while j >= j_from:
                             dv = pos[j] - x
                             D2 = wp.dot(dv, dv)
-                            lim = keep * (r + rad[j])
-                            if D2 < lim * lim:
+                            hit = D2 < lo2
+                            if not hit:
+                                lim = keep * (r + rad[j])
+                                hit = D2 < lim * lim
+                            if hit:
                                 ok = bool(False)
                                 j = -1
                             else:
@@ -148,22 +156,28 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
                         nxt: wp.array(dtype=wp.int32), pos: wp.array(dtype=vec), rad: wp.array(dtype=d),
                         keep: d, i0: int, amax: int,
                         need: wp.array(dtype=wp.int32), cand: wp.array(dtype=wp.int32),
-                        counted: wp.array(dtype=wp.int32)):
+                        counted: wp.array(dtype=wp.int32), order: wp.array(dtype=wp.int32), use_order: int):
+        # trials are independent here, so any order gives the same need[]; on the CPU the
+        # order of their cells (``order``, from trial_cells) keeps the lists in cache
         b = wp.tid()
+        if use_order != 0:
+            b = order[b]
         x = trial_point(key, t0 + wp.int64(b), lo, w)
         nd = int(BIG)
         inr = inside(x, q, nq)
         if inr:
+            # every particle in the lists (0 .. i0-1) is at least as large as the last one
+            r_lo = rad[wp.max(i0 - 1, 0)]
             # fails even with the smallest radius this batch can give it: never accepted here
-            if clears(x, rad[i0 + amax], 0, glo, h, dims, head, nxt, pos, rad, keep):
-                if clears(x, rad[i0], 0, glo, h, dims, head, nxt, pos, rad, keep):
+            if clears(x, rad[i0 + amax], 0, glo, h, dims, head, nxt, pos, rad, keep, r_lo):
+                if clears(x, rad[i0], 0, glo, h, dims, head, nxt, pos, rad, keep, r_lo):
                     nd = 0
                 else:
                     lo_a = int(0)  # fails at lo_a, passes at hi_a
                     hi_a = amax
                     while hi_a - lo_a > 1:
                         mid = (lo_a + hi_a) // 2
-                        if clears(x, rad[i0 + mid], 0, glo, h, dims, head, nxt, pos, rad, keep):
+                        if clears(x, rad[i0 + mid], 0, glo, h, dims, head, nxt, pos, rad, keep, r_lo):
                             hi_a = mid
                         else:
                             lo_a = mid
@@ -176,6 +190,14 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
         if wp.static(sampling_region):
             if not inr:
                 counted[b] = 0  # draws outside the region are not trials
+
+    @kernel
+    def trial_cells(key: wp.uint64, t0: wp.int64, lo: vec, w: vec, glo: vec, h: d, dims: wp.vec3i,
+                    keys: wp.array(dtype=wp.int32), vals: wp.array(dtype=wp.int32)):
+        """Each trial's cell, to evaluate the batch in cell order."""
+        b = wp.tid()
+        keys[b] = cell_index(cell_of(trial_point(key, t0 + wp.int64(b), lo, w), glo, h, dims), dims)
+        vals[b] = b
 
     @kernel
     def compact(flag: wp.array(dtype=wp.int32), slot: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int32)):
@@ -471,6 +493,7 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
     k.near_candidates, k.scan_candidates = near_candidates, scan_candidates
     k.new_cells, k.link_next, k.link_head = new_cells, link_next, link_head
     k.classify, k.scan_hard, k.accept_flags, k.commit, k.finish = classify, scan_hard, accept_flags, commit, finish
+    k.trial_cells = trial_cells
     k.vec = vec
     return k
 
