@@ -295,7 +295,9 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
         walls += loading_walls(body, info[g]["y_bot"], info[g]["y_top"], spec.strain, duration)
     sim = Simulation(body, walls=walls, wall_groups=groups, device=device, precision=precision,
                      steps_per_period=integrator.steps_per_period, skin=integrator.skin)
-    steps = int(math.ceil(duration * sim.units.omega0 / sim.dt))
+    t_end = duration * sim.units.omega0  # non-dimensional
+    steps = int(math.ceil(t_end / sim.dt))
+    dt_now = sim.dt
     every = max(1, steps // spec.samples)
     area = [(_width(s) if body.dim == 2 else _width(s) * _depth(s)) for s in specimens]
     curves = [{k: [] for k in ("strain", "strain_wall", "stress", "lateral_strain", "poisson_ratio", "time")}
@@ -313,6 +315,11 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
         sim.reset_wall_forces()
         sim.step(1)
         done += n
+        if sim.dt != dt_now:
+            # the step was shortened (the damping bound, refreshed as the specimens densify):
+            # run to the same end time, not the same number of steps
+            dt_now = sim.dt
+            steps = done + max(0, int(math.ceil((t_end - sim.t) / sim.dt)))
         d = sim.diagnostics()
         sim.check(d)
         x = sim.positions()

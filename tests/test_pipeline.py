@@ -302,3 +302,24 @@ def test_paper_names_a_body_the_cure_did_not_bring_to_rest():
     assert len(w) == 1 and "grf_seed0 was not cured" in w[0] and "cure.max_steps" in w[0]
     assert scenes(1.0)["grf"][0]["cure"]["max_steps"] == 200_000  # thesis scale unchanged
     assert scenes(100.0)["grf"][0]["cure"]["max_steps"] > 1_000_000
+
+
+def test_a_test_whose_step_shortens_still_reaches_its_strain(monkeypatch):
+    """The engine may shorten dt mid-run (the damping bound refreshed as a body densifies):
+    the compression test then runs to the same end time, so the walls reach the strain asked
+    for, not the strain of the steps first planned."""
+    from grfsim.simulation import Simulation
+    orig, calls = Simulation.step, {"n": 0}
+
+    def step(self, n_steps=1):
+        calls["n"] += 1
+        if calls["n"] == 6:  # halve the step once, early in the test
+            self.dt /= 2
+            self._graphs = {}
+        return orig(self, n_steps)
+
+    monkeypatch.setattr(Simulation, "step", step)
+    res = stages.compression_test([chain(12, 0.5, 40.0, 50.0)], TestSpec(strain=0.01, samples=40, settle=False),
+                                  device="cpu")
+    e = np.asarray(res["specimens"][0]["strain_wall"])
+    assert calls["n"] > 6 and abs(e[-1] - 0.01) < 1e-3 * 0.01
