@@ -3,10 +3,11 @@
     python bench/fill.py [--device cpu|cuda:0] [--case thesis|large2d|large3d|scaling ...] [--json PATH]
 
 thesis:  r1 = 1, O_max = 0.285, alpha = 0.999925, M = 1e5, in a disk of radius 58 (~5,000 particles).
-large2d: ~1e6 disks (alpha = 0.5^(1/1e6), O_max = 0.285) in a disk sized for them, M = 1e8 on CUDA (1e7 on CPU).
+large2d: ~1e6 disks (alpha = (1 - 1e-5)^(1/100), O_max = 0.285) in a disk sized for them, M = 1e8 (CPU and CUDA).
 large3d: ~1e6 spheres in a sphere, the same way.
 scaling: the 2D case at three sizes (n x M scaled together) to show cost linear in n + M.
-"Early" is the first 10% of trials, "late" the last 50%.
+"Early" is the first 10% of trials, "late" the last 50% (the time at each fraction is
+interpolated inside the batch that holds it).
 """
 from __future__ import annotations
 
@@ -25,18 +26,25 @@ from step import commit, device_name  # noqa: E402
 
 
 def rates(log):
-    """log rows (draws, trials, n, seconds) -> trials/s over the first 10% and last 50% of trials."""
+    """log rows (draws, trials, n, seconds) -> trials/s over the first 10% and the last 50% of
+    trials.  The time at 10% and at 50% of the trials is interpolated inside the batch that
+    holds it (a batch's trials are taken as evenly spread over its time), so the rates do not
+    depend on where batches happen to end."""
     total = log[-1][1]
+    trials = [0] + [r[1] for r in log]
+    seconds = [0.0] + [r[3] for r in log]
 
-    def rate(a, b):
-        rows = [r for r in log if a * total <= r[1] <= b * total]
-        if len(rows) < 2:
-            rows = log[:2] if a == 0.0 else log[-2:]
-        if len(rows) < 2:
-            return float("nan")
-        return (rows[-1][1] - rows[0][1]) / max(rows[-1][3] - rows[0][3], 1e-12)
+    def time_at(x):
+        for k in range(1, len(trials)):
+            if trials[k] >= x:
+                span = trials[k] - trials[k - 1]
+                f = (x - trials[k - 1]) / span if span > 0 else 1.0
+                return seconds[k - 1] + f * (seconds[k] - seconds[k - 1])
+        return seconds[-1]
 
-    return rate(0.0, 0.1), rate(0.5, 1.0)
+    early = 0.1 * total / max(time_at(0.1 * total), 1e-12)
+    late = 0.5 * total / max(seconds[-1] - time_at(0.5 * total), 1e-12)
+    return early, late
 
 
 def case_params(case, device, scale=1.0):
