@@ -115,15 +115,17 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     ``batch`` fixes the number of trials evaluated at once (default: adapted to the
     acceptance rate); ``batch_accepts`` caps the particles accepted per batch (default 4096
     on the CPU, 16384 on a GPU); ``cell_order`` evaluates each batch's trials in the order of
-    their cells (default on the CPU).  None of these changes the result.  ``progress(k, M)`` is called
-    after each batch.
+    their cells (default on the CPU).  None of these changes the result.  ``progress(k, M)``
+    is called after each batch.
 
     Each batch: every trial is tested in parallel against the particles placed before the
-    batch (``need``, see kernels/fill.py); the few candidates are laid out in order, those
-    with an earlier candidate within the largest in-batch overlap distance are marked (a
-    hash grid of the candidates); one thread then walks the candidates as the one-at-a-time
-    loop would, looking only at marked ones' neighbours; the accepted particles enter the
-    cell lists in parallel (a stable sort by cell).
+    batch (``need``, see kernels/fill.py); the few candidates are laid out in order, and
+    those with an earlier candidate within the largest in-batch overlap distance are marked
+    and listed with it (a hash grid of the candidates).  A batch that cannot stop the fill
+    accepts its unmarked need-0 candidates in parallel and leaves one thread only the rest
+    (the "hard" ones), walked as the one-at-a-time loop would; a batch that can stop is
+    walked whole.  The accepted particles enter the cell lists in parallel (a stable sort
+    by cell).
     """
     if isinstance(region, dict):
         region = make_region(region)
