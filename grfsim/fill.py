@@ -25,6 +25,9 @@ from .regions import Region, make_region
 from .simulation import resolve_device
 
 _MASK64 = (1 << 64) - 1
+# a batch that can reach the stop is walked whole by one thread; past this many expected
+# candidates it costs more than another batch, so the fill's tail is cut short of the stop
+TAIL_CANDIDATES = 1024
 
 
 def splitmix64(x):
@@ -287,14 +290,15 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
             rate = accepted / max(used, 1)
             target = 0.5 * amax / max(rate, 1.0 / bmax)
             bsize = int(min(bmax, max(64, min(target, 8 * bsize))))
-            # a batch that can reach the stop is scanned whole by one thread: when it would
-            # hold many candidates (over ~1,000: more than a batch's fixed cost), end the fill
-            # with batches that cannot (no larger than the rejections left; they shrink by
-            # the acceptance rate), so that only a small last one is scanned that way
-            # (total counting: the batch that stops needs about the rejections left, no more)
+            # a batch that can reach the stop is walked whole by one thread: when it would
+            # hold over TAIL_CANDIDATES candidates, end the fill with batches that cannot (no
+            # larger than the rejections left; they shrink by the acceptance rate), so that
+            # only a small last one is walked that way (total counting: the batch that stops
+            # needs about the rejections left, no more)
             left = max_rejections - k_now
             if rejection_count == "total" and left < bsize:
-                bsize = int(max(1, left) if rate * left > 1024 else min(bsize, left * (1 + 2 * rate) + 64))
+                bsize = int(max(1, left) if rate * left > TAIL_CANDIDATES
+                            else min(bsize, left * (1 + 2 * rate) + 64))
     wp.synchronize_device(device)
     seconds = time.perf_counter() - start
     position = pos.numpy()[:n].astype(np.float64).reshape(n, dim)

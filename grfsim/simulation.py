@@ -138,8 +138,9 @@ class Simulation:
         self._graphs = {}
         # one_pass: rebuilds after the first query the grid once, into room sized from the last
         # count (a recount only when a particle outgrows it); False: count, then fill, every
-        # time.  Default on the CPU only: there it cut a 1e5 rebuild from 89 to 58 ms; on an
-        # H200 its fill into the larger room took longer than count + fill (bench/RESULTS.md)
+        # time.  Default on the CPU only: there it cut a 1e5 rebuild from 89 to 58 ms; on the
+        # GPU benchmark bodies (expanding from their fills) every build overflowed, and the
+        # recount made it slower than count + fill (bench/RESULTS.md)
         self.one_pass = (not self.device.startswith("cuda")) if one_pass is None else bool(one_pass)
         self.body = body
         self.dim = body.dim
@@ -200,8 +201,11 @@ class Simulation:
 
     @property
     def n_pairs_listed(self) -> int:
-        """Pairs in the neighbour list (each counted from both sides)."""
-        return int(self.nbr_count.numpy().sum())
+        """Pairs in the neighbour list (each counted from both sides), summed on the device
+        (``counts`` is free once the lists are built: the next rebuild recomputes it; the
+        list's own int32 offsets bound the total)."""
+        wp.utils.array_scan(self.nbr_count, self.counts, inclusive=True)
+        return int(self.counts[self.n - 1: self.n].numpy()[0])
 
     @property
     def effective_steps_per_period(self) -> float:
@@ -384,17 +388,11 @@ class Simulation:
         self.rebuilds += 1
         self._steps_to_check = 0
         if self.network_damping_rate is not None:
-            pairs = self._listed_pairs()
+            pairs = self.n_pairs_listed
             if self.rebuilds == 1:
                 self._refresh_pairs = DAMPING_REFRESH_GROWTH * pairs
             elif pairs > self._refresh_pairs:
                 self._refresh_damping_step(pairs)
-
-    def _listed_pairs(self) -> int:
-        """Neighbours listed, summed over particles (``counts`` is free once the lists are
-        built: the next rebuild recomputes it)."""
-        wp.utils.array_scan(self.nbr_count, self.counts, inclusive=True)
-        return int(self.counts[self.n - 1: self.n].numpy()[0])
 
     def _refresh_damping_step(self, pairs: int):
         """Bound the dashpot network's decay rate again on the body as it stands, and

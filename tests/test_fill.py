@@ -1,4 +1,5 @@
 """GRF fill tests (CPU): exactness against a plain one-at-a-time loop, geometry, RSA limits."""
+import importlib
 import math
 
 import numpy as np
@@ -104,6 +105,22 @@ def test_batched_fill_equals_one_at_a_time_loop(case):
     assert parallel > 0  # the parallel path ran
     if counting == "total":
         assert f.stats["k_final"] == M
+
+
+@pytest.mark.parametrize("case", [CASES[0], CASES[2], CASES[5], CASES[9]], ids=lambda c: f"{c[0]['shape']}-s{c[5]}")
+def test_the_fills_tail_cut_short_of_the_stop_is_exact(case, monkeypatch):
+    """The batches that end the fill short of the stop (cut to the rejections left, some
+    ending with k exactly M) give the one-at-a-time loop's particles: at small M the cut
+    only happens with the candidate threshold at 0."""
+    fill_mod = importlib.import_module("grfsim.fill")  # (grfsim.fill is also a function)
+    spec, r1, alpha, o_max, M, seed, counting, sampling = case
+    region = make_region(spec)
+    ref_pos, ref_rad, ref_rej = reference_grf(region, r1, alpha, o_max, M, seed, counting, sampling,
+                                              with_rejections=True)
+    monkeypatch.setattr(fill_mod, "TAIL_CANDIDATES", 0)
+    f = grf(region, r1, alpha, o_max, M, seed, rejection_count=counting, sampling=sampling, device="cpu")
+    assert np.array_equal(f.position, ref_pos) and np.array_equal(f.rejections_before, ref_rej)
+    assert f.stats["k_final"] == M
 
 
 def test_thesis_figure3_parameters_small_M():

@@ -357,6 +357,22 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
         if cneed[c] != 0 or near[c] != 0:
             hard[c] = 1
 
+    @wp.func
+    def hard_conflict(j: int, D2: d, r: d, hard: wp.array(dtype=wp.int32), hard_slot: wp.array(dtype=wp.int32),
+                      hres: wp.array(dtype=wp.int32), hcum: wp.array(dtype=wp.int32), rad: wp.array(dtype=d),
+                      keep: d, i0: int) -> bool:
+        """Earlier candidate j, at squared distance D2, is accepted and overlaps a trial of
+        radius r beyond O_max (j's radius from its place among the accepted: a_j)."""
+        hs = hard_slot[j]
+        taken = bool(True)
+        if hard[j] != 0:
+            taken = hres[hs] != 0
+        out = bool(False)
+        if taken:
+            lim = keep * (r + rad[i0 + j - hs + hcum[hs]])
+            out = D2 < lim * lim
+        return out
+
     @kernel
     def scan_hard(ncand: int, hard: wp.array(dtype=wp.int32), hard_slot: wp.array(dtype=wp.int32),
                   hard_list: wp.array(dtype=wp.int32), cx: wp.array(dtype=vec), cpt: wp.array(dtype=wp.vec3),
@@ -378,32 +394,17 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool):
                 if cnt <= NEAR_SLOTS:
                     # the earlier candidates within reach, listed by near_candidates
                     for s_ in range(cnt):
-                        if ok:
-                            j = nlist[c * NEAR_SLOTS + s_]
-                            hs = hard_slot[j]
-                            taken = bool(True)
-                            if hard[j] != 0:
-                                taken = hres[hs] != 0
-                            if taken:
-                                lim = keep * (r + rad[i0 + j - hs + hcum[hs]])
-                                if nd2[c * NEAR_SLOTS + s_] < lim * lim:
-                                    ok = bool(False)
+                        if ok and hard_conflict(nlist[c * NEAR_SLOTS + s_], nd2[c * NEAR_SLOTS + s_], r, hard,
+                                                hard_slot, hres, hcum, rad, keep, i0):
+                            ok = bool(False)
                 else:
                     q = wp.hash_grid_query(grid, cpt[c], query)
                     j = int(0)
                     while wp.hash_grid_query_next(q, j):
                         if ok and j < c:
-                            hs = hard_slot[j]
-                            taken = bool(True)
-                            if hard[j] != 0:
-                                taken = hres[hs] != 0
-                            if taken:
-                                aj = j - hs + hcum[hs]
-                                dv = cx[j] - x
-                                D2 = wp.dot(dv, dv)
-                                lim = keep * (r + rad[i0 + aj])
-                                if D2 < lim * lim:
-                                    ok = bool(False)
+                            dv = cx[j] - x
+                            if hard_conflict(j, wp.dot(dv, dv), r, hard, hard_slot, hres, hcum, rad, keep, i0):
+                                ok = bool(False)
             hres[h] = 0
             if ok:
                 hres[h] = 1
