@@ -84,23 +84,35 @@ def cases():
 PERIODS = {"O_max = 0.9 at fill": 2.0}
 
 
+SOUND_RISE = 1e-3  # of |E0|: damped, the energy may only fall (float32 rounds it to ~1e-6)
+
+
 def run(body, spp, periods):
     """(verdict, note, effective steps per period, periods run, radius of gyration at the end
-    over the start's): verdict is 'stable', 'unstable' (the step) or 'collapse' (the model)."""
+    over the start's, energy rise): verdict is 'stable', 'unstable' (the step) or 'collapse'
+    (the model).  The energy rise is the largest climb of the total energy above its lowest
+    value so far, over |E| at the start: a damped body's energy may only fall, so a rise
+    above rounding is the step's doing, collapse or not."""
     force = None
     if isinstance(body, tuple):
         body, force = body
     try:
         sim = Simulation(body, force=force, device="cpu", precision="float32", steps_per_period=spp)
     except InstabilityError as e:
-        return "unstable", f"at start: {e}", None, 0.0, None
+        return "unstable", f"at start: {e}", None, 0.0, None, None
     eff = sim.effective_steps_per_period
     kind, msg = "stable", ""
+    d = sim.diagnostics()
+    E0 = low = d.total
+    rise = 0.0
     try:
         while sim.t < periods * 2 * math.pi:  # the step may shorten on the way (damping refreshes)
             sim.step(100)
-            sim.check(sim.diagnostics())
-    except InstabilityError as e:
+            d = sim.diagnostics()
+            if math.isfinite(d.total):
+                rise, low = max(rise, d.total - low), min(low, d.total)
+            sim.check(d)
+    except (InstabilityError, CollapseError) as e:
         kind, msg = ("collapse" if isinstance(e, CollapseError) else "unstable"), str(e)
     done = sim.t / (2 * math.pi)
     if kind == "stable":
@@ -112,7 +124,7 @@ def run(body, spp, periods):
         note = msg.split(". Change")[0] + f" (period {done:.1f})"
     x = sim.positions()
     rg = gyration(x) / gyration(body.position) if np.all(np.isfinite(x)) else None
-    return kind, note, eff, done, rg
+    return kind, note, eff, done, rg, rise / max(abs(E0), 1e-30)
 
 
 def gyration(x):
@@ -125,8 +137,9 @@ def markdown(doc: dict) -> str:
     mark = {"stable": "ok", "unstable": "--", "collapse": "CC"}
     head = " / ".join(f"{s:g}" for s in doc["spp"])
     lines = [f"| case (2D GRF body, 219 particles unless noted) | requested {head} steps per period (effective at the "
-             "start in brackets) | smallest stable | at the default (50) | Rg / Rg0 at the end (default) |",
-             "|---|---|---|---|---|"]
+             "start in brackets) | smallest stable | at the default (50) | Rg / Rg0 at the end (default) | energy rise "
+             "(default), of abs(E0) |",
+             "|---|---|---|---|---|---|"]
     for r in doc["results"]:
         marks = " ".join(mark[v] + (f"({e:.0f})" if e else "")
                          for v, e in zip(r["verdict"].values(), r["effective_steps_per_period"].values()))
@@ -141,8 +154,9 @@ def markdown(doc: dict) -> str:
             note = "stable: " + r["default_note"]
         else:
             note = f"**{verdict}** at period {r['periods_run'].get('50', float('nan')):.1f}"
-        rg = r["default_gyration_ratio"]
-        lines.append(f"| {name} | {marks} | {small} | {note} | {'-' if rg is None else f'{rg:.2f}'} |")
+        rg, rise = r["default_gyration_ratio"], r.get("default_energy_rise")
+        rise = "-" if rise is None else f"{rise:.1e}"
+        lines.append(f"| {name} | {marks} | {small} | {note} | {'-' if rg is None else f'{rg:.2f}'} | {rise} |")
     return "\n".join(lines)
 
 
@@ -166,24 +180,29 @@ def main():
         periods = PERIODS.get(name, a.periods)
         res = {spp: run(body, spp, periods) for spp in a.spp}
         stable = [s for s, r in res.items() if r[0] == "stable"]
+        # the step is sound where the guard did not stop it for the step's sake: a collapse
+        # (the model's) at a step whose energy never rose counts
+        sound = [s for s, r in res.items() if r[0] != "unstable" and (r[5] or 0.0) < SOUND_RISE]
         default = res.get(50.0) or run(body, 50.0, periods)
         nb = body[0].n if isinstance(body, tuple) else body.n
         row = {"case": name, "n": nb, "periods": periods,
                "smallest_stable_steps_per_period": min(stable) if stable else None,
+               "smallest_sound_steps_per_period": min(sound) if sound else None,
                "verdict": {f"{s:g}": r[0] for s, r in res.items()},
                "stable": {f"{s:g}": r[0] == "stable" for s, r in res.items()},
                "note": {f"{s:g}": r[1] for s, r in res.items()},
                "effective_steps_per_period": {f"{s:g}": r[2] for s, r in res.items()},
                "periods_run": {f"{s:g}": r[3] for s, r in res.items()},
                "gyration_ratio": {f"{s:g}": r[4] for s, r in res.items()},
+               "energy_rise": {f"{s:g}": r[5] for s, r in res.items()},
                "default_verdict": default[0], "default_stable": default[0] == "stable",
                "default_note": default[1], "default_effective_steps_per_period": default[2],
-               "default_gyration_ratio": default[4]}
+               "default_gyration_ratio": default[4], "default_energy_rise": default[5]}
         rows.append(row)
         marks = " ".join(mark[r[0]] + (f"({r[2]:.0f})" if r[2] else "") for r in res.values())
         rg = f"{default[4]:.3f}" if default[4] is not None else "-"
         print(f"{name:>28} n={nb:4d} | {marks} | smallest stable {row['smallest_stable_steps_per_period']} | "
-              f"default: {default[0].upper()}, Rg/Rg0 {rg} ({default[1]})", flush=True)
+              f"default: {default[0].upper()}, Rg/Rg0 {rg}, energy rise {default[5]} ({default[1]})", flush=True)
         if a.json:  # every case as it ends (the whole map takes a while)
             out = {"device": device_name("cpu"), "commit": commit(), "periods": a.periods, "spp": a.spp,
                    "results": rows}

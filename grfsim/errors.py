@@ -30,6 +30,17 @@ class InstabilityError(GrfsimError, RuntimeError):
         return (type(self), (self.step, self.reason, self.advice))
 
 
-class CollapseError(InstabilityError):
+class CollapseError(GrfsimError, RuntimeError):
     """The body collapsed under its own attraction: the model, not the step, has no
-    equilibrium for this packing (a smaller step does not help)."""
+    equilibrium for this packing.  Not an ``InstabilityError``: the integration is sound
+    (the collapse comes at the same physical time at every step, and the energy only falls),
+    so a smaller step does not help; says at which step, the likely cause and what to change."""
+
+    def __init__(self, step: int, reason: str, advice: str):
+        self.step = step
+        self.reason = reason
+        self.advice = advice
+        super().__init__(f"collapsed at step {step}: {reason}. {advice}")
+
+    def __reduce__(self):
+        return (type(self), (self.step, self.reason, self.advice))

@@ -32,7 +32,7 @@ JOB_ID = r"^[0-9a-f]{32}$"
 
 # ---- response models (they make the OpenAPI schema say what comes back) -------------------------
 class JobError(BaseModel):
-    type: Literal["invalid_input", "unstable", "worker_lost", "internal"]
+    type: Literal["invalid_input", "unstable", "collapse", "worker_lost", "internal"]
     message: str
 
 

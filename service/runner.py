@@ -4,7 +4,8 @@ It reads the job's scene from the store, runs ``grfsim.run`` with progress writt
 the store, writes the result files to a temporary folder and renames it into place, and
 records how the job ended.  A failure is classified for the client: ``invalid_input``
 (the scene asks for something impossible; the message names the field), ``unstable`` (the
-run blew up; the message says what to change), ``internal`` (a bug: the message says so).
+run blew up; the message says what to change), ``collapse`` (the body collapsed under its
+own attraction: the model has no equilibrium, whatever the step), ``internal`` (a bug: the message says so).
 """
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ def resolve_from_job(store: JobStore, spec: dict) -> dict:
 def execute(data_dir: str, job: dict, limits: dict | None = None, device: str | None = None) -> str:
     """Run a claimed job to its end; returns the final status.  Never raises for the job's
     own failures (they are recorded); lets KeyboardInterrupt/SystemExit through."""
-    from grfsim.errors import GrfsimError, InputError, InstabilityError
+    from grfsim.errors import CollapseError, GrfsimError, InputError, InstabilityError
 
     store = JobStore(data_dir)
     job_id = job["id"]
@@ -99,6 +100,10 @@ def execute(data_dir: str, job: dict, limits: dict | None = None, device: str | 
     except InstabilityError as e:
         shutil.rmtree(tmp, ignore_errors=True)
         store.fail(job_id, "unstable", str(e))
+        return "failed"
+    except CollapseError as e:
+        shutil.rmtree(tmp, ignore_errors=True)
+        store.fail(job_id, "collapse", str(e))
         return "failed"
     except (InputError, GrfsimError) as e:
         shutil.rmtree(tmp, ignore_errors=True)

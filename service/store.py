@@ -17,7 +17,7 @@ from pathlib import Path
 
 TERMINAL = ("succeeded", "failed", "canceled")
 STATUSES = ("queued", "running") + TERMINAL
-ERROR_TYPES = ("invalid_input", "unstable", "worker_lost", "internal")
+ERROR_TYPES = ("invalid_input", "unstable", "collapse", "worker_lost", "internal")
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (

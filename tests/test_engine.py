@@ -260,3 +260,26 @@ def test_unstable_step_is_caught_with_advice():
 def test_float32_default_and_auto_device():
     sim = Simulation(pair_body(2.0))
     assert sim.precision == "float32" and sim.device == grfsim.resolve_device("auto")
+
+
+@pytest.mark.parametrize("spp", [50, 200])
+def test_undamped_energy_grows_by_rk2s_own_amplification(spp):
+    """An undamped pair with k_t = k_c is one linear spring about contact (the bands' erf
+    terms at r_i + r_j cancel; the other edges are far away).  One Heun step multiplies a
+    linear oscillator's state by 1 + hA + (hA)^2 / 2, so its energy by exactly
+    |1 + i w h - (w h)^2 / 2|^2 = 1 + (w h)^4 / 4 with w h = 2 pi / steps_per_period: the
+    energy climb of undamped bodies in the stability map is this, not an instability."""
+    k, mu = 1.0, 0.5  # series k_c / 2 and the reduced mass
+    body = pair_body(1.1, k_c=2.0, k_t=2.0, ratio=2.0)
+    sim = Simulation(body, device="cpu", precision="float64", steps_per_period=spp)
+    wh = 2 * math.pi / spp
+    assert sim.dt == pytest.approx(wh)  # omega0 = sqrt(k / mu): the pair's own frequency
+
+    def energy():
+        x, v = sim.positions(), sim.velocities()
+        g, vr = x[1, 0] - x[0, 0] - 1.0, v[1, 0] - v[0, 0]
+        return 0.5 * mu * vr**2 + 0.5 * k * g**2
+
+    E0, steps = energy(), 20 * spp
+    sim.step(steps)
+    assert energy() / E0 == pytest.approx((1 + wh**4 / 4) ** steps, rel=1e-9)

@@ -107,6 +107,17 @@ def test_job_end_to_end_client_and_raw_http(server, tmp_path):
     assert ids.index(json.loads(b1)["id"]) < ids.index(job["id"])
 
 
+def test_a_collapsing_body_fails_as_a_collapse(server):
+    """k_t = 100 k_c with the default attraction band has no equilibrium: the cure stops,
+    and the client is told it is the model's collapse (not the step's instability), with
+    what to change."""
+    c = Client(server.url)
+    doc = {**TINY, "material": {**TINY.get("material", {}), "k_t": 100 * 20 * np.pi}}
+    j = c.wait(c.submit(doc)["id"], timeout=180, progress=False, raise_on_failure=False)
+    assert j["status"] == "failed" and j["error"]["type"] == "collapse", j
+    assert "smaller step does not help" in j["error"]["message"] and "material.k_t" in j["error"]["message"]
+
+
 def test_start_from_an_earlier_jobs_body(server):
     c = Client(server.url)
     fill_only = {k: v for k, v in TINY.items() if k not in ("cure", "cut", "test")}

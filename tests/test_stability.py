@@ -60,16 +60,23 @@ def test_attraction_far_above_repulsion_is_caught(fill):
 def test_a_collapse_is_the_models_not_the_steps(fill):
     """k_t = k_c collapses the body: the guard calls it a collapse at 50 and at 200 steps per
     period, at nearly the same physical time (measured: 4.0 and 4.5 periods), so the step
-    is not the cause."""
+    is not the cause; and the step stays sound on the way down: the damped body's energy
+    only falls (a step too large would make energy), and a collapse is not an instability."""
     body = make_body(fill, k_t=62.83)
     at = []
     for spp in (50, 200):
         sim = Simulation(body, device="cpu", steps_per_period=spp)
-        with pytest.raises(CollapseError):
+        E = [sim.diagnostics().total]
+        with pytest.raises(CollapseError) as e:
             for _ in range(60):
                 sim.step(100)
-                sim.check(sim.diagnostics())
+                d = sim.diagnostics()
+                E.append(d.total)
+                sim.check(d)
+        assert not isinstance(e.value, InstabilityError)
         at.append(sim.step_count * sim.dt / (2 * np.pi))
+        rise = max(E[k] - min(E[:k]) for k in range(1, len(E)))
+        assert rise < 1e-3 * abs(E[0]) and E[-1] < E[0] - 0.1 * abs(E[0])  # the energy fell, and only fell
     assert at[0] < 15 and abs(at[1] - at[0]) < 0.3 * at[0]
 
 
