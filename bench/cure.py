@@ -25,6 +25,8 @@ def main():
     ap.add_argument("--scales", type=float, nargs="+", default=[0.05, 0.2, 1.0])
     ap.add_argument("--max-steps", type=int, default=60_000)
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--damping", nargs="+", default=None,
+                    help="background damping ratios to try (numbers or 'auto'); default: the scene default and none")
     ap.add_argument("--json")
     a = ap.parse_args()
     rows = []
@@ -33,11 +35,17 @@ def main():
         doc = scenes(s, seeds=[0], device=a.device)["grf"][0]
         _, body = stages.fill(Scene.from_dict({k: v for k, v in doc.items() if k not in ("cure", "cut", "test")}),
                               device=a.device)
-        for acc in ("background", "none"):
-            _, r = stages.cure(body, Cure(max_steps=a.max_steps, accelerator=acc), device=a.device)
-            rows.append({"scale": s, "n": body.n, "accelerator": acc, "reason": r["reason"], "steps": r["steps"],
+        tries = [("background", None), ("none", None)] if a.damping is None else \
+            [("background", d if d == "auto" else float(d)) for d in a.damping]
+        for acc, zeta in tries:
+            spec = Cure(max_steps=a.max_steps, accelerator=acc) if zeta is None else \
+                Cure(max_steps=a.max_steps, accelerator=acc, background_damping=zeta)
+            _, r = stages.cure(body, spec, device=a.device)
+            rows.append({"scale": s, "n": body.n, "accelerator": acc, "background_damping": r.get("background_damping"),
+                         "reason": r["reason"], "steps": r["steps"],
                          "periods": r["periods"], "seconds": r["seconds"], "fragmented": r["fragmented"]})
-            print(f"{s:6g} {body.n:6d} {acc:>11} {r['reason']:>14} {r['steps']:7d} {r['periods']:8.1f} "
+            label = acc if acc == "none" else f"bg {r.get('background_damping', 0):.4g}"
+            print(f"{s:6g} {body.n:6d} {label:>11} {r['reason']:>14} {r['steps']:7d} {r['periods']:8.1f} "
                   f"{r['seconds']:7.1f}", flush=True)
     if a.json:
         with open(a.json, "w") as f:

@@ -28,18 +28,20 @@ def points(path: str) -> list[dict]:
     with open(path) as f:
         doc = json.load(f)
     rep = doc["report"]
-    cure_steps = {r["body"]: r["steps"] for r in doc["results"] if r["stage"] == "cure"}
+    # newer files say whether each body was cured; older ones are judged by the step limit
+    cured = {r["body"]: (r["cured"] if r.get("cured") is not None else r["steps"] < CURE_LIMIT)
+             for r in doc["results"] if r["stage"] == "cure"}
     rows = []
     protocols = [p for p in ("quasi_static", "thesis") if p in rep["grf"]]
     for p in protocols:
         for s in rep["grf"][p]["seeds"]:
             name = f"grf_seed{s['seed']}"
             rows.append({"scale": rep["scale"], "body": "GRF", "seed": s["seed"], "n": s["n"], "protocol": p,
-                         "delta": s["mean"], "cured": cure_steps.get(name, 0) < CURE_LIMIT,
+                         "delta": s["mean"], "cured": cured.get(name, True),
                          "device": doc["device"], "commit": doc["commit"], "file": os.path.relpath(path, HERE)})
         c = rep["cp"][p]
         rows.append({"scale": rep["scale"], "body": "CP", "seed": None, "n": c["n"], "protocol": p,
-                     "delta": c["mean_over_angles"], "cured": cure_steps.get("cp", 0) < CURE_LIMIT,
+                     "delta": c["mean_over_angles"], "cured": cured.get("cp", True),
                      "device": doc["device"], "commit": doc["commit"], "file": os.path.relpath(path, HERE)})
     return rows
 

@@ -41,7 +41,9 @@ def main() -> int:
         for stage, sec in b["seconds"].items():
             rows.append({"device": device_name(device), "scale": rep["scale"], "body": b["name"], "n": b["n"],
                          "stage": stage, "seconds": sec,
-                         "steps": b["cure"]["steps"] if stage == "cure" else None})
+                         "steps": b["cure"]["steps"] if stage == "cure" else None}
+                        | ({"cured": b["cure"].get("cured"), "reason": b["cure"].get("reason"),
+                            "background_damping": b["cure"].get("background_damping")} if stage == "cure" else {}))
     print(f"{'body':>10} {'n':>8} " + " ".join(f"{s:>14}" for s in ("fill", "cure", "cut", "isotropy") +
                                               tuple(f"test_{p}" for p in protocols) + ("total",)))
     for b in rep["bodies"]:

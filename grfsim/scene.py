@@ -10,7 +10,7 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import InputError
 
@@ -132,7 +132,22 @@ class Cure(_Model):
     ke_tolerance: float = Field(1e-8, gt=0, description="kinetic energy per particle, in m0 (D0 omega0)^2")
     speed_tolerance: float = Field(1e-5, gt=0, description="largest speed, in D0 omega0")
     accelerator: Literal["none", "background"] = "background"
-    background_damping: float = Field(0.05, ge=0, description="damping ratio of the absolute-velocity drag")
+    background_damping: float | Literal["auto"] = Field(
+        "auto", description="damping ratio of the absolute-velocity drag, in omega0; 'auto': critical for the "
+                          "body's slowest elastic mode (stages.slowest_mode_damping)")
+
+    @field_validator("background_damping", mode="before")
+    @classmethod
+    def _damping_ratio(cls, v):
+        if v == "auto":
+            return v
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"{v!r}: must be a number between 0 and 100, or 'auto'") from None
+        if not (0.0 <= x <= 100.0):
+            raise ValueError(f"{v}: must be between 0 and 100, or 'auto'")
+        return x
     check_every: int = Field(200, ge=1)
 
 

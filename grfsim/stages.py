@@ -47,7 +47,8 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
 
     integrator = integrator or Integrator()
     u = units_for(body)
-    drag = 2.0 * spec.background_damping * u.omega0 if spec.accelerator == "background" else None
+    zeta = slowest_mode_damping(body) if spec.background_damping == "auto" else float(spec.background_damping)
+    drag = 2.0 * zeta * u.omega0 if spec.accelerator == "background" else None
     sim = Simulation(body, device=device, precision=precision, steps_per_period=integrator.steps_per_period,
                      skin=integrator.skin, drag=drag)
     u = sim.units
@@ -97,7 +98,8 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
               "steps": done,
               "periods": done * sim.dt / (2 * math.pi), "kinetic_per_particle": history[-1]["kinetic_per_particle"],
               "max_speed": history[-1]["max_speed"], "seconds": time.perf_counter() - t0,
-              "accelerator": spec.accelerator, "dt": sim.dt / u.omega0, "dt_limited_by": sim.dt_limited_by,
+              "accelerator": spec.accelerator,
+              "background_damping": zeta if spec.accelerator == "background" else None, "dt": sim.dt / u.omega0, "dt_limited_by": sim.dt_limited_by,
               "units": u.as_dict(), "history": history}
     return out, result
 
@@ -181,6 +183,21 @@ def wave_speed(body: Body) -> float:
     k = float(np.mean(body.k_c)) / 2.0
     m = float(np.mean(body.masses()))
     return 2.0 * float(np.mean(body.radius)) * math.sqrt(k / m)
+
+
+def slowest_mode_damping(body: Body) -> float:
+    """The background damping ratio (in omega0) that about critically damps the body's
+    slowest elastic mode: zeta = (pi / 2) c / (L omega0), c the compression-wave speed, L the
+    body's longest side.  A drag gamma damps a mode of frequency omega at rate gamma / 2
+    while omega > gamma / 2, but only at omega^2 / gamma once overdamped: a drag fit for small
+    bodies overdamps a large body's slow modes, and its cure then takes ~L^2 steps instead
+    of ~L.  A free rod's slowest mode is pi c / L; a disk's, bending and shearing, lies
+    lower: the factor pi / 2 is where bench/cure.py found the fewest steps to cure at 1x
+    and 4x the thesis's body (bench/RESULTS.md), and the 1 / L is the theory's."""
+    from .units import units_for
+
+    extent = float(np.max(np.ptp(body.position, axis=0))) + 2.0 * float(np.max(body.radius))
+    return 0.5 * math.pi * wave_speed(body) / (extent * units_for(body).omega0)
 
 
 def _thesis_damping(body: Body, ratio: float) -> Body:
@@ -274,6 +291,9 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
     relax_result = None
     if relax is None and spec.settles:
         relax = Cure()
+    if relax is not None and relax.background_damping == "auto":
+        # the specimens sit side by side but move alone: the largest one's slowest mode counts
+        relax = relax.model_copy(update={"background_damping": min(slowest_mode_damping(s) for s in specimens)})
     if relax is not None:
         # the cut frees the specimens' surfaces: let them settle before the walls come in
         body, relax_result = cure(body, relax, integrator=integrator, device=device, precision=precision)

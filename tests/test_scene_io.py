@@ -35,6 +35,8 @@ def with_(path, value):
     ("fill.bogus", 1, "fill.bogus"),
     ("material.k_c", -2.0, "material.k_c"),
     ("integrator.steps_per_period", 0, "integrator.steps_per_period"),
+    ("cure.background_damping", -0.1, "cure.background_damping"),
+    ("cure.background_damping", "fast", "cure.background_damping"),
     ("colour", "red", "colour"),
 ])
 def test_bad_scene_names_the_field(path, value, field):

@@ -42,7 +42,10 @@ class KernelSpec:
     wall_damping: bool = False
     wall_groups: bool = False  # particle i meets only walls 2 g_i and 2 g_i + 1 (specimens side by side)
     drag: bool = False  # background damping on absolute velocity (a cure accelerator)
-    erf_tails: bool = False  # skip erf where it rounds to +-1 (faster on the CPU; a branch per edge)
+    # skip erf where it rounds to +-1: "all" edges (faster on the CPU; a branch per edge),
+    # "zero" only the edge at D = 0 (erf(beta D) is 1 for every pair not overlapping by more
+    # than 1 - 4 / (beta D0): a branch all threads take alike, so cheap on a GPU), or "none"
+    erf_tails: str = "none"
 
     @property
     def damping(self) -> bool:
@@ -178,7 +181,7 @@ def _erf_func(dtype: str, tails: bool):
 def _band_chain(spec, r: int):
     """f-sum of bands r..p-1 and erf at edge r, as a vec2 (recursion unrolls the patchwork)."""
     s = _scalar(spec)
-    erf = _erf_func(spec.dtype, spec.erf_tails)
+    erf = _erf_func(spec.dtype, spec.erf_tails == "all" or (spec.erf_tails == "zero" and spec.edges[r][0] == "zero"))
     v2 = wp.types.vector(2, s)
     v4 = wp.types.vector(4, s)
     edge = _edge_func(*spec.edges[r], s)
