@@ -29,13 +29,14 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--protocol", choices=("quasi_static", "thesis", "both"), default="quasi_static")
     ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--out", help="keep each body's summary JSON here as it ends (default: a temporary folder)")
     ap.add_argument("--json")
     a = ap.parse_args()
     device = resolve_device(a.device)
     protocols = ["quasi_static", "thesis"] if a.protocol == "both" else [a.protocol]
     with tempfile.TemporaryDirectory() as tmp:
-        rep = paper(scale=a.scale, seeds=list(range(a.seeds)), protocols=protocols, device=device, out=tmp,
-                    jobs=a.jobs, files=False)
+        rep = paper(scale=a.scale, seeds=list(range(a.seeds)), protocols=protocols, device=device,
+                    out=a.out or tmp, jobs=a.jobs, files=False)
     rows = []
     for b in rep["bodies"]:
         for stage, sec in b["seconds"].items():

@@ -111,6 +111,8 @@ def _run_body(job: dict) -> dict:
         f = base.bodies["fill"]
         plot_fill(out / f"{name}_fill.png", f.position, f.radius, base.fill, title=f"{name}: {f.n} particles")
     summary["seconds"]["total"] = time.perf_counter() - t0
+    from .io import write_json
+    write_json(out / f"{name}_summary.json", summary)  # each body as it ends: a long run's part survives
     return summary
 
 
