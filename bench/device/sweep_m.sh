@@ -7,7 +7,6 @@ export GRFSIM_COMMIT=${GRFSIM_COMMIT:-unknown}
 f() { grep -v "^Module\|^{\|^Warp"; }
 nvidia-smi --query-gpu=name --format=csv,noheader
 timeout 40 python3 bench/cross_device.py --compare bench/data/cross_device_cpu.npz --fills-only --json $OUT/cross_device_fills.json 2>&1 | f
-timeout 60 python3 bench/fill.py --device cuda:0 --case large2d large3d --json $OUT/fill_cuda.json 2>&1 | f
 timeout 120 python3 bench/step.py --device cuda:0 --dimension 3 --scene banded --n 8000000 --erf-tails zero none --profile --json $OUT/step3d.json 2>&1 | f
 timeout 90 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 16000000 --erf-tails zero none --json $OUT/step2d.json 2>&1 | f
 timeout 90 python3 bench/step.py --device cuda:0 --dimension 3 --scene banded --n 8000000 --settle 3000 --json $OUT/step3d_settled.json 2>&1 | f
