@@ -116,7 +116,7 @@ class Simulation:
     'cpu', 'cuda:N'); ``precision`` ('float32' | 'float64'); ``steps_per_period`` (dt_bar =
     2 pi / steps_per_period); ``skin`` (neighbour buffer, in D0); ``graphs`` (replay steps
     from captured graphs; default on for CUDA); ``one_pass`` (rebuild lists in one grid query
-    where the last counts allow; default on the CPU only); ``erf_tails`` (which band edges skip
+    where the last counts allow; default on); ``erf_tails`` (which band edges skip
     erf where it rounds to +-1: 'all', 'zero' (the edge at D = 0) or 'none'; default 'all' on the
     CPU, 'zero' on CUDA, where a branch per edge diverges between threads).
     """
@@ -143,11 +143,13 @@ class Simulation:
         self.graphs = self.device.startswith("cuda") if graphs is None else bool(graphs)
         self._graphs = {}
         # one_pass: rebuilds after the first query the grid once, into room sized from the last
-        # count (a recount only when a particle outgrows it); False: count, then fill, every
-        # time.  Default on the CPU only: there it cut a 1e5 rebuild from 89 to 58 ms; on the
-        # GPU benchmark bodies (expanding from their fills) every build overflowed, and the
-        # recount made it slower than count + fill (bench/RESULTS.md)
-        self.one_pass = (not self.device.startswith("cuda")) if one_pass is None else bool(one_pass)
+        # count; a particle that outgrows it still has its full count taken, so an overflow
+        # costs one more fill into exactly that room (two queries, as count + fill does).
+        # False: count, then fill, every time.  On the CPU one pass cut a 1e5 rebuild from 89
+        # to 58 ms.  (Until session 5 an overflow recounted, three queries: on the GPU
+        # benchmark bodies, expanding from their fills, every build overflowed, and CUDA
+        # defaulted to count + fill; bench/RESULTS.md)
+        self.one_pass = True if one_pass is None else bool(one_pass)
         self.body = body
         self.dim = body.dim
         self.precision = precision
@@ -384,10 +386,15 @@ class Simulation:
             self.one_pass_builds += int(not overflow)
             self.list_overflows += int(overflow)
         if overflow:
-            # count, then fill into exactly that room (cannot overflow)
-            wp.launch(k.count_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
-                                                     float(self.max_reach), k.scalar(self.skin), self.counts],
-                      device=dev)
+            if self._counts_known:
+                # the overflowed fill still counted every particle's neighbours in full
+                # (nbr_count): that is the exact room, no recount needed
+                wp.copy(self.counts, self.nbr_count)
+            else:
+                # count, then fill into exactly that room (cannot overflow)
+                wp.launch(k.count_neighbours, n, inputs=[self.grid.id, self.grid_points, self.x, self.mat,
+                                                         float(self.max_reach), k.scalar(self.skin), self.counts],
+                          device=dev)
             self._fill_lists()
         self._counts_known = self.one_pass
         wp.copy(self.x_build, self.x)

@@ -150,7 +150,8 @@ def test_captured_graphs_replay_the_same_steps():
 
 def test_one_pass_rebuild_equals_count_then_fill():
     """Rebuilds that query the grid once (room from the last count, padded) give the very
-    same steps as count-then-fill, and a particle outgrowing its room falls back to a recount."""
+    same steps as count-then-fill, and a particle outgrowing its room falls back to one more
+    fill into room of its full count (taken by the overflowed fill)."""
     x, r = random_body_arrays(300, seed=7, packing=0.7)
     body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)
     a = Simulation(body, device="cpu", one_pass=False)
