@@ -93,7 +93,7 @@ def kernel_profile(sim, steps):
 
 
 def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind="grf", skin=0.3, graphs=None,
-            profile=False, ratio=1.5, one_pass=None, erf_tails=None, settle=0):
+            profile=False, ratio=1.5, one_pass=None, erf_tails=None, settle=0, kernel_options=None):
     packing = 0.8 if dim == 2 else 0.6
     t_body = time.perf_counter()
     if body_kind == "grf":
@@ -104,7 +104,7 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
     t_body = time.perf_counter() - t_body
     t_setup = time.perf_counter()
     sim = Simulation(body, device=device, precision=precision, skin=skin, graphs=graphs, one_pass=one_pass,
-                     erf_tails=erf_tails)
+                     erf_tails=erf_tails, kernel_options=kernel_options)
     t_setup = time.perf_counter() - t_setup
     t_settle = time.perf_counter()
     sim.step(settle)  # let the fill's overlaps relax first: a body near rest, as in a cure's late part or a test
@@ -139,6 +139,7 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
            "rebuilds": sim.rebuilds - r0, "neighbours_per_particle": sim.n_pairs_listed / n,
            "bytes_per_particle": sim.bytes_per_particle(), "body_seconds": t_body, "setup_seconds": t_setup,
            "settle_steps": settle, "settle_seconds": t_settle, "erf_tails": sim.spec.erf_tails,
+           "kernel_options": dict(sim.spec.module_options),
            "commit": commit()}
     if profile and device.startswith("cuda"):
         out["profile"] = kernel_profile(sim, 10)
@@ -168,6 +169,9 @@ def main(argv=None):
     p.add_argument("--erf-tails", nargs="+", default=[None], choices=["all", "zero", "none"],
                    help="band edges that skip erf where it rounds to +-1 (default: the engine's per device); "
                         "several: measure each")
+    p.add_argument("--kernel-options", nargs="+", type=json.loads, default=[None],
+                   help='Warp module options of the engine kernels as JSON, e.g. \'{"fast_math": true}\'; '
+                        "several: measure each")
     p.add_argument("--settle", type=int, default=0,
                    help="untimed steps before the warm-up: the fill's overlaps relax, as in a body near rest")
     p.add_argument("--json")
@@ -185,15 +189,17 @@ def main(argv=None):
                 steps = a.steps or (200 if cuda else max(10, int(3e7 // n)))
                 modes = {"auto": [None], "on": [True], "off": [False], "both": [False, True]}[a.graphs]
                 lists = {"auto": [None], "one-pass": [True], "two-pass": [False], "both": [False, True]}[a.lists]
-                for g, op, et in [(g, op, et) for g in modes for op in lists for et in a.erf_tails]:
+                for g, op, et, ko in [(g, op, et, ko) for g in modes for op in lists for et in a.erf_tails
+                                      for ko in a.kernel_options]:
                     r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision, a.body, a.skin, g,
-                                a.profile, a.attraction_ratio, op, et, a.settle)
+                                a.profile, a.attraction_ratio, op, et, a.settle, ko)
                     results.append(r)
                     print(f"{dim:>3} {scene:>8} {n:>10} {r['particle_steps_per_s']:>17.3e} "
                           f"{r['step_only_particle_steps_per_s']:>10.3e} {r['rebuilds']:>8} "
                           f"{r['rebuild_seconds']:>9.4f} {r['neighbours_per_particle']:>5.1f} "
                           f"{r['bytes_per_particle']:>10.1f} graphs={r['graphs']} one_pass={r['one_pass']} "
-                          f"erf_tails={r['erf_tails']} settle={r['settle_steps']}", flush=True)
+                          f"erf_tails={r['erf_tails']} settle={r['settle_steps']} {r['kernel_options'] or ''}",
+                          flush=True)
                     if "profile" in r:
                         print("   ms/step:", r["profile"]["ms_per_step"], flush=True)
                         print("   ms/rebuild:", r["profile"]["ms_per_rebuild"], flush=True)

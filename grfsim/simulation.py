@@ -118,14 +118,15 @@ class Simulation:
     from captured graphs; default on for CUDA); ``one_pass`` (rebuild lists in one grid query
     where the last counts allow; default on); ``erf_tails`` (which band edges skip
     erf where it rounds to +-1: 'all', 'zero' (the edge at D = 0) or 'none'; default 'all' on the
-    CPU, 'zero' on CUDA, where a branch per edge diverges between threads).
+    CPU, 'zero' on CUDA, where a branch per edge diverges between threads); ``kernel_options``
+    (Warp module options for the engine's kernels, e.g. ``{"fast_math": True}``: tuning).
     """
 
     def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
                  device: str | None = "auto", precision: str = "float32", steps_per_period: float = 50,
                  skin: float = 0.3, energy_growth_tolerance: float = 0.5, wall_groups: np.ndarray | None = None,
                  drag: float | None = None, graphs: bool | None = None, one_pass: bool | None = None,
-                 erf_tails: str | None = None):
+                 erf_tails: str | None = None, kernel_options: dict | None = None):
         if precision not in ("float32", "float64"):
             raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
         if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period)
@@ -136,6 +137,7 @@ class Simulation:
         if erf_tails not in (None, "all", "zero", "none"):
             raise InputError("erf_tails", f"must be 'all', 'zero' or 'none', got {erf_tails!r}")
         self.erf_tails = erf_tails
+        self.kernel_options = tuple(sorted((kernel_options or {}).items()))
         self.device = resolve_device(device)
         # on a GPU, runs of steps between neighbour checks replay captured CUDA graphs (a
         # launch costs more host time than a small body's kernel takes); ``graphs`` True / False
@@ -255,7 +257,8 @@ class Simulation:
                                uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
                                n_walls=len(self.walls), wall_damping=bool(wall_damped),
                                wall_groups=self.wall_groups is not None, drag=drag_on,
-                               erf_tails=self.erf_tails or ("zero" if str(dev).startswith("cuda") else "all"))
+                               erf_tails=self.erf_tails or ("zero" if str(dev).startswith("cuda") else "all"),
+                               module_options=self.kernel_options)
         self.k = engine_kernels(self.spec)
         k = self.k
         np_dtype = np.float64 if self.precision == "float64" else np.float32

@@ -46,6 +46,9 @@ class KernelSpec:
     # "zero" only the edge at D = 0 (erf(beta D) is 1 for every pair not overlapping by more
     # than 1 - 4 / (beta D0): a branch all threads take alike, so cheap on a GPU), or "none"
     erf_tails: str = "none"
+    # Warp module options for these kernels, as sorted (name, value) pairs: e.g. fast_math,
+    # block_dim, default_grid_stride (tuning on a GPU; bench/step.py --kernel-options)
+    module_options: tuple = ()
 
     @property
     def damping(self) -> bool:
@@ -277,6 +280,8 @@ def engine_kernels(spec: KernelSpec):
     energy = _energy_chain(spec, 0)
     # one Warp module per spec: its kernels compile together and land in Warp's kernel cache
     module = "grfsim_" + hashlib.sha1(repr(spec).encode()).hexdigest()[:12]
+    if spec.module_options:
+        wp.set_module_options(dict(spec.module_options), module=module)
 
     def kernel(f):
         return wp.kernel(f, module=module, enable_backward=False)
