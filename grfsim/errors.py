@@ -17,30 +17,31 @@ class InputError(GrfsimError, ValueError):
         return (type(self), (self.field, self.message))
 
 
-class InstabilityError(GrfsimError, RuntimeError):
-    """A run went numerically unstable; says at which step, the likely cause, and what to change."""
+class RunStopped(GrfsimError, RuntimeError):
+    """A run stopped by the guard: at which step, why, and what to change."""
+
+    verb = "stopped"
 
     def __init__(self, step: int, reason: str, advice: str):
         self.step = step
         self.reason = reason
         self.advice = advice
-        super().__init__(f"unstable at step {step}: {reason}. {advice}")
+        super().__init__(f"{self.verb} at step {step}: {reason}. {advice}")
 
-    def __reduce__(self):
+    def __reduce__(self):  # picklable across worker processes
         return (type(self), (self.step, self.reason, self.advice))
 
 
-class CollapseError(GrfsimError, RuntimeError):
+class InstabilityError(RunStopped):
+    """A run went numerically unstable; says at which step, the likely cause, and what to change."""
+
+    verb = "unstable"
+
+
+class CollapseError(RunStopped):
     """The body collapsed under its own attraction: the model, not the step, has no
     equilibrium for this packing.  Not an ``InstabilityError``: the integration is sound
     (the collapse comes at the same physical time at every step, and the energy only falls),
     so a smaller step does not help; says at which step, the likely cause and what to change."""
 
-    def __init__(self, step: int, reason: str, advice: str):
-        self.step = step
-        self.reason = reason
-        self.advice = advice
-        super().__init__(f"collapsed at step {step}: {reason}. {advice}")
-
-    def __reduce__(self):
-        return (type(self), (self.step, self.reason, self.advice))
+    verb = "collapsed"
