@@ -17,7 +17,9 @@ import sys
 import numpy as np
 
 HERE = os.path.dirname(__file__)
-DEFAULT = [os.path.join(HERE, "data", f) for f in ("paper_small_cpu.json", "device/s4_h200/paper_thesis_cuda.json",
+# 0.2x and 1x: cured with the auto background damping (session 5, CPU); 10x and 100x: with
+# the old fixed 0.05 (GPU runs of sessions 3-4; the 100x GRF body was not cured)
+DEFAULT = [os.path.join(HERE, "data", f) for f in ("paper_small_cpu.json", "paper_thesis_cpu.json",
                                                      "device/paper_scale10_cuda.json",
                                                      "device/s4_h200/paper_scale100_cuda.json")]
 CURE_LIMIT = 200_000  # the cure's default step limit when these files were made

@@ -118,7 +118,8 @@ class Simulation:
     from captured graphs; default on for CUDA); ``one_pass`` (rebuild lists in one grid query
     where the last counts allow; default on); ``erf_tails`` (which band edges skip
     erf where it rounds to +-1: 'all', 'zero' (the edge at D = 0) or 'none'; default 'all' on the
-    CPU, 'zero' on CUDA, where a branch per edge diverges between threads); ``kernel_options``
+    CPU, 'none' on CUDA, where a branch per edge diverges between threads; 'zero', a branch
+    all threads take alike, is not yet timed on a GPU); ``kernel_options``
     (Warp module options for the engine's kernels, e.g. ``{"fast_math": True}``: tuning).
     """
 
@@ -257,7 +258,7 @@ class Simulation:
                                uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
                                n_walls=len(self.walls), wall_damping=bool(wall_damped),
                                wall_groups=self.wall_groups is not None, drag=drag_on,
-                               erf_tails=self.erf_tails or ("zero" if str(dev).startswith("cuda") else "all"),
+                               erf_tails=self.erf_tails or ("none" if str(dev).startswith("cuda") else "all"),
                                module_options=self.kernel_options)
         self.k = engine_kernels(self.spec)
         k = self.k

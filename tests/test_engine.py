@@ -284,3 +284,23 @@ def test_undamped_energy_grows_by_rk2s_own_amplification(spp):
     E0, steps = energy(), 20 * spp
     sim.step(steps)
     assert energy() / E0 == pytest.approx((1 + wh**4 / 4) ** steps, rel=1e-9)
+
+
+def test_erf_tail_cuts_change_nothing():
+    """Skipping erf where it rounds to +-1 (every edge: the CPU default; the edge at D = 0
+    only; none: the CUDA default) gives the same steps: erfc(6) = 2e-17 is below half a
+    float64 ulp of 1, so in float64 the three agree to rounding of the sums."""
+    x, r = random_body_arrays(200, seed=3, packing=0.75)
+    body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0,
+                attraction_ratio=1.5)
+    out = {}
+    for mode in ("all", "zero", "none"):
+        sim = Simulation(body, device="cpu", precision="float64", erf_tails=mode)
+        assert sim.spec.erf_tails == mode
+        sim.step(300)
+        out[mode] = sim.positions()
+    scale = float(np.max(np.abs(out["none"])))
+    for mode in ("all", "zero"):
+        assert np.max(np.abs(out[mode] - out["none"])) < 1e-12 * scale
+    with pytest.raises(InputError, match="erf_tails"):
+        Simulation(body, device="cpu", erf_tails="some")

@@ -326,3 +326,21 @@ def test_a_test_whose_step_shortens_still_reaches_its_strain(monkeypatch):
                                   device="cpu")
     e = np.asarray(res["specimens"][0]["strain_wall"])
     assert calls["n"] > 6 and abs(e[-1] - 0.01) < 1e-3 * 0.01
+
+
+def test_a_cured_body_is_at_rest():
+    """Cured means at equilibrium: 5,000 more steps barely move it.  A drag that overdamps the
+    body's slowest mode (a fixed ratio of 0.05) stops on the kinetic energy while the body
+    still creeps (this 952-particle body: 1.1e-4 r1 rms in the 5,000 steps after; 0.5-1.3%
+    of r1 at the thesis's size); the default, critical for that mode, leaves 1.2e-5."""
+    from grfsim.paper import scenes
+    from grfsim.scene import Scene
+
+    doc = scenes(0.2, seeds=[0], device="cpu")["grf"][0]
+    _, body = stages.fill(Scene.from_dict({k: v for k, v in doc.items() if k not in ("cure", "cut", "test")}),
+                          device="cpu")
+    cured, info = stages.cure(body, Cure(), device="cpu")
+    assert info["cured"]
+    later, _ = stages.cure(cured, Cure(max_steps=5000, ke_tolerance=1e-300, speed_tolerance=1e-300), device="cpu")
+    moved = np.sqrt(np.mean(np.sum((later.position - cured.position) ** 2, axis=1)))
+    assert moved < 5e-5 * doc["fill"]["r1"]

@@ -2,7 +2,7 @@
 # GPU sweep M (session 5): the fill's tail change and hard_conflict bit for bit against the CPU
 # reference; the 3D step: one-pass lists (now the CUDA default: an overflow refills into the
 # full counts it took, no recount) against count + fill, with the kernel profile; the erf cut
-# at the D = 0 edge ('zero', the new CUDA default) against none in 3D and 2D; Warp module
+# at the D = 0 edge ('zero') against none (the CUDA default) in 3D and 2D; Warp module
 # options (fast math, 128-thread blocks, no grid-stride loop); and both steps after the fill's
 # overlaps relaxed (--settle), as a body near rest rebuilds.
 export GRFSIM_COMMIT=${GRFSIM_COMMIT:-unknown}

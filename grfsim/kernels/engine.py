@@ -44,7 +44,7 @@ class KernelSpec:
     drag: bool = False  # background damping on absolute velocity (a cure accelerator)
     # skip erf where it rounds to +-1: "all" edges (faster on the CPU; a branch per edge),
     # "zero" only the edge at D = 0 (erf(beta D) is 1 for every pair not overlapping by more
-    # than 1 - 4 / (beta D0): a branch all threads take alike, so cheap on a GPU), or "none"
+    # than 1 - 4 / (beta D0): a branch all threads take alike; not yet timed on a GPU), or "none"
     erf_tails: str = "none"
     # Warp module options for these kernels, as sorted (name, value) pairs: e.g. fast_math,
     # block_dim, default_grid_stride (tuning on a GPU; bench/step.py --kernel-options)
