@@ -99,7 +99,8 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
               "periods": done * sim.dt / (2 * math.pi), "kinetic_per_particle": history[-1]["kinetic_per_particle"],
               "max_speed": history[-1]["max_speed"], "seconds": time.perf_counter() - t0,
               "accelerator": spec.accelerator,
-              "background_damping": zeta if spec.accelerator == "background" else None, "dt": sim.dt / u.omega0, "dt_limited_by": sim.dt_limited_by,
+              "background_damping": zeta if spec.accelerator == "background" else None,
+              "dt": sim.dt / u.omega0, "dt_limited_by": sim.dt_limited_by,
               "units": u.as_dict(), "history": history}
     return out, result
 
