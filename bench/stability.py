@@ -28,6 +28,7 @@ import numpy as np  # noqa: E402
 from grfsim import CollapseError, InstabilityError, Simulation  # noqa: E402
 from grfsim.bands import ATTRACTION, CONTACT, ZERO, Band, BandedForce, Edge  # noqa: E402
 from grfsim.fill import grf, make_body  # noqa: E402
+from grfsim.simulation import _gyration_radius  # noqa: E402
 from step import commit, device_name  # noqa: E402
 
 
@@ -84,9 +85,6 @@ def cases():
 PERIODS = {"O_max = 0.9 at fill": 2.0}
 
 
-SOUND_RISE = 1e-3  # of |E0|: damped, the energy may only fall (float32 rounds it to ~1e-6)
-
-
 def run(body, spp, periods):
     """(verdict, note, effective steps per period, periods run, radius of gyration at the end
     over the start's, energy rise): verdict is 'stable', 'unstable' (the step) or 'collapse'
@@ -123,13 +121,8 @@ def run(body, spp, periods):
     else:
         note = msg.split(". Change")[0] + f" (period {done:.1f})"
     x = sim.positions()
-    rg = gyration(x) / gyration(body.position) if np.all(np.isfinite(x)) else None
+    rg = _gyration_radius(x) / _gyration_radius(body.position) if np.all(np.isfinite(x)) else None
     return kind, note, eff, done, rg, rise / max(abs(E0), 1e-30)
-
-
-def gyration(x):
-    x = np.asarray(x, np.float64)
-    return float(np.sqrt(np.mean(np.sum((x - x.mean(axis=0)) ** 2, axis=1))))
 
 
 def markdown(doc: dict) -> str:
@@ -180,14 +173,10 @@ def main():
         periods = PERIODS.get(name, a.periods)
         res = {spp: run(body, spp, periods) for spp in a.spp}
         stable = [s for s, r in res.items() if r[0] == "stable"]
-        # the step is sound where the guard did not stop it for the step's sake: a collapse
-        # (the model's) at a step whose energy never rose counts
-        sound = [s for s, r in res.items() if r[0] != "unstable" and (r[5] or 0.0) < SOUND_RISE]
         default = res.get(50.0) or run(body, 50.0, periods)
         nb = body[0].n if isinstance(body, tuple) else body.n
         row = {"case": name, "n": nb, "periods": periods,
                "smallest_stable_steps_per_period": min(stable) if stable else None,
-               "smallest_sound_steps_per_period": min(sound) if sound else None,
                "verdict": {f"{s:g}": r[0] for s, r in res.items()},
                "stable": {f"{s:g}": r[0] == "stable" for s, r in res.items()},
                "note": {f"{s:g}": r[1] for s, r in res.items()},

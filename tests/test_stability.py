@@ -124,9 +124,8 @@ def test_every_stable_case_of_the_map_stays_quiet(map_cases, case):
                                       ("hard core, sharp edge (beta D0 = 1e3), undamped", 10),
                                       ("hard core, sharp edge (beta D0 = 1e3), undamped", 20)])
 def test_every_unstable_case_of_the_map_is_caught(map_cases, case, spp):
-    with pytest.raises(InstabilityError) as e:
+    with pytest.raises(InstabilityError) as e:  # the step, not the model (a CollapseError is not one)
         run(map_cases[case], spp, 3000)
-    assert not isinstance(e.value, CollapseError)  # the step, not the model
     assert "Change:" in str(e.value)  # the message says what to change
 
 
