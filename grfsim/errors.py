@@ -45,3 +45,16 @@ class CollapseError(RunStopped):
     so a smaller step does not help; says at which step, the likely cause and what to change."""
 
     verb = "collapsed"
+
+
+class LimitError(InputError):
+    """A job would do (or has started to do) more work than a limit allows: names the field
+    that sets the work, the estimate and the limit."""
+
+    def __init__(self, field: str, message: str, estimate: float | None = None, limit: float | None = None):
+        self.estimate = estimate
+        self.limit = limit
+        super().__init__(field, message)
+
+    def __reduce__(self):  # picklable across worker processes
+        return (type(self), (self.field, self.message, self.estimate, self.limit))

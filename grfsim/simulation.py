@@ -713,6 +713,17 @@ class Simulation:
     def to_body(self) -> Body:
         return self.body.with_state(self.positions(), self.velocities())
 
+    def forces(self) -> np.ndarray:
+        """(n, dim) total force on each particle at the current state (pairs, walls and the
+        drag), in the user's force unit and the original particle order."""
+        k, dev = self.k, self.device
+        saved = wp.clone(self.wall_force)  # stage 1 adds to the walls' force sums: keep them
+        ins = self._stage_inputs() + [self.clock, k.scalar(0.0), self.x1, self.v1, self.a1]
+        wp.launch(k.rk2_stage1, self.n, inputs=ins, device=dev)
+        wp.copy(self.wall_force, saved)
+        a = self._unsort(self.a1, self.units.D0 * self.units.omega0**2)
+        return a * self.body.masses()[:, None]
+
     def bytes_per_particle(self) -> float:
         arrays = [self.x, self.v, self.x1, self.v1, self.a1, self.x_build, self.ids, self.grid_points, self.counts,
                   self.nbr_start, self.nbr, self.perm, self._scratch_s, self.nbr_count]
