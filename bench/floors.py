@@ -73,14 +73,15 @@ def fma_rate(device, threads):
 
 def pair_kernel(spec):
     """The step's per-pair work on synthetic neighbours held in registers."""
-    from grfsim.kernels.engine import BAND_TAIL, _band_chain, _edge_func, _scalar
+    from grfsim.kernels.pair import band_chain, edge_func
+    from grfsim.kernels.spec import BAND_TAIL
 
-    s = _scalar(spec)
+    s = spec.scalar
     dim = spec.dim
     vec = wp.types.vector(dim, s)
     v4 = wp.types.vector(4, s)
-    chain = _band_chain(spec, 0)
-    top = _edge_func(*spec.edges[-1], s)
+    chain = band_chain(spec, 0)
+    top = edge_func(*spec.edges[-1], s)
     tail = s(BAND_TAIL)
 
     @wp.kernel(enable_backward=False)
@@ -121,7 +122,7 @@ def pair_rate(device, dim, threads):
         {"shape": "sphere", "center": [0, 0, 0], "radius": 5.0}
     body = make_body(grf(region, 1.0, 0.999, 0.15, 500, seed=1, device=device), attraction_ratio=1.5)
     sim = Simulation(body, device=device)
-    m = sim.mat
+    m = sim.state.mat
     kern, v4, s = pair_kernel(sim.spec)
     beta = 0.5 * float(m.beta0)  # the series value of equal betas
     pm = v4(0.5 * float(m.k_c0), 0.5 * float(m.k_t0), 0.5 * float(m.c_c0), 0.5 * float(m.c_t0))

@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 from grfsim import CollapseError, InstabilityError, Simulation  # noqa: E402
 from grfsim.bands import ATTRACTION, CONTACT, ZERO, Band, BandedForce, Edge  # noqa: E402
 from grfsim.fill import grf, make_body  # noqa: E402
-from grfsim.simulation import _gyration_radius  # noqa: E402
+from grfsim.engine import gyration_radius as _gyration_radius  # noqa: E402
 from step import commit, device_name  # noqa: E402
 
 

@@ -73,7 +73,7 @@ def grf_like_body(n, dim, scene, device, ratio=1.5):
 def kernel_profile(sim, steps):
     """CUDA kernel times (ms per step) over ``steps`` plain-launched steps, and of one rebuild."""
     graphs, sim.graphs = sim.graphs, False
-    sim._steps_to_check = 10**9
+    sim.lists.steps_to_check = 10**9  # no look at the motion: steps alone
     wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_KERNEL_BUILTIN | wp.TIMING_MEMCPY | wp.TIMING_MEMSET)
     sim.step(steps)
     res = wp.timing_end()
@@ -123,7 +123,7 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
         sim.rebuild()
     wp.synchronize_device(device)
     t_rebuild = (time.perf_counter() - t1) / 3
-    sim._steps_to_check = 10**9
+    sim.lists.steps_to_check = 10**9  # no look at the motion: steps alone
     k = max(5, steps // 4)
     sim.step(1)  # capture outside the timing
     wp.synchronize_device(device)
@@ -134,8 +134,8 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
     out = {"rebuild_seconds": t_rebuild, "step_only_particle_steps_per_s": n / t_step, "device": device,
            "device_name": device_name(device), "dimension": dim, "n": n, "scene": scene,
            "precision": precision, "steps": steps, "seconds": dt, "particle_steps_per_s": n * steps / dt,
-           "body": body_kind, "skin": skin, "attraction_ratio": ratio, "graphs": sim.graphs, "one_pass": sim.one_pass,
-           "list_overflows": sim.list_overflows,
+           "body": body_kind, "skin": skin, "attraction_ratio": ratio, "graphs": sim.graphs, "one_pass": sim.lists.one_pass,
+           "list_overflows": sim.lists.overflows,
            "rebuilds": sim.rebuilds - r0, "neighbours_per_particle": sim.n_pairs_listed / n,
            "bytes_per_particle": sim.bytes_per_particle(), "body_seconds": t_body, "setup_seconds": t_setup,
            "settle_steps": settle, "settle_seconds": t_settle, "erf_tails": sim.spec.erf_tails,

@@ -130,7 +130,7 @@ def test_skin_does_not_change_results():
 def test_captured_graphs_replay_the_same_steps():
     """Steps replayed from captured graphs (the GPU path; Warp records CPU graphs too) equal
     plain launches bit for bit, with rebuilds and a moving wall that reads the device clock."""
-    from grfsim.simulation import Wall
+    from grfsim import Wall
     x, r = random_body_arrays(300, seed=7, packing=0.7)
     body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)
     top = float(np.max(x[:, 1] + r))
@@ -141,7 +141,7 @@ def test_captured_graphs_replay_the_same_steps():
         sim.step(137)
         sim.step(263)
         d = sim.diagnostics()
-        runs.append((sim.positions(), sim.t, sim.rebuilds, d.wall_forces, len(sim._graphs)))
+        runs.append((sim.positions(), sim.t, sim.rebuilds, d.wall_forces, sim.integrator.captured))
     (xa, ta, ra, fa, ga), (xb, tb, rb, fb, gb) = runs
     assert ga == 0 and gb >= 1 and ra >= 2
     assert np.array_equal(xa, xb) and ta == tb and ra == rb
@@ -160,12 +160,12 @@ def test_one_pass_rebuild_equals_count_then_fill():
     a.rebuild()  # the same rebuilds in both: a rebuild re-sorts, and sums change order
     a.step(100)
     b.step(200)
-    before = b.list_overflows
-    b.nbr_count.zero_()  # as if every particle had had no neighbour: room 2, most overflow
+    before = b.lists.overflows
+    b.lists.struct.count.zero_()  # as if every particle had had no neighbour: room 2, most overflow
     b.rebuild()
-    assert b.list_overflows == before + 1
+    assert b.lists.overflows == before + 1
     b.step(100)
-    assert b.one_pass_builds >= 2 and a.one_pass_builds == 0
+    assert b.lists.one_pass_builds >= 2 and a.lists.one_pass_builds == 0
     assert b.rebuilds == a.rebuilds
     assert np.array_equal(a.positions(), b.positions())
     assert a.n_pairs_listed == b.n_pairs_listed

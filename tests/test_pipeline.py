@@ -311,14 +311,13 @@ def test_a_test_whose_step_shortens_still_reaches_its_strain(monkeypatch):
     """The engine may shorten dt mid-run (the damping bound refreshed as a body densifies):
     the compression test then runs to the same end time, so the walls reach the strain asked
     for, not the strain of the steps first planned."""
-    from grfsim.simulation import Simulation
+    from grfsim import Simulation
     orig, calls = Simulation.step, {"n": 0}
 
     def step(self, n_steps=1):
         calls["n"] += 1
         if calls["n"] == 6:  # halve the step once, early in the test
-            self.dt /= 2
-            self._graphs = {}
+            self.dt /= 2  # (drops the captured graphs)
         return orig(self, n_steps)
 
     monkeypatch.setattr(Simulation, "step", step)

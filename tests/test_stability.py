@@ -83,7 +83,7 @@ def test_a_collapse_is_the_models_not_the_steps(fill):
 def test_a_bounded_shrink_is_not_a_collapse(fill):
     """k_t = 0.45 k_c shrinks the body by 10% (radius of gyration) to an equilibrium with
     overlaps up to 52%: 60 periods run quiet."""
-    from grfsim.simulation import _gyration_radius
+    from grfsim.engine import gyration_radius as _gyration_radius
     body = make_body(fill, k_t=0.45 * 62.83)
     sim = run(body, 50, 3000)
     assert _gyration_radius(sim.positions()) < 0.93 * _gyration_radius(body.position)
@@ -142,11 +142,11 @@ def test_damping_bound_follows_a_densifying_body(map_cases, monkeypatch):
     from 1.5 past RK2's limit of 2 by step ~10,000.  Rebuilds bound it again as the lists
     grow and shorten the step: the run stays stable; without the refresh the guard stops it
     (measured at step 12,600)."""
-    import grfsim.simulation as simulation
+    import grfsim.engine.timestep as timestep
     body = map_cases["radius ratio 100"]
     sim = run(body, 50, 13000)
     assert sim.damping_refreshes >= 3 and sim.effective_steps_per_period > 1.5 * 464  # measured 786
-    monkeypatch.setattr(simulation, "DAMPING_REFRESH_GROWTH", float("inf"))
+    monkeypatch.setattr(timestep, "DAMPING_REFRESH_GROWTH", float("inf"))
     with pytest.raises(InstabilityError):
         run(body, 50, 13000)
 
@@ -165,7 +165,7 @@ def _pair_force(D, rs, Rs, beta, laws, edges):
 @pytest.mark.parametrize("beta", [1.0, 50.0, 1e4])
 def test_band_slope_bound_holds_and_is_tight_for_the_bilinear_model(fill, beta):
     from grfsim.bands import BandedForce
-    from grfsim.simulation import band_slope_bound, band_slope_ratio
+    from grfsim.engine import band_slope_bound, band_slope_ratio
     from grfsim.units import units_for
     body = make_body(fill, beta=beta)
     u = units_for(body)
@@ -187,7 +187,7 @@ def test_band_slope_rule_keeps_a_sharp_stiffening_edge_stable(fill, monkeypatch)
     """A hard core (10x stiffer inside 10% overlap) with a sharp edge, undamped: the force
     steps up across the edge, a slope ~ beta.  The rule on the thesis's omega0 alone, even
     counting the core's k (157 steps per its period), blows up; the band-slope rule runs."""
-    import grfsim.simulation as S
+    import grfsim.engine.timestep as S
     from grfsim.bands import CONTACT, ATTRACTION, ZERO, Band, BandedForce, Edge
     core = Edge("contact", 0.9)
     force = BandedForce((Band(ZERO, core, 10 * 62.83), Band(core, CONTACT, "k_c"), Band(CONTACT, ATTRACTION, "k_t")))

@@ -1,5 +1,9 @@
-"""All of grfsim's Warp kernels live in this package: ``engine`` (the banded force, RK2,
-neighbour lists, diagnostics) and ``fill`` (the graduated random fill)."""
-from .engine import BAND_TAIL, MAX_SLOTS, KernelSpec, engine_kernels, material_struct
+"""All of grfsim's Warp kernels live in this package, split by physics: ``pair`` (the band
+chain, the series rule, the pair energy), ``walls`` (wall contact), ``integrate`` (the
+equations of motion, RK2), ``neighbors`` (lists, the cell sort, the skin rule's maxima),
+``diagnostics``; ``engine`` builds them for a scene.  ``fill_*`` are the graduated random
+fill's."""
+from .engine import EngineKernels, engine_kernels
+from .spec import BAND_TAIL, MAX_SLOTS, KernelSpec, material_struct
 
-__all__ = ["BAND_TAIL", "MAX_SLOTS", "KernelSpec", "engine_kernels", "material_struct"]
+__all__ = ["BAND_TAIL", "MAX_SLOTS", "EngineKernels", "KernelSpec", "engine_kernels", "material_struct"]

@@ -1,0 +1,12 @@
+"""The engine: a ``Simulation`` composed of a ``State`` (state.py), a ``NeighborList``
+(neighbors.py), RK2 (integrate.py), the step rule (timestep.py), walls (walls.py),
+diagnostics (diagnostics.py) and the stability guard (guard.py).  Its kernels live in
+``grfsim.kernels``."""
+from .diagnostics import Diagnostics
+from .guard import gyration_radius
+from .simulation import Simulation
+from .timestep import band_slope_bound, band_slope_ratio, choose_dt, network_damping_rate
+from .walls import Wall
+
+__all__ = ["Diagnostics", "Simulation", "Wall", "band_slope_bound", "band_slope_ratio", "choose_dt",
+           "gyration_radius", "network_damping_rate"]

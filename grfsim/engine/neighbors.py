@@ -1,0 +1,182 @@
+"""Neighbour lists with a buffer (skin), rebuilt when needed (SPEC section 3).
+
+A ``NeighborList`` holds full lists (each pair stored from both sides) in CSR form, built
+from a ``wp.HashGrid`` whose cells are the largest pair reach plus the skin:
+    start (n + 1,) int32   particle i's room in ``nbr`` is start[i] .. start[i + 1]
+    nbr   (>= pairs,) int32 the neighbours, in grid-query order
+    count (n,) int32       how many of the room are neighbours (the kernels read that many)
+A build sorts the state by grid cell first (neighbours then sit close in memory).  After the
+first, a build queries the grid once, into room sized from the last counts; a particle that
+outgrows its room still has its full count taken, so an overflow costs one more fill into
+exactly that room.  ``due`` / ``schedule`` implement the skin rule: rebuild once any particle
+has moved half the skin since the last build, looking only as often as the fastest particle
+could need.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from ..body import Body
+from ..errors import InstabilityError
+from ..kernels import EngineKernels
+from ..kernels.spec import BAND_TAIL, MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, N_MAXIMA
+from ..units import Units
+from .state import State, nondim
+
+MAX_CHECK_GAP = 1000  # steps between two looks at the motion, at most
+
+
+def reach_cutoff(body: Body, force, units: Units, skin: float) -> float:
+    """The largest pair reach (last band edge + the band's tail) plus the skin, in D0."""
+    u = units
+    top = force.edges[-1]
+    rmax, Rmax = float(np.max(body.radius)) / u.D0, float(np.max(body.attraction_radii())) / u.D0
+    reach = top.scale * (2 * rmax if top.base == "contact" else 2 * Rmax if top.base == "attraction" else 0.0)
+    beta_min = float(np.min(nondim("beta", body.beta, u)))
+    # pair beta is a series value, >= beta_min / 2: the widest tail is 6 / (beta_min / 2)
+    return reach + BAND_TAIL / (beta_min / 2.0) + skin
+
+
+def grid_dims(body: Body, units: Units, cell: float) -> tuple:
+    """Hash grid cells of the largest reach; as many as the body's extent needs, at most
+    ~2 per particle (beyond that the hash wraps: still correct, a little slower)."""
+    n, dim = body.n, body.dim
+    extent = np.ptp(body.position, axis=0) / units.D0 if n > 1 else np.zeros(dim)
+    dims = [max(1, int(math.ceil(e / cell)) + 1) for e in extent]
+    while np.prod(dims) > max(2 * n, 8):
+        dims = [max(1, (d + 1) // 2) for d in dims]
+    return tuple(dims + [1] * (3 - dim))
+
+
+class NeighborList:
+    """``struct``: the kernels' Lists (start, nbr, count, as above); ``builds``,
+    ``one_pass_builds``, ``overflows``: counts of builds; ``steps_to_check``: steps until the
+    skin rule's next look (a benchmark that times steps alone sets it high)."""
+
+    def __init__(self, state: State, body: Body, force, units: Units, skin: float, one_pass: bool = True):
+        k, dev, n = state.k, state.device, state.n
+        self.k, self.device, self.n = k, dev, n
+        self.skin = float(skin)
+        self.one_pass = bool(one_pass)
+        self.max_reach = reach_cutoff(body, force, units, self.skin)
+        self.grid_dims = grid_dims(body, units, self.max_reach)
+        self.grid = wp.HashGrid(*self.grid_dims, device=dev)
+        self.grid_points = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.counts = wp.zeros(n, dtype=wp.int32, device=dev)  # room to fill (scratch between builds)
+        lists = k.Lists()
+        lists.start = wp.zeros(n + 1, dtype=wp.int32, device=dev)
+        lists.nbr = wp.zeros(1, dtype=wp.int32, device=dev)  # sized at the first build
+        lists.count = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.struct = lists
+        self.x_build = wp.zeros_like(state.x)
+        self.perm = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.overflow = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.coincident = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.maxima = wp.zeros((N_MAXIMA, MAX_SLOTS), dtype=k.scalar, device=dev)
+        self._counts_known = False
+        self.builds = self.one_pass_builds = self.overflows = 0
+        self.reallocated = False  # the last build moved ``nbr``: captured steps must go
+        self.steps_to_check = 0
+
+    # ---- build --------------------------------------------------------------------------------
+    def _grid(self, state: State) -> None:
+        wp.launch(self.k.to_grid_points, self.n, inputs=[state.x, self.grid_points], device=self.device)
+        self.grid.build(self.grid_points, float(self.max_reach))
+
+    def build(self, state: State, step: int = 0) -> None:
+        """Sort the state by grid cell, then list every particle's neighbours (``step``: the
+        simulation's, for the error a coincident pair raises)."""
+        k, dev, n = self.k, self.device, self.n
+        self._grid(state)
+        wp.launch(k.cell_order, n, inputs=[self.grid.id, self.perm], device=dev)
+        state.sort(self.perm, self.counts)
+        if self._counts_known:
+            state.gather(self.struct.count, self.perm, self.counts)
+        self._grid(state)
+        self.reallocated = False
+        overflow = True
+        if self._counts_known:
+            # one pass: room from the last build's counts (carried through the sort above)
+            wp.launch(k.room_from_counts, n, inputs=[self.struct.count, self.counts], device=dev)
+            overflow = self._fill(state, step)
+            self.one_pass_builds += int(not overflow)
+            self.overflows += int(overflow)
+        if overflow:
+            if self._counts_known:
+                # the overflowed fill still counted every particle's neighbours in full: that is
+                # the exact room, no recount needed
+                wp.copy(self.counts, self.struct.count)
+            else:
+                wp.launch(k.count_neighbours, n, inputs=[self.grid.id, self.grid_points, state.x, state.mat,
+                                                         float(self.max_reach), k.scalar(self.skin), self.counts],
+                          device=dev)
+            self._fill(state, step)
+        self._counts_known = self.one_pass
+        wp.copy(self.x_build, state.x)
+        self.builds += 1
+        self.steps_to_check = 0
+
+    def _fill(self, state: State, step: int) -> bool:
+        """List every particle's neighbours into room ``counts`` (CSR starts from its prefix
+        sum); stops on coincident centres.  True if some particle had too little room (its
+        list is then incomplete)."""
+        k, dev, n, lists = self.k, self.device, self.n, self.struct
+        wp.utils.array_scan(self.counts, lists.start[:n], inclusive=False)
+        last = int(lists.start[n - 1: n].numpy()[0] + self.counts[n - 1: n].numpy()[0])
+        lists.start[n: n + 1].fill_(last)
+        if last > lists.nbr.shape[0]:
+            lists.nbr = wp.zeros(int(last * 1.2) + 16, dtype=wp.int32, device=dev)
+            self.reallocated = True
+        self.overflow.zero_()
+        self.coincident.zero_()
+        wp.launch(k.fill_neighbours, n, inputs=[self.grid.id, self.grid_points, state.x, state.mat,
+                                                float(self.max_reach), k.scalar(self.skin), lists, self.overflow,
+                                                self.coincident], device=dev)
+        overflow, coincident = int(self.overflow.numpy()[0]), int(self.coincident.numpy()[0])
+        if coincident:
+            pid = int(state.ids.numpy()[coincident - 1])
+            raise InstabilityError(step, f"particle {pid} sits on top of another particle (same centre)",
+                                   "Move one of them: the direction between coincident centres is undefined.")
+        return bool(overflow)
+
+    def pairs_listed(self) -> int:
+        """Pairs in the lists (each counted from both sides), summed on the device (``counts``
+        is free once the lists are built: the next build recomputes it; the lists' own int32
+        offsets bound the total)."""
+        wp.utils.array_scan(self.struct.count, self.counts, inclusive=True)
+        return int(self.counts[self.n - 1: self.n].numpy()[0])
+
+    # ---- the skin rule ------------------------------------------------------------------------
+    def due(self) -> bool:
+        """Whether this step's look at the motion is due (counts down between looks)."""
+        if self.steps_to_check > 0:
+            self.steps_to_check -= 1
+            return False
+        return True
+
+    def motion(self, state: State) -> tuple[float, float, float]:
+        """(largest displacement since the last build, speed, acceleration), non-dimensional;
+        ``state.a1`` holds the last step's accelerations."""
+        self.maxima.zero_()
+        wp.launch(self.k.motion_maxima, self.n, inputs=[state.x, self.x_build, state.v, state.a1, self.maxima],
+                  device=self.device)
+        mx = self.maxima.numpy().max(axis=1)
+        return (math.sqrt(mx[MAX_DISPLACEMENT]), math.sqrt(mx[MAX_SPEED]), math.sqrt(mx[MAX_ACCELERATION]))
+
+    def schedule(self, disp: float, vmax: float, amax: float, dt: float) -> None:
+        """Steps until the next look: the largest K with vmax K dt + amax (K dt)^2 / 2 within
+        half the margin left, so a particle at the largest speed and acceleration seen cannot
+        cover half the skin before it."""
+        margin = 0.5 * (0.5 * self.skin - disp)
+        if amax > 0:
+            K = (-vmax + math.sqrt(vmax * vmax + 2 * amax * margin)) / (amax * dt)
+        else:
+            K = margin / (vmax * dt) if vmax > 0 else 1e9
+        self.steps_to_check = int(max(0, min(K - 1, MAX_CHECK_GAP)))
+
+    def arrays(self) -> list:
+        return [self.x_build, self.grid_points, self.counts, self.struct.start, self.struct.nbr, self.perm,
+                self.struct.count]

@@ -1,0 +1,280 @@
+"""The engine's facade: a ``Simulation`` holds a device, a state, the banded force as
+generated kernels, walls, a neighbour list with its skin, RK2 and the stability guard."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from ..bands import BandedForce
+from ..body import MATERIAL_FIELDS, Body
+from ..device import resolve_device
+from ..errors import InputError
+from ..kernels import KernelSpec, engine_kernels
+from ..units import units_for
+from . import timestep
+from .diagnostics import Diagnostics, bytes_per_particle, measure
+from .guard import Guard
+from .integrate import RK2
+from .neighbors import NeighborList
+from .state import State
+from .walls import Wall, WallSet
+
+
+class Simulation:
+    """Advance a body under the banded force with RK2 (SPEC sections 1-3).
+
+    ``step(n)`` runs, step after step: RK2's two stages and the device clock; then, when the
+    skin rule's look is due, the motion since the last build; once a particle has moved half
+    the skin the state is re-sorted by cell and the lists rebuilt, and a damped body whose
+    lists have grown by ``timestep.DAMPING_REFRESH_GROWTH`` has its damping bound taken
+    again (which may shorten dt).  ``run(steps, sample_every)`` adds, every sample, the
+    diagnostics and the guard's check.  Results come back in the user's units and the
+    body's particle order.
+
+    Parameters: ``force`` (default: banded bilinear, with the tensile band when the body has
+    one, damping when any damping constant is non-zero); ``walls`` and ``wall_groups``
+    (particle i meets walls 2 g_i and 2 g_i + 1: specimens side by side); ``device`` ('auto',
+    'cpu', 'cuda:N'); ``precision`` ('float32' | 'float64'); ``steps_per_period`` (dt_bar =
+    2 pi / steps_per_period, before the bounds of ``timestep.choose_dt``); ``skin`` (the
+    lists' buffer, in D0); ``drag`` (a background drag rate on absolute velocity, 1/time);
+    ``graphs`` (replay steps from captured graphs; default on for CUDA); ``one_pass`` (lists
+    in one grid query where the last counts allow; default on); ``erf_tails`` (which band
+    edges skip erf where it rounds to +-1: 'all', 'zero' (the edge at D = 0) or 'none';
+    default 'all' on the CPU, 'none' on CUDA, where a branch per edge diverges between
+    threads); ``kernel_options`` (Warp module options for the engine's kernels, e.g.
+    ``{"fast_math": True}``: tuning).
+    """
+
+    def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
+                 device: str | None = "auto", precision: str = "float32", steps_per_period: float = 50,
+                 skin: float = 0.3, energy_growth_tolerance: float = 0.5, wall_groups: np.ndarray | None = None,
+                 drag: float | None = None, graphs: bool | None = None, one_pass: bool | None = None,
+                 erf_tails: str | None = None, kernel_options: dict | None = None):
+        _validate(precision, steps_per_period, skin, erf_tails)
+        _check_walls(walls, body.dim)
+        self.body, self.dim, self.precision = body, body.dim, precision
+        self.steps_per_period, self.skin = float(steps_per_period), float(skin)
+        self.device = resolve_device(device)
+        self.erf_tails, self.kernel_options = erf_tails, tuple(sorted((kernel_options or {}).items()))
+        self.wall_groups = _wall_groups(wall_groups, body.n, len(walls))
+        self.force = force or _default_force(body)
+        self.units = u = units_for(body, [w.stiffness for w in walls], uses_tension="k_t" in self.force.fields)
+        self.drag = 0.0 if drag is None else float(drag) / u.omega0
+        choice = timestep.choose_dt(body, self.force, u, walls, self.steps_per_period, self.drag)
+        self.dt_limited_by, self.band_slope_ratio = choice.limited_by, choice.band_slope_ratio
+        self.network_damping_rate, self.damping_refreshes, self._refresh_pairs = choice.network_damping_rate, 0, None
+        self.spec = kernel_spec(body, self.force, u, self.precision, walls, self.wall_groups is not None,
+                                self.drag > 0, erf_tails, self.kernel_options, self.device)
+        self.k = engine_kernels(self.spec)
+        self.state = State(body, u, self.k, self.device, precision, self.drag, self.wall_groups)
+        self.n = body.n
+        self.walls = list(walls)
+        self.wall_set = WallSet(self.walls, self.dim, u, self.k, self.device, self.state.np_dtype)
+        self.lists = NeighborList(self.state, body, self.force, u, self.skin, one_pass=True if one_pass is None
+                                  else one_pass)
+        # on a GPU, runs of steps between neighbour checks replay captured CUDA graphs (Warp
+        # also records CPU graphs: the tests use that)
+        self.integrator = RK2(self.k, self.device, self.device.startswith("cuda") if graphs is None else graphs)
+        self._dt = choice.dt
+        self.step_count, self.t = 0, 0.0  # t: non-dimensional, the host's copy of the device clock
+        self.clock = wp.zeros(1, dtype=wp.float64, device=self.device)
+        self.guard = Guard(body, self.force, u, self.walls, self.steps_per_period, energy_growth_tolerance)
+        self.rebuild()
+        d = self.diagnostics()
+        self.guard.start(d, self._min_gap)
+
+    # ---- the step -----------------------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        """The step, non-dimensional (user time: dt / units.omega0).  Setting it drops the
+        captured graphs."""
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: float) -> None:
+        self._dt = float(value)
+        self.integrator.invalidate()
+
+    def step(self, n_steps: int = 1) -> None:
+        """Advance ``n_steps`` steps."""
+        remaining = int(n_steps)
+        while remaining > 0:
+            # steps up to and including the next look at the motion run back to back
+            m = min(remaining, self.lists.steps_to_check + 1)
+            self.integrator.advance(m, self.state, self.lists.struct, self.wall_set.struct, self.clock, self._dt)
+            for _ in range(m):
+                self.t += self._dt  # the device clock's additions, on the host
+            self.step_count += m
+            remaining -= m
+            self.lists.steps_to_check -= m - 1
+            self._skin_rule()  # after the step: a1 then holds this step's accelerations
+        self.wall_set.accumulate(n_steps)
+
+    def _skin_rule(self) -> None:
+        if not self.lists.due():
+            return
+        disp, vmax, amax = self.lists.motion(self.state)
+        if not all(map(math.isfinite, (disp, vmax, amax))):
+            self.guard.unstable("positions or velocities became non-finite", self.step_count, self._dt)
+        if disp > 0.5 * self.skin:
+            self.rebuild()
+            disp = 0.0
+        self.lists.schedule(disp, vmax, amax, self._dt)
+
+    def rebuild(self) -> None:
+        """Re-sort the state by cell and rebuild the lists now; bound the damping again if
+        the lists have grown."""
+        self.lists.build(self.state, self.step_count)
+        if self.lists.reallocated:
+            self.integrator.invalidate()  # captured steps point at the old lists
+        if self.network_damping_rate is None:
+            return
+        pairs = self.n_pairs_listed
+        if self.lists.builds == 1:
+            self._refresh_pairs = timestep.DAMPING_REFRESH_GROWTH * pairs
+        elif pairs > self._refresh_pairs:
+            dt, self.network_damping_rate, shortened = timestep.refreshed_damping(
+                self.to_body(), self.force, self.units, self.walls, self.drag, self._dt,
+                self.network_damping_rate)
+            self.damping_refreshes += 1
+            self._refresh_pairs = timestep.DAMPING_REFRESH_GROWTH * pairs
+            if shortened:
+                self.dt, self.dt_limited_by = dt, "damping"
+
+    def run(self, steps: int, sample_every: int | None = None, progress=None, callback=None) -> list[Diagnostics]:
+        """Run ``steps`` steps, sampling diagnostics every ``sample_every`` steps (checked by
+        the guard). ``progress(done, total)`` and ``callback(diag)`` are optional."""
+        if steps < 0:
+            raise InputError("steps", f"must be >= 0, got {steps}")
+        sample_every = int(sample_every or max(1, steps // 20))
+        out, done = [], 0
+        while done < steps:
+            n = min(sample_every, steps - done)
+            self.step(n)
+            done += n
+            d = self.diagnostics()
+            self.check(d)
+            out.append(d)
+            if callback:
+                callback(d)
+            if progress:
+                progress(done, steps)
+        return out
+
+    # ---- samples, the guard and results ---------------------------------------------------------
+    def diagnostics(self) -> Diagnostics:
+        d, self._min_gap = measure(self.state, self.lists, self.wall_set, self.t, self.step_count)
+        return d
+
+    def check(self, d: Diagnostics) -> None:
+        """The stability guard on sample ``d`` (raises InstabilityError or CollapseError)."""
+        self.guard.check(d, self._min_gap, self._dt, self.positions)
+
+    def reset_wall_forces(self) -> None:
+        """Forget the wall forces summed so far: the next diagnostics() averages only the
+        steps taken after this call."""
+        self.wall_set.reset()
+
+    def positions(self) -> np.ndarray:
+        """(n, dim) positions in the user's length unit, the body's particle order."""
+        return self.state.positions()
+
+    def velocities(self) -> np.ndarray:
+        return self.state.velocities()
+
+    def forces(self) -> np.ndarray:
+        """(n, dim) total force on each particle at the current state (pairs, walls and the
+        drag), in the user's force unit and the body's particle order."""
+        k, st = self.k, self.state
+        saved = wp.clone(self.wall_set.struct.force)  # the stage adds to the walls' force sums: keep them
+        ins = [st.x, st.v, self.lists.struct, st.mat, self.wall_set.struct, self.clock, k.scalar(0.0), st.x1, st.v1,
+               st.a1]
+        wp.launch(k.rk2_stage1, self.n, inputs=ins, device=self.device)
+        wp.copy(self.wall_set.struct.force, saved)
+        a = st.unsort(st.a1, self.units.D0 * self.units.omega0**2)
+        return a * self.body.masses()[:, None]
+
+    def to_body(self) -> Body:
+        return self.body.with_state(self.positions(), self.velocities())
+
+    @property
+    def time(self) -> float:
+        return self.t / self.units.omega0
+
+    @property
+    def effective_steps_per_period(self) -> float:
+        return 2.0 * math.pi / self._dt
+
+    @property
+    def n_pairs_listed(self) -> int:
+        return self.lists.pairs_listed()
+
+    @property
+    def rebuilds(self) -> int:
+        return self.lists.builds
+
+    @property
+    def graphs(self) -> bool:
+        return self.integrator.graphs
+
+    @graphs.setter
+    def graphs(self, on: bool) -> None:
+        self.integrator.graphs = bool(on)
+
+    def bytes_per_particle(self) -> float:
+        return bytes_per_particle(self.state, self.lists)
+
+
+def _validate(precision, steps_per_period, skin, erf_tails) -> None:
+    if precision not in ("float32", "float64"):
+        raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
+    if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period) and steps_per_period > 0):
+        raise InputError("integrator.steps_per_period", f"must be > 0 (dt > 0), got {steps_per_period}")
+    if not (skin > 0):
+        raise InputError("skin", f"must be > 0, got {skin}")
+    if erf_tails not in (None, "all", "zero", "none"):
+        raise InputError("erf_tails", f"must be 'all', 'zero' or 'none', got {erf_tails!r}")
+
+
+def _check_walls(walls, dim: int) -> None:
+    for w in walls:
+        if w.point.shape != (dim,) or w.normal.shape != (dim,) or w.velocity.shape != (dim,):
+            raise InputError("wall", f"point, normal and velocity must have {dim} components")
+
+
+def _wall_groups(groups, n: int, n_walls: int):
+    if groups is None:
+        return None
+    g = np.asarray(groups, dtype=np.int32)
+    if g.shape != (n,) or g.min() < 0 or 2 * (int(g.max()) + 1) > n_walls:
+        raise InputError("wall_groups", "need one group per particle, and walls 2g and 2g+1 for each group g")
+    return g
+
+
+def _default_force(body: Body) -> BandedForce:
+    force = BandedForce.bilinear(tension=body.has_tension)
+    damped = any(np.any(np.asarray(body.material(c)) > 0) for c in ("c_c", "c_t"))
+    return force if damped else force.without_damping()
+
+
+def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, grouped: bool, drag: bool,
+                erf_tails: str | None, module_options: tuple, device: str) -> KernelSpec:
+    """What a scene's kernels are specialised to: band edges, laws (material fields or
+    non-dimensional constants), the uniform fields, walls, drag, the erf tails."""
+    def ref(x, kind):
+        if x is None:
+            return None
+        if isinstance(x, str):
+            return ("f", x)
+        return ("v", float(x) / (units.stiffness if kind == "k" else units.damping))
+
+    uniform = frozenset(f for f in ("mass",) + MATERIAL_FIELDS if np.ndim(body.material(f)) == 0)
+    laws = tuple((ref(b.k, "k"), ref(b.c, "c")) for b in force.bands)
+    wall_damped = any(w.damping > 0 for w in walls) and bool(np.any(np.asarray(body.c_c) > 0))
+    return KernelSpec(dim=body.dim, dtype=precision, edges=tuple((e.base, e.scale) for e in force.edges), laws=laws,
+                      uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
+                      n_walls=len(walls), wall_damping=wall_damped, wall_groups=grouped, drag=drag,
+                      erf_tails=erf_tails or ("none" if device.startswith("cuda") else "all"),
+                      module_options=module_options)

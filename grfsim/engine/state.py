@@ -1,0 +1,114 @@
+"""The particles on the device, non-dimensional (SPEC section 2), kept in grid-cell order.
+
+Slot i of every per-particle array holds particle ``ids[i]`` of the body; ``sort(perm)``
+re-orders them all (a rebuild sorts by cell, so neighbours sit close in memory) and
+``unsort`` gives arrays back in the body's order, in the user's units.
+"""
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from ..body import MATERIAL_FIELDS, Body
+from ..kernels import EngineKernels
+from ..units import Units
+
+UNIT_OF = {"mass": "m0", "k_c": "stiffness", "k_t": "stiffness", "c_c": "damping", "c_t": "damping", "beta": None}
+
+
+def nondim(name: str, value, units: Units) -> np.ndarray:
+    """A material field in the engine's units (``beta`` is per D0 already)."""
+    scale = 1.0 if UNIT_OF[name] is None else getattr(units, UNIT_OF[name])
+    return np.asarray(value, dtype=np.float64) / scale
+
+
+class State:
+    """Device arrays of one simulation.
+
+    x, v: (n,) vectors, positions in D0 and velocities in D0 omega0; x1, v1, a1: RK2's stage
+    buffers (free outside a step: scratch for the sort and the unsort); ids: (n,) int32, the
+    body's particle in each slot; mat: the kernels' Material struct (radius, attraction
+    radius, mass and material, each an (n,) array or a uniform scalar), with the drag rate
+    and the wall group of each particle."""
+
+    def __init__(self, body: Body, units: Units, k: EngineKernels, device: str, precision: str,
+                 drag: float = 0.0, wall_groups: np.ndarray | None = None):
+        self.k, self.device, self.units = k, device, units
+        self.n, self.dim = body.n, body.dim
+        self.np_dtype = np.float64 if precision == "float64" else np.float32
+        self.x = self._vec(body.position / units.D0)
+        self.v = self._vec(body.velocity / units.velocity)
+        self.x1 = wp.zeros_like(self.x)
+        self.v1 = wp.zeros_like(self.v)
+        self.a1 = wp.zeros_like(self.v)
+        self.ids = wp.array(np.arange(self.n, dtype=np.int32), dtype=wp.int32, device=device)
+        self.mat = self._material(body, drag, wall_groups)
+        self.per_particle = [name for name in ("radius", "attraction", "mass") + MATERIAL_FIELDS
+                             if getattr(self.mat, name).shape[0] == self.n]
+        self.scalar_scratch = wp.zeros(self.n, dtype=k.scalar, device=device)
+        self.has_groups = wall_groups is not None
+
+    def _vec(self, a) -> wp.array:
+        return wp.array(np.ascontiguousarray(a, dtype=self.np_dtype), dtype=self.k.vec, device=self.device)
+
+    def _scalars(self, a) -> wp.array:
+        return wp.array(np.ascontiguousarray(a, dtype=self.np_dtype), dtype=self.k.scalar, device=self.device)
+
+    def _material(self, body: Body, drag: float, wall_groups):
+        k, u = self.k, self.units
+        m = k.Material()
+        m.radius = self._scalars(body.radius / u.D0)
+        if body.attraction_ratio is not None:
+            m.ratio = k.scalar(body.attraction_ratio)
+            m.attraction = self._scalars(np.zeros(1))
+        else:
+            m.ratio = k.scalar(0.0)
+            m.attraction = self._scalars(body.attraction_radius / u.D0)
+        for f in ("mass",) + MATERIAL_FIELDS:
+            val = nondim(f, body.material(f), u)
+            if val.ndim == 0:
+                setattr(m, f, self._scalars(np.zeros(1)))
+                setattr(m, f + "0", k.scalar(float(val)))
+            else:
+                setattr(m, f, self._scalars(val))
+                setattr(m, f + "0", k.scalar(0.0))
+        m.drag = k.scalar(drag)
+        m.group = wp.array(wall_groups if wall_groups is not None else np.zeros(1, np.int32), dtype=wp.int32,
+                           device=self.device)
+        return m
+
+    # ---- order --------------------------------------------------------------------------------
+    def gather(self, a: wp.array, perm: wp.array, scratch: wp.array) -> None:
+        """a[i] <- a[perm[i]] in place, through ``scratch`` (same dtype and length)."""
+        kern = {self.k.vec: self.k.gather_vec, self.k.scalar: self.k.gather_scalar,
+                wp.int32: self.k.gather_int}[a.dtype]
+        wp.launch(kern, self.n, inputs=[a, perm, scratch], device=self.device)
+        wp.copy(a, scratch)
+
+    def sort(self, perm: wp.array, int_scratch: wp.array) -> None:
+        """Re-order every per-particle array by ``perm`` (slot i takes the particle in slot
+        perm[i]); a1 is rewritten by RK2's first stage before it is read."""
+        for a in (self.x, self.v):
+            self.gather(a, perm, self.x1)
+        self.gather(self.ids, perm, int_scratch)
+        if self.has_groups:
+            self.gather(self.mat.group, perm, int_scratch)
+        for name in self.per_particle:
+            self.gather(getattr(self.mat, name), perm, self.scalar_scratch)
+
+    def unsort(self, a: wp.array, scale: float) -> np.ndarray:
+        """A per-particle vector array in the body's particle order, times ``scale`` (the
+        permutation runs on the device: a host scatter of 1e8 rows took 20 s)."""
+        wp.launch(self.k.scatter_vec, self.n, inputs=[a, self.ids, self.x1], device=self.device)
+        return self.x1.numpy().astype(np.float64).reshape(self.n, self.dim) * scale
+
+    def positions(self) -> np.ndarray:
+        """(n, dim) positions in the user's length unit, the body's order."""
+        return self.unsort(self.x, self.units.D0)
+
+    def velocities(self) -> np.ndarray:
+        return self.unsort(self.v, self.units.velocity)
+
+    def arrays(self) -> list:
+        return [self.x, self.v, self.x1, self.v1, self.a1, self.ids, self.scalar_scratch] + \
+            [getattr(self.mat, name) for name in self.per_particle]

@@ -1,0 +1,190 @@
+"""The step size (SPEC section 2 and docs/accuracy.md): the thesis's rule, shortened where
+band edges make the force stiffer than its k's or where dashpots decay faster than RK2 can
+follow.  Pure functions of a body, its force, units and walls (non-dimensional time)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..bands import BandedForce
+from ..body import Body
+from ..kernels.spec import BAND_TAIL
+from ..units import Units, _largest_pair
+
+SAMPLE_LIMIT = 200_000  # particles the network damping estimate looks at
+DAMPING_REFRESH_GROWTH = 1.1  # listed pairs grown by this factor since the last bound: bound it again
+# RK2 is stable for overdamped decay only while rate * dt <= 2: a pair's rate keeps rate * dt
+# <= 1, the network's (contacts grow under load) rate * dt <= 1.5
+PAIR_RATE_DT, NETWORK_RATE_DT = 1.0, 1.5
+
+
+@dataclass(frozen=True)
+class StepChoice:
+    """dt (non-dimensional), what set it ('stiffness', 'band slope' or 'damping'), the band
+    slope ratio, and the dashpot network's decay-rate bound (None where damping is too weak
+    to matter)."""
+
+    dt: float
+    limited_by: str
+    band_slope_ratio: float
+    network_damping_rate: float | None
+
+
+def largest_damping_rate(body: Body, force: BandedForce, units: Units, walls, drag: float) -> float:
+    """Largest velocity-decay rate (non-dimensional).  A pair dashpot decays the relative
+    velocity at c_ij (1/m_i + 1/m_j) <= (c_max / 2)(2 / m0) = c_max / m0 (series values are
+    at most half the larger constant); a wall contact at c_iw / m_i <= c_max / m0."""
+    rate = drag
+    for name in ("c_c", "c_t"):
+        if name in force.fields or (name == "c_c" and walls):
+            rate = max(rate, float(np.max(np.asarray(body.material(name), dtype=np.float64) / units.damping)))
+    return rate
+
+
+def choose_dt(body: Body, force: BandedForce, units: Units, walls=(), steps_per_period: float = 50.0,
+              drag: float = 0.0) -> StepChoice:
+    """dt_bar = 2 pi / steps_per_period, then: the band-slope bound (a force stiffer than the
+    thesis's omega0 assumes shortens dt by the square root of the ratio), a pair's dashpot
+    (rate * dt <= 1), and the dashpot network's fastest mode (rate * dt <= 1.5).  ``drag``:
+    the background drag rate, non-dimensional."""
+    dt = 2.0 * math.pi / steps_per_period
+    limited_by = "stiffness"
+    slope = band_slope_ratio(body, force, units)
+    if slope > 1.0 + 1e-9:  # (not for a rounding of the two bounds' common part)
+        dt /= math.sqrt(slope)
+        limited_by = "band slope"
+    rate = largest_damping_rate(body, force, units, walls, drag)
+    if rate * dt > PAIR_RATE_DT:
+        dt = PAIR_RATE_DT / rate
+        limited_by = "damping"
+    network = None
+    if rate > 0 and rate * dt > 0.05:
+        network = network_damping_rate(body, units, force, walls) + drag
+        if network * dt > NETWORK_RATE_DT:
+            dt = NETWORK_RATE_DT / network
+            limited_by = "damping"
+    return StepChoice(dt=dt, limited_by=limited_by, band_slope_ratio=slope, network_damping_rate=network)
+
+
+def refreshed_damping(body: Body, force: BandedForce, units: Units, walls, drag: float, dt: float,
+                      rate: float) -> tuple[float, float, bool]:
+    """The network bound again on a body as it stands now: (dt, rate, shortened)."""
+    net = network_damping_rate(body, units, force, walls) + drag
+    rate = max(rate, net)
+    if net * dt > NETWORK_RATE_DT:
+        return NETWORK_RATE_DT / net, rate, True
+    return dt, rate, False
+
+
+def _pair_value(body: Body, value, scale: float) -> float:
+    """Largest pair value of a band law's k (a material field in series, or a constant)."""
+    if isinstance(value, str):
+        return _largest_pair(body.material(value)) / scale
+    return float(value) / scale
+
+
+def band_slope_ratio(body: Body, force: BandedForce, units: Units) -> float:
+    """How much stiffer the banded force can be than the thesis's step rule assumes:
+    band_slope_bound(sharp=True) over the same bound with the beta-growing terms left out and
+    the largest k taken as the material's (what omega0 is built on: 1/2, non-dimensional).
+    1 for the bilinear model at any beta; above 1 for a stiffening edge away from contact or
+    a band constant stiffer than the material."""
+    return max(1.0, band_slope_bound(body, force, units) / band_slope_bound(body, force, units, sharp=False))
+
+
+def band_slope_bound(body: Body, force: BandedForce, units: Units, sharp: bool = True) -> float:
+    """Upper bound of the slope df/dD of the banded pair force (non-dimensional stiffness).
+
+    f = sum_r k_r g B_r(D), g = D - (r_i + r_j), B_r = (E_r - E_r+1) / 2, E_e = erf(beta (D - e)):
+        df/dD = sum_r k_r B_r + g sum_e dk_e (beta / sqrt(pi)) exp(-beta^2 (D - e)^2),
+    dk_e = k(band starting at e) - k(band ending at e).  The first sum is at most max_r k_r.
+    Near edge e, g = g_e + u and the edge's term is at most
+        max(0, g_e dk_e) beta / sqrt(pi) + 0.242 |dk_e|     (max |u| beta exp(-beta^2 u^2) = e^-1/2 / sqrt 2).
+    Only an edge away from contact where the force steps up in the restoring sense
+    (g_e dk_e > 0) grows with beta.  The bilinear model has none: at contact g_e = 0 (a
+    bounded 0.242 |k_c - k_t|), at the attraction edge the tension ends (g_e > 0, dk < 0:
+    softening, and a pair just inside is pulled away from the edge, so none rests there).
+    Summed over edges (an upper bound when edges are close).  ``sharp=False``: without the
+    beta-growing terms, with the material's stiffest pair (1/2) as the largest k."""
+    u = units
+    ks = [_pair_value(body, b.k, u.stiffness) for b in force.bands]
+    r = np.asarray(body.radius, np.float64) / u.D0
+    R = np.broadcast_to(np.asarray(body.attraction_radii(), np.float64) / u.D0, r.shape)
+    beta = _largest_pair(body.beta)  # the kernels' pair beta: the series value, largest over pairs
+    bound = max(ks) if sharp else 0.5
+    for e_idx, edge in enumerate(force.edges):
+        k_in = ks[e_idx - 1] if e_idx > 0 else 0.0
+        k_out = ks[e_idx] if e_idx < len(ks) else 0.0
+        dk = k_out - k_in
+        if edge.base == "zero":
+            g = -2.0 * r  # pairs of equal particles: the extremes of g_e over the body
+        elif edge.base == "contact":
+            g = (edge.scale - 1.0) * 2.0 * r
+        else:
+            g = edge.scale * 2.0 * R - 2.0 * r
+        steep = max(0.0, float(np.max(g * dk))) if sharp else 0.0
+        bound += steep * beta / math.sqrt(math.pi) + 0.242 * abs(dk)
+    return bound
+
+
+def _network_pairs(body: Body, units: Units, force: BandedForce):
+    """The particles the estimate looks at (all, or the SAMPLE_LIMIT nearest the centroid of
+    a large body: host numpy takes ~3 s per 1e5 particles, and the bulk sets the fastest
+    mode of a homogeneous body; the 1.5 of 2 margin covers the sampling and contacts that
+    change later), their masses, and every pair within reach with its largest series c."""
+    from ..isotropy import contact_pairs
+
+    u = units
+    x = np.asarray(body.position, np.float64) / u.D0
+    keep = slice(None)
+    if x.shape[0] > SAMPLE_LIMIT:
+        d2 = np.sum((x - x.mean(axis=0)) ** 2, axis=1)
+        keep = np.argpartition(d2, SAMPLE_LIMIT)[:SAMPLE_LIMIT]
+        x = x[keep]
+    m = np.broadcast_to(np.asarray(body.masses(), np.float64) / u.m0, (body.n,))[keep]
+    beta_min = float(np.min(np.asarray(body.beta, np.float64)))
+    reach = (np.asarray(body.attraction_radii(), np.float64) / u.D0 + BAND_TAIL / beta_min)[keep]
+    i, j = contact_pairs(x, reach)
+    cmax = np.zeros(i.size)
+    for name in ("c_c", "c_t"):
+        if name in force.fields:
+            c = np.broadcast_to(np.asarray(body.material(name), np.float64) / u.damping, (body.n,))[keep]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cij = np.where(c[i] + c[j] > 0, c[i] * c[j] / (c[i] + c[j]), 0.0)
+            cmax = np.maximum(cmax, cij)
+    return x, m, i, j, cmax
+
+
+def network_damping_rate(body: Body, units: Units, force: BandedForce, walls, iterations: int = 60) -> float:
+    """Largest decay rate (non-dimensional) of the dashpot network of ``body`` as it stands:
+    the top eigenvalue of M^-1/2 C M^-1/2, C the damping matrix of every pair within
+    reach (each with the larger of its series c_c and c_t, band weight 1: an upper bound of
+    the banded operator), found by power iteration; plus a wall contact's c / m.  O(n z)."""
+    x, m, i, j, cmax = _network_pairs(body, units, force)
+    n, dim = x.shape
+    wall = 0.0
+    if walls:
+        c = np.asarray(body.material("c_c"), np.float64) / units.damping
+        wall = float(np.max(c)) / float(np.min(m))
+    if i.size == 0:
+        return wall
+    d = x[j] - x[i]
+    nv = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+    sm = np.sqrt(m)
+    rng = np.random.default_rng(12345)
+    w = rng.standard_normal((n, dim))
+    lam = 0.0
+    for _ in range(iterations):
+        w /= np.linalg.norm(w)
+        v = w / sm[:, None]
+        rel = np.einsum("pk,pk->p", v[i] - v[j], nv) * cmax  # c_ij n . (v_i - v_j)
+        f = rel[:, None] * nv
+        y = np.zeros_like(w)
+        for a in range(dim):
+            y[:, a] = np.bincount(i, f[:, a], minlength=n) - np.bincount(j, f[:, a], minlength=n)
+        y /= sm[:, None]
+        lam = float(np.linalg.norm(y))
+        w = y
+    return 1.05 * lam + wall  # power iteration approaches from below: a margin

@@ -1,0 +1,92 @@
+"""Rigid walls: the plane, its motion and contact law, and the force the particles put on it."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from ..errors import InputError
+from ..kernels import EngineKernels
+from ..kernels.spec import N_STAGES
+from ..units import Units
+
+
+@dataclass
+class Wall:
+    """A rigid plane ``(x - point(t)) . normal = 0`` moving at ``velocity``; ``normal`` points
+    into the particles.  Contact is compression-only spring-dashpot with the particle's k_c
+    (and c_c) in series with the wall's ``stiffness`` (None: rigid) and ``damping``."""
+
+    point: tuple
+    normal: tuple
+    velocity: tuple | None = None
+    stiffness: float | None = None
+    damping: float = 0.0
+
+    def __post_init__(self):
+        self.point = np.asarray(self.point, dtype=np.float64)
+        n = np.asarray(self.normal, dtype=np.float64)
+        ln = float(np.linalg.norm(n))
+        if not np.isfinite(ln) or ln == 0:
+            raise InputError("wall.normal", "must be a non-zero finite vector")
+        self.normal = n / ln
+        self.velocity = np.zeros_like(self.point) if self.velocity is None else np.asarray(self.velocity, float)
+        if self.stiffness is not None and not (self.stiffness > 0):
+            raise InputError("wall.stiffness", f"must be > 0 (or None for rigid), got {self.stiffness}")
+        if not (self.damping >= 0):
+            raise InputError("wall.damping", f"must be >= 0, got {self.damping}")
+
+
+class WallSet:
+    """The walls on the device (the kernels' Walls struct; one unused entry when there are
+    none) and the running average of the force on each, per step, in the user's units."""
+
+    def __init__(self, walls: list[Wall], dim: int, units: Units, k: EngineKernels, device: str, np_dtype):
+        self.walls, self.dim, self.units, self.device = list(walls), dim, units, device
+        u, nw = units, max(len(self.walls), 1)
+
+        def vecs(rows):
+            return wp.array(np.array(rows or [np.zeros(dim)], np_dtype), dtype=k.vec, device=device)
+
+        def scalars(rows):
+            return wp.array(np.ascontiguousarray(rows or [0.0], dtype=np_dtype), dtype=k.scalar, device=device)
+
+        s = k.Walls()
+        s.point = vecs([w.point / u.D0 for w in self.walls])
+        s.normal = vecs([w.normal for w in self.walls])
+        s.vel = vecs([w.velocity / u.velocity for w in self.walls])
+        s.inv_k = scalars([0.0 if w.stiffness is None else u.stiffness / w.stiffness for w in self.walls])
+        s.c = scalars([w.damping / u.damping for w in self.walls])
+        s.force = wp.zeros(N_STAGES * nw, dtype=k.vec, device=device)
+        self.struct = s
+        self._sum = np.zeros((nw, dim))
+        self._steps = 0
+
+    def __len__(self) -> int:
+        return len(self.walls)
+
+    def accumulate(self, n_steps: int) -> None:
+        """Add the force the kernels summed over the last ``n_steps`` steps (the mean of the
+        two RK2 stages) to the running sum; zero the device sums."""
+        if self.walls:
+            wf = self.struct.force.numpy().reshape(N_STAGES, -1, self.dim)
+            self._sum += 0.5 * (wf[0] + wf[1])
+            self._steps += int(n_steps)
+            self.struct.force.zero_()
+
+    def reset(self) -> None:
+        """Forget the forces summed so far."""
+        if self.walls:
+            self.struct.force.zero_()
+            self._sum[:] = 0
+            self._steps = 0
+
+    def mean_forces(self) -> list:
+        """The force ON each wall averaged over the steps since the last call (user units)."""
+        if not self.walls:
+            return []
+        out = (self._sum / max(self._steps, 1) * self.units.force).tolist()
+        self._sum[:] = 0
+        self._steps = 0
+        return out

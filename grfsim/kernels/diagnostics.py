@@ -1,0 +1,70 @@
+"""Diagnostics of a state: energies, momentum, the largest speed, contacts and the closest
+pair, summed in float64."""
+import warp as wp
+
+from .pair import PairLaw
+from .spec import (SUM_CONTACTS, SUM_ELASTIC_PAIRS, SUM_ELASTIC_WALLS, SUM_KINETIC, KernelSpec, lists_struct,
+                   material_struct, walls_struct)
+from .walls import WallLaw
+
+
+def diagnostics_kernel(spec: KernelSpec, law: PairLaw, walls_law: WallLaw, kernel):
+    s, vec, dim = spec.scalar, spec.vec, spec.dim
+    Material = material_struct(spec.dtype)
+    Walls = walls_struct(spec.dim, spec.dtype)
+    Lists = lists_struct()
+    NW = spec.n_walls
+    NWL = walls_law.per_particle
+    d = wp.float64
+    d4 = wp.types.vector(4, d)
+
+    @wp.func
+    def pair_sums(i: int, xi: vec, ri: s, X: wp.array(dtype=vec), lists: Lists, m: Material,
+                  min_gap: wp.array(dtype=d)) -> wp.vec2d:
+        """(elastic energy of i's pairs, contacts D < r_i + r_j); the closest D / (r_i + r_j)
+        into min_gap."""
+        e = d(0.0)
+        contacts = int(0)
+        q0 = lists.start[i]
+        for q in range(q0, q0 + lists.count[i]):
+            j = lists.nbr[q]
+            D = wp.length(X[j] - xi)
+            rs = ri + m.radius[j]
+            Rs = wp.static(law.attraction_sum)(m, i, j, rs)
+            beta = wp.static(law.beta)(m.beta, m.beta0, i, j)
+            Dc = wp.static(law.range)(rs, Rs, beta)
+            if D < rs:
+                contacts += 1
+            wp.atomic_min(min_gap, 0, d(D / rs))
+            if D < Dc:
+                pm = wp.static(law.material)(m, i, j)
+                pmd = d4(d(pm[0]), d(pm[1]), d(pm[2]), d(pm[3]))
+                e += wp.static(law.energy)(d(D), d(Dc), d(beta), d(rs), d(Rs), pmd)
+        return wp.vec2d(e, d(contacts))
+
+    @kernel
+    def diagnostics(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls, t: s,
+                    sums: wp.array(dtype=d), momentum: wp.array(dtype=d), vmax2: wp.array(dtype=d),
+                    min_gap: wp.array(dtype=d)):
+        i = wp.tid()
+        xi = X[i]
+        vi = V[i]
+        mi = d(wp.static(law.own_mass)(m.mass, m.mass0, i))
+        v2 = d(wp.length_sq(vi))
+        wp.atomic_add(sums, wp.static(SUM_KINETIC), d(0.5) * mi * v2)
+        wp.atomic_max(vmax2, 0, v2)
+        for c in range(wp.static(dim)):
+            wp.atomic_add(momentum, c, mi * d(vi[c]))
+        ri = m.radius[i]
+        ec = pair_sums(i, xi, ri, X, lists, m, min_gap)
+        wp.atomic_add(sums, wp.static(SUM_ELASTIC_PAIRS), d(0.5) * ec[0])  # each pair is seen from both sides
+        wp.atomic_add(sums, wp.static(SUM_CONTACTS), d(0.5) * ec[1])
+        if wp.static(NW > 0):
+            kc = wp.static(law.own_k_c)(m.k_c, m.k_c0, i)
+            w0 = wp.static(walls_law.first)(m, i)
+            for wl in range(wp.static(NWL)):
+                sk = wp.static(walls_law.spring)(xi, ri, kc, w0 + wl, walls, t)
+                if sk[0] > s(0.0):
+                    wp.atomic_add(sums, wp.static(SUM_ELASTIC_WALLS), d(0.5) * d(sk[1]) * d(sk[0]) * d(sk[0]))
+
+    return diagnostics

@@ -1,0 +1,122 @@
+"""Neighbour lists from a ``wp.HashGrid``, the cell sort of the state, and the motion maxima
+the skin rule reads (SPEC section 3)."""
+import warp as wp
+
+from .pair import PairLaw
+from .spec import MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, KernelSpec, lists_struct, material_struct
+
+
+def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
+    s, vec, dim = spec.scalar, spec.vec, spec.dim
+    Material = material_struct(spec.dtype)
+    Lists = lists_struct()
+
+    @wp.func
+    def pair_reach(m: Material, i: int, j: int, skin: s) -> s:
+        rs = m.radius[i] + m.radius[j]
+        Rs = wp.static(law.attraction_sum)(m, i, j, rs)
+        beta = wp.static(law.beta)(m.beta, m.beta0, i, j)
+        return wp.static(law.range)(rs, Rs, beta) + skin
+
+    @kernel
+    def to_grid_points(X: wp.array(dtype=vec), out: wp.array(dtype=wp.vec3)):
+        i = wp.tid()
+        x = X[i]
+        p = wp.vec3(float(x[0]), float(x[1]), 0.0)
+        if wp.static(dim == 3):
+            p = wp.vec3(float(x[0]), float(x[1]), float(x[2]))
+        out[i] = p
+
+    @kernel
+    def count_neighbours(grid: wp.uint64, G: wp.array(dtype=wp.vec3), X: wp.array(dtype=vec), m: Material,
+                         query_radius: float, skin: s, counts: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        xi = X[i]
+        c = int(0)
+        query = wp.hash_grid_query(grid, G[i], query_radius)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            if j != i:
+                if wp.length(X[j] - xi) < pair_reach(m, i, j, skin):
+                    c += 1
+        counts[i] = c
+
+    @kernel
+    def fill_neighbours(grid: wp.uint64, G: wp.array(dtype=wp.vec3), X: wp.array(dtype=vec), m: Material,
+                        query_radius: float, skin: s, lists: Lists,
+                        overflow: wp.array(dtype=wp.int32), coincident: wp.array(dtype=wp.int32)):
+        """Particle i's neighbours into its room start[i] .. start[i + 1], in query order;
+        count[i] = how many there are (the kernels read that many).  overflow[0] = 1 if a
+        particle had too little room; coincident[0] = i + 1 for a centre on another's."""
+        i = wp.tid()
+        xi = X[i]
+        q0 = lists.start[i]
+        room = lists.start[i + 1] - q0
+        c = int(0)
+        query = wp.hash_grid_query(grid, G[i], query_radius)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            if j != i:
+                D = wp.length(X[j] - xi)
+                if D < pair_reach(m, i, j, skin):
+                    if c < room:
+                        lists.nbr[q0 + c] = j
+                    c += 1
+                    if D <= s(1.0e-6) * (m.radius[i] + m.radius[j]):
+                        coincident[0] = i + 1
+        lists.count[i] = c
+        if c > room:
+            overflow[0] = 1
+
+    @kernel
+    def room_from_counts(counts: wp.array(dtype=wp.int32), room: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        c = counts[i]
+        room[i] = c + c / 8 + 2  # 12% and two more than last time
+
+    @kernel
+    def motion_maxima(X: wp.array(dtype=vec), X0: wp.array(dtype=vec), V: wp.array(dtype=vec),
+                      A: wp.array(dtype=vec), out: wp.array(dtype=s, ndim=2)):
+        i = wp.tid()
+        slot = i % wp.static(MAX_SLOTS)
+        wp.atomic_max(out, wp.static(MAX_DISPLACEMENT), slot, wp.length_sq(X[i] - X0[i]))
+        wp.atomic_max(out, wp.static(MAX_SPEED), slot, wp.length_sq(V[i]))
+        wp.atomic_max(out, wp.static(MAX_ACCELERATION), slot, wp.length_sq(A[i]))
+
+    @kernel
+    def cell_order(grid: wp.uint64, perm: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        perm[i] = wp.hash_grid_point_id(grid, i)
+
+    return {"to_grid_points": to_grid_points, "count_neighbours": count_neighbours,
+            "fill_neighbours": fill_neighbours, "room_from_counts": room_from_counts,
+            "motion_maxima": motion_maxima, "cell_order": cell_order}
+
+
+def permute_kernels(spec: KernelSpec, kernel) -> dict:
+    """Gathers into cell order (dst[i] = src[perm[i]]) and the scatter back."""
+    s, vec = spec.scalar, spec.vec
+
+    @kernel
+    def gather_vec(src: wp.array(dtype=vec), perm: wp.array(dtype=wp.int32), dst: wp.array(dtype=vec)):
+        i = wp.tid()
+        dst[i] = src[perm[i]]
+
+    @kernel
+    def scatter_vec(src: wp.array(dtype=vec), perm: wp.array(dtype=wp.int32), dst: wp.array(dtype=vec)):
+        # back to the original particle order: slot i holds particle perm[i]
+        i = wp.tid()
+        dst[perm[i]] = src[i]
+
+    @kernel
+    def gather_scalar(src: wp.array(dtype=s), perm: wp.array(dtype=wp.int32), dst: wp.array(dtype=s)):
+        i = wp.tid()
+        dst[i] = src[perm[i]]
+
+    @kernel
+    def gather_int(src: wp.array(dtype=wp.int32), perm: wp.array(dtype=wp.int32), dst: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        dst[i] = src[perm[i]]
+
+    return {"gather_vec": gather_vec, "scatter_vec": scatter_vec, "gather_scalar": gather_scalar,
+            "gather_int": gather_int}
