@@ -106,19 +106,19 @@ def body_table(spps, precisions):
     specimens = body_specimens()
     ref, _ = body_curve(specimens, REF_SPP, "float64")
     grid = np.linspace(0.0005, 0.0099, 200)
-    ref_s = [np.interp(grid, c["strain_wall"], c["stress"]) for c in ref["specimens"]]
+    ref_s = [np.interp(grid, c.strain_wall, c.stress) for c in ref.specimens]
     rows = []
     for prec in precisions:
         for spp in spps:
             res, wall = body_curve(specimens, spp, prec)
             l2, mx = 0.0, 0.0
-            for c, rs in zip(res["specimens"], ref_s):
-                s = np.interp(grid, c["strain_wall"], c["stress"])
+            for c, rs in zip(res.specimens, ref_s):
+                s = np.interp(grid, c.strain_wall, c.stress)
                 peak = float(np.max(np.abs(rs)))
                 l2 = max(l2, float(np.sqrt(np.mean((s - rs) ** 2))) / peak)
                 mx = max(mx, float(np.max(np.abs(s - rs))) / peak)
             rows.append({"case": "body_test", "precision": prec, "steps_per_period": spp, "wall_s": wall,
-                         "stress_l2_error": l2, "stress_max_error": mx, "steps": res["steps"],
+                         "stress_l2_error": l2, "stress_max_error": mx, "steps": res.steps,
                          "n": int(sum(s.n for s in specimens))})
     return rows
 

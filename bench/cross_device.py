@@ -49,9 +49,9 @@ def compute(device: str, fills_only: bool = False) -> dict:
         doc = Scene.from_file(TINY).to_dict()
         doc["precision"] = prec
         r = run(doc, device=device)
-        for c in r.test["specimens"]:
-            out[f"job_{prec}_{c['angle']:g}_stress"] = np.asarray(c["stress"])
-            out[f"job_{prec}_{c['angle']:g}_strain"] = np.asarray(c["strain"])
+        for c in r.test.specimens:
+            out[f"job_{prec}_{c.angle:g}_stress"] = np.asarray(c.stress)
+            out[f"job_{prec}_{c.angle:g}_strain"] = np.asarray(c.strain)
         out[f"job_{prec}_cured"] = r.bodies["cure"].position
     return out
 

@@ -51,8 +51,8 @@ def main():
                 Cure(max_steps=a.max_steps, accelerator=acc, background_damping=zeta)
             cured, r = stages.cure(body, spec, device=a.device)
             row = {"scale": s, "seed": seed, "n": body.n, "accelerator": acc,
-                   "background_damping": r.get("background_damping"), "reason": r["reason"], "steps": r["steps"],
-                   "periods": r["periods"], "seconds": r["seconds"], "fragmented": r["fragmented"]}
+                   "background_damping": r.background_damping, "reason": r.reason, "steps": r.steps,
+                   "periods": r.periods, "seconds": r.seconds, "fragmented": r.fragmented}
             extra = ""
             if a.rest:
                 # equilibrium check: a cured body should not move on; one whose slow modes were
@@ -60,13 +60,13 @@ def main():
                 later, r2 = stages.cure(cured, Cure(max_steps=a.rest, ke_tolerance=1e-300, speed_tolerance=1e-300),
                                         device=a.device)
                 move = float(np.sqrt(np.mean(np.sum((later.position - cured.position) ** 2, axis=1)))) / doc["fill"]["r1"]
-                de = r2["history"][-1]["elastic"] - r2["history"][0]["elastic"]
+                de = r2.history[-1]["elastic"] - r2.history[0]["elastic"]
                 row |= {"rest_steps": a.rest, "rest_rms_move_r1": move, "rest_elastic_change": de}
                 extra = f" {move:9.2e} {de:9.2e}"
             rows.append(row)
-            label = acc if acc == "none" else f"bg {r.get('background_damping', 0):.4g}"
-            print(f"{s:6g} {seed:4d} {body.n:6d} {label:>11} {r['reason']:>14} {r['steps']:7d} {r['periods']:8.1f} "
-                  f"{r['seconds']:7.1f}" + extra, flush=True)
+            label = acc if acc == "none" else f"bg {r.background_damping or 0:.4g}"
+            print(f"{s:6g} {seed:4d} {body.n:6d} {label:>11} {r.reason:>14} {r.steps:7d} {r.periods:8.1f} "
+                  f"{r.seconds:7.1f}" + extra, flush=True)
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"device": device_name(a.device), "commit": commit(), "results": rows}, f, indent=1)

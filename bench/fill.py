@@ -84,13 +84,13 @@ def run(case, device, scale=1.0, seed=0, profile=False, batch_accepts=None):
             name = r.name.replace("forward kernel ", "").split("__locals__")[-1]
             prof[name] = prof.get(name, 0.0) + r.elapsed / 1000.0
         prof = dict(sorted(((k, round(v, 4)) for k, v in prof.items()), key=lambda kv: -kv[1]))
-    early, late = rates(f.stats["rate_log"])
+    early, late = rates(f.stats.rate_log)
     return {"case": case, "scale": scale, "device": device, "device_name": device_name(device),
             "dimension": f.position.shape[1], "n": f.n, "max_rejections": p["max_rejections"],
-            "trials": f.stats["trials"], "seconds": f.stats["seconds"], "trials_per_s": f.stats["trials_per_s"],
-            "trials_per_s_early": early, "trials_per_s_late": late, "batches": f.stats["batches"],
-            "packing_fraction": f.stats["packing_fraction"], "rn_over_r1": f.stats["rn_over_r1"],
-            "batch_accepts": batch_accepts, "kernel_seconds": prof, "rate_log": f.stats["rate_log"],
+            "trials": f.stats.trials, "seconds": f.stats.seconds, "trials_per_s": f.stats.trials_per_s,
+            "trials_per_s_early": early, "trials_per_s_late": late, "batches": f.stats.batches,
+            "packing_fraction": f.stats.packing_fraction, "rn_over_r1": f.stats.rn_over_r1,
+            "batch_accepts": batch_accepts, "kernel_seconds": prof, "rate_log": f.stats.rate_log,
             "commit": commit()}
 
 

@@ -81,17 +81,18 @@ def main(argv=None):
     t = time.perf_counter()
     f, body = stages.fill(scene, device=dev)
     wp.synchronize()
-    mark("fill", time.perf_counter() - t, n=f.n, trials=f.stats["trials"],
-         trials_per_s=round(f.stats["trials_per_s"]), packing=round(f.stats["packing_fraction"], 4))
+    mark("fill", time.perf_counter() - t, n=f.n, trials=f.stats.trials,
+         trials_per_s=round(f.stats.trials_per_s), packing=round(f.stats.packing_fraction, 4))
     mem["after_fill"] = gpu_memory_used(dev)
     n = body.n
     # cure: the cure stage's simulation (background drag), a bounded number of steps
     spec = scene.cure
     u = units_for(body)
     t = time.perf_counter()
+    zeta = stages.slowest_mode_damping(body) if spec.background_damping == "auto" else spec.background_damping
     sim = Simulation(body, device=dev, precision=scene.precision,
                      steps_per_period=scene.integrator.steps_per_period, skin=scene.integrator.skin,
-                     drag=2.0 * spec.background_damping * u.omega0)
+                     drag=2.0 * zeta * u.omega0)
     wp.synchronize()
     mark("cure_setup", time.perf_counter() - t, bytes_per_particle=round(sim.bytes_per_particle(), 1),
          neighbours=round(sim.n_pairs_listed / n, 2), dt_limited_by=sim.dt_limited_by)
@@ -108,7 +109,7 @@ def main(argv=None):
     specimens = stages.cut(cured, scene.cut)
     mark("cut", time.perf_counter() - t, specimens=[s.n for s in specimens])
     # test: one specimen between the thesis protocol's walls (its damping, its wall speed)
-    s0 = stages._thesis_damping(specimens[0], stages.THESIS_DAMPING_RATIO)
+    s0 = stages.thesis_damping(specimens[0], stages.THESIS_DAMPING_RATIO)
     y_bot, y_top = float(np.min(s0.position[:, 1] - s0.radius)), float(np.max(s0.position[:, 1] + s0.radius))
     duration = stages.loading_duration(scene.test.model_copy(update={"protocol": "thesis"}), s0, [y_top - y_bot])
     walls = stages.loading_walls(s0, y_bot, y_top, scene.test.strain, duration)

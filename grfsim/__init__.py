@@ -11,7 +11,8 @@ __version__ = "0.1.0"
 from .bands import Band, BandedForce, Edge  # noqa: E402
 from .body import Body  # noqa: E402
 from .errors import CollapseError, GrfsimError, InputError, InstabilityError  # noqa: E402
-from .simulation import Diagnostics, Simulation, Wall, resolve_device  # noqa: E402
+from .device import resolve_device  # noqa: E402
+from .engine import Diagnostics, Simulation, Wall  # noqa: E402
 from .units import Units, units_for  # noqa: E402
 from .scene import Scene  # noqa: E402
 from .pipeline import Result, run  # noqa: E402

@@ -13,7 +13,7 @@ def _relax(args) -> int:
     from .errors import GrfsimError
     from .io import write_json
     from .progress import progress_bar
-    from .simulation import Simulation
+    from .engine import Simulation
     from .synthetic import dense_random_body
 
     body = dense_random_body(args.n, args.dimension, seed=args.seed)
@@ -59,7 +59,7 @@ def _fill(args) -> int:
     from .results import write_fill_result
     from .scene import Scene
     from .stages import fill
-    from .simulation import resolve_device
+    from .device import resolve_device
 
     try:
         scene = Scene.from_file(args.spec)
@@ -72,9 +72,9 @@ def _fill(args) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     s = f.stats
-    print(f"{scene.fill.method} fill on {device}: n = {f.n}, packing fraction {s['packing_fraction']:.4f}"
-          + (f", r_n/r1 = {s['rn_over_r1']:.4f}, {s['trials']} trials ({s['rejections']} rejections) in "
-             f"{s['seconds']:.3f} s = {s['trials_per_s']:.3g} trials/s" if 'trials' in s else ""))
+    print(f"{scene.fill.method} fill on {device}: n = {f.n}, packing fraction {s.packing_fraction:.4f}"
+          + (f", r_n/r1 = {s.rn_over_r1:.4f}, {s.trials} trials ({s.rejections} rejections) in "
+             f"{s.seconds:.3f} s = {s.trials_per_s:.3g} trials/s" if s.trials is not None else ""))
     if args.out:
         write_fill_result(args.out, body, s, f.rejections_before, scene.to_dict(), scene.seed, device)
         print(f"wrote {args.out}")
@@ -82,7 +82,7 @@ def _fill(args) -> int:
         plot_fill(args.plot, f.position, f.radius, s, title=f"{scene.fill.method}: {f.n} particles")
         print(f"wrote {args.plot}")
     if args.json:
-        write_json(args.json, {"command": "fill", "device": device, "stats": s})
+        write_json(args.json, {"command": "fill", "device": device, "stats": s.to_dict()})
         print(f"wrote {args.json}")
     return 0
 
@@ -132,24 +132,24 @@ def _run(args) -> int:
     for st, sec in res.seconds.items():
         extra = ""
         if st == "fill" and res.fill:
-            extra = f"  n = {res.fill['n']}, packing fraction {res.fill['packing_fraction']:.4f}"
+            extra = f"  n = {res.fill.n}, packing fraction {res.fill.packing_fraction:.4f}"
         if st == "cure":
             c = res.cure
-            extra = f"  {c['reason']} after {c['steps']} steps ({c['periods']:.1f} periods)"
-            if c.get("warning"):
-                print(f"warning: {c['warning']}", file=sys.stderr)
+            extra = f"  {c.reason} after {c.steps} steps ({c.periods:.1f} periods)"
+            if c.warning:
+                print(f"warning: {c.warning}", file=sys.stderr)
         if st == "cut":
             extra = "  specimens: " + ", ".join(f"{s.meta['angle']:g} deg {s.n}" for s in res.specimens)
         if st == "test":
             t = res.test
-            extra = (f"  {t['protocol']}, {t['steps']} steps, kinetic/work <= {t['kinetic_to_work_max']:.3g}, "
-                     f"kinetic/elastic <= {t['kinetic_to_elastic_max']:.3g}")
+            extra = (f"  {t.protocol}, {t.steps} steps, kinetic/work <= {t.kinetic_to_work_max:.3g}, "
+                     f"kinetic/elastic <= {t.kinetic_to_elastic_max:.3g}")
         print(f"  {st:>8}: {sec:8.2f} s{extra}")
-    if res.isotropy and res.isotropy["isotropic_deviation"]:
+    if res.isotropy and res.isotropy.isotropic_deviation:
         print("isotropic deviation (%): " + ", ".join(f"{k} deg {v:.2f}" for k, v in
-                                                     res.isotropy["isotropic_deviation"].items()))
+                                                     res.isotropy.isotropic_deviation.items()))
     if res.isotropy:
-        print(f"fabric anisotropy: body {res.isotropy['fabric']['body']['anisotropy']:.4f}")
+        print(f"fabric anisotropy: body {res.isotropy.body_fabric.anisotropy:.4f}")
     if args.out:
         res.write(args.out)
         print(f"wrote {args.out} and {args.out}.xdmf")

@@ -58,3 +58,15 @@ class LimitError(InputError):
 
     def __reduce__(self):  # picklable across worker processes
         return (type(self), (self.field, self.message, self.estimate, self.limit))
+
+
+class JobTimeout(GrfsimError, TimeoutError):
+    """A job ran past its wall-time limit (``Limits.max_seconds``)."""
+
+    def __init__(self, limit: float):
+        self.limit = limit
+        super().__init__(f"the job ran past its wall-time limit of {limit:g} s: make it smaller (fewer particles, "
+                         f"steps or samples) or raise the limit")
+
+    def __reduce__(self):  # picklable across worker processes
+        return (type(self), (self.limit,))

@@ -13,16 +13,16 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import warp as wp
 
 from .body import Body
-from .errors import InputError
+from .errors import InputError, LimitError
 from .kernels.fill import NEAR_SLOTS, fill_kernels, stream_kernel
 from .regions import Region, make_region
-from .simulation import resolve_device
+from .device import resolve_device
 
 _MASK64 = (1 << 64) - 1
 # a batch that can reach the stop is walked whole by one thread; past this many expected
@@ -77,14 +77,56 @@ def radii_table(r1: float, alpha: float, count: int) -> np.ndarray:
 
 
 @dataclass
-class Fill:
-    """A filled body's geometry and its statistics."""
+class FillStats:
+    """Statistics of a fill.
 
-    position: np.ndarray  # (n, dim) float64
-    radius: np.ndarray  # (n,)
+    method: 'grf' | 'close_pack'; n: particles; packing_fraction: their area (volume) over the
+    region's; seconds: wall time.  Close pack: radius.  GRF: rn_over_r1 (the last radius over
+    the first); rejections (in all), k_final (the rejection count k when it stopped), trials
+    (counted: accepted + rejected), draws (stream positions used), trials_per_s;
+    acceptance_curve {rejections, accepted}: particles accepted by k rejections (thesis fig. 3);
+    the parameters (seed, device, rejection_count, sampling, r1, alpha, o_max,
+    max_rejections); batches, parallel_batches and rate_log [(draws, trials, n, seconds)]:
+    how the batched fill ran.  Fields that do not apply are None."""
+
+    method: str
+    n: int
+    packing_fraction: float
+    seconds: float
+    radius: float | None = None
+    rn_over_r1: float | None = None
+    rejections: int | None = None
+    k_final: int | None = None
+    trials: int | None = None
+    draws: int | None = None
+    trials_per_s: float | None = None
+    acceptance_curve: dict | None = None
+    seed: int | None = None
+    device: str | None = None
+    rejection_count: str | None = None
+    sampling: str | None = None
+    r1: float | None = None
+    alpha: float | None = None
+    o_max: float | None = None
+    max_rejections: int | None = None
+    batches: int | None = None
+    parallel_batches: int | None = None
+    rate_log: list | None = None
+
+    def to_dict(self) -> dict:
+        return {k: v for k, v in asdict(self).items() if v is not None}
+
+
+@dataclass
+class Fill:
+    """A filled body's geometry (positions (n, dim) float64, radii (n,)), its region and
+    statistics, and the total rejections before each particle was accepted (GRF, (n,))."""
+
+    position: np.ndarray
+    radius: np.ndarray
     region: Region
-    stats: dict = field(default_factory=dict)
-    rejections_before: np.ndarray | None = None  # total rejections before particle i was accepted
+    stats: FillStats
+    rejections_before: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -112,14 +154,14 @@ def _check_params(region: Region, r1, alpha, o_max, max_rejections, rejection_co
 def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_rejections: int, seed: int = 0, *,
         rejection_count: str = "total", sampling: str = "bbox", device: str | None = "auto",
         batch: int | None = None, batch_accepts: int | None = None, cell_order: bool | None = None,
-        progress=None) -> Fill:
+        progress=None, max_particles: int | None = None) -> Fill:
     """Graduated random fill (SPEC section 4).
 
     ``batch`` fixes the number of trials evaluated at once (default: adapted to the
     acceptance rate); ``batch_accepts`` caps the particles accepted per batch (default 4096
     on the CPU, 16384 on a GPU); ``cell_order`` evaluates each batch's trials in the order of
     their cells (default on the CPU).  None of these changes the result.  ``progress(k, M)``
-    is called after each batch.
+    is called after each batch; ``max_particles`` stops a fill that places more (``LimitError``).
 
     Each batch: every trial is tested in parallel against the particles placed before the
     batch (``need``, see kernels/fill.py); the few candidates are laid out in order, and
@@ -279,6 +321,10 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
             wp.launch(k.link_next, accepted, inputs=[keys, vals, head, nxt], device=device)
             wp.launch(k.link_head, accepted, inputs=[keys, vals, accepted, head], device=device)
         n, total_trials, k_now = int(s[0]), int(s[4]), int(s[1])
+        if max_particles is not None and n > max_particles:
+            raise LimitError("fill", f"the fill placed more than {max_particles} particles (the limit) and was "
+                                     f"stopped: lower fill.max_rejections, raise fill.r1 or shrink the region",
+                             n, max_particles)
         t0 += used
         log.append((t0, total_trials, n, time.perf_counter() - start))
         if progress:
@@ -304,11 +350,10 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     position = pos.numpy()[:n].astype(np.float64).reshape(n, dim)
     radius = rad_np[:n].copy()
     rejections_before = rej_at.numpy()[:n].copy()
-    stats = fill_stats(region, radius, rejections_before, int(s[2]), int(s[1]), total_trials, t0, seconds, r1)
-    stats.update({"seed": int(seed), "device": device, "rejection_count": rejection_count, "sampling": sampling,
-                  "r1": float(r1), "alpha": float(alpha), "o_max": float(o_max),
-                  "max_rejections": int(max_rejections), "batches": len(log), "parallel_batches": fast_batches,
-                  "rate_log": [list(x) for x in _thin(log, 64)]})
+    stats = replace(fill_stats(region, radius, rejections_before, int(s[2]), int(s[1]), total_trials, t0, seconds, r1),
+                    seed=int(seed), device=device, rejection_count=rejection_count, sampling=sampling,
+                    r1=float(r1), alpha=float(alpha), o_max=float(o_max), max_rejections=int(max_rejections),
+                    batches=len(log), parallel_batches=fast_batches, rate_log=[list(x) for x in _thin(log, 64)])
     return Fill(position=position, radius=radius, region=region, stats=stats, rejections_before=rejections_before)
 
 
@@ -325,17 +370,18 @@ def _thin(rows, m):
     return [rows[i] for i in idx]
 
 
-def fill_stats(region: Region, radius, rejections_before, rejections, k_final, trials, draws, seconds, r1) -> dict:
+def fill_stats(region: Region, radius, rejections_before, rejections, k_final, trials, draws, seconds,
+               r1) -> FillStats:
     n = len(radius)
     vol = np.pi * radius**2 if region.dim == 2 else 4.0 / 3.0 * np.pi * radius**3
     top = max(int(rejections), 1)
     ks = np.unique(np.round(np.logspace(0, math.log10(top), 40)).astype(np.int64))
     accepted = np.searchsorted(np.asarray(rejections_before), ks, side="right")
-    return {"n": n, "packing_fraction": float(np.sum(vol) / region.measure),
-            "rn_over_r1": float(radius[-1] / r1) if n else float("nan"), "rejections": int(rejections),
-            "k_final": int(k_final), "trials": int(trials), "draws": int(draws), "seconds": float(seconds),
-            "trials_per_s": float(trials / seconds) if seconds > 0 else float("nan"),
-            "acceptance_curve": {"rejections": ks.tolist(), "accepted": accepted.tolist()}}
+    return FillStats(method="grf", n=n, packing_fraction=float(np.sum(vol) / region.measure),
+                     rn_over_r1=float(radius[-1] / r1) if n else float("nan"), rejections=int(rejections),
+                     k_final=int(k_final), trials=int(trials), draws=int(draws), seconds=float(seconds),
+                     trials_per_s=float(trials / seconds) if seconds > 0 else float("nan"),
+                     acceptance_curve={"rejections": ks.tolist(), "accepted": accepted.tolist()})
 
 
 # ---- close pack -----------------------------------------------------------------------------------
@@ -368,9 +414,11 @@ def _hex_points(region: Region, r: float) -> np.ndarray:
     return p[region.contains(p)]
 
 
-def close_pack(region: Region | dict, *, radius: float | None = None, count: int | None = None) -> Fill:
+def close_pack(region: Region | dict, *, radius: float | None = None, count: int | None = None,
+               max_particles: int | None = None) -> Fill:
     """The CP body: equal particles in a hexagonal packing, of the given radius or with the
-    radius chosen (by bisection) to give a particle count as close as possible to ``count``."""
+    radius chosen (by bisection) to give a particle count as close as possible to ``count``.
+    ``max_particles``: refuse (``LimitError``) a pack that would hold more, before it is built."""
     if isinstance(region, dict):
         region = make_region(region)
     if (radius is None) == (count is None):
@@ -380,9 +428,13 @@ def close_pack(region: Region | dict, *, radius: float | None = None, count: int
         if not (radius > 0) or radius > region.inradius:
             raise InputError("fill.radius", f"must be > 0 and fit the region (<= {region.inradius:.4g}), got {radius}")
         r = float(radius)
+        _check_pack_size(region, r, max_particles)
     else:
         if not (isinstance(count, (int, np.integer)) and count >= 1):
             raise InputError("fill.count", f"must be an integer >= 1, got {count!r}")
+        if max_particles is not None and count > max_particles:
+            raise LimitError("fill.count", f"{count} particles is over the limit of {max_particles}", count,
+                             max_particles)
         # bisection on r: the count falls (not strictly) as r grows
         frac = 0.9069 if region.dim == 2 else 0.7405
         unit = math.pi if region.dim == 2 else 4.0 / 3.0 * math.pi
@@ -403,10 +455,25 @@ def close_pack(region: Region | dict, *, radius: float | None = None, count: int
         r = best[0]
     p = _hex_points(region, r)
     radii = np.full(len(p), r)
-    stats = {"n": len(p), "radius": r, "packing_fraction": float(np.sum(
+    stats = FillStats(method="close_pack", n=len(p), radius=r, packing_fraction=float(np.sum(
         np.pi * radii**2 if region.dim == 2 else 4 / 3 * np.pi * radii**3) / region.measure),
-        "seconds": time.perf_counter() - start, "method": "close_pack"}
+        seconds=time.perf_counter() - start)
     return Fill(position=p, radius=radii, region=region, stats=stats)
+
+
+def _check_pack_size(region: Region, r: float, max_particles: int | None) -> None:
+    """A hexagonal pack of radius r holds about frac * measure / (particle measure) particles
+    (the bounding box's lattice is at most 2^dim times that: the bound used)."""
+    if max_particles is None:
+        return
+    frac = 0.9069 if region.dim == 2 else 0.7405
+    unit = math.pi * r * r if region.dim == 2 else 4.0 / 3.0 * math.pi * r**3
+    box = float(np.prod(region.hi - region.lo))
+    expected = frac * box / unit
+    if not expected <= max_particles:
+        raise LimitError("fill.radius", f"a close pack of radius {r:g} in this region holds about "
+                                        f"{expected:.3g} particles, over the limit of {max_particles}", expected,
+                         max_particles)
 
 
 # ---- derived per-particle properties ------------------------------------------------------------

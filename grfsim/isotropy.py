@@ -2,7 +2,11 @@
 the fabric tensor of the contacts (Satake), which needs no test."""
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
+
+from .pairs import contact_pairs  # noqa: F401  (the fabric's contacts; also importable from here)
 
 
 def common_strain_grid(curves: list[tuple[np.ndarray, np.ndarray]], samples: int,
@@ -29,39 +33,6 @@ def isotropic_deviation(stresses: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         term = np.where(s + av != 0, 2.0 * np.abs(s - av) / (s + av), 0.0)
     return 100.0 * term.mean(axis=1)
-
-
-def contact_pairs(position: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs (i < j) of touching particles, D_ij < r_i + r_j, by a cell list
-    (cells of the largest diameter, vectorised numpy, O(n))."""
-    x = np.asarray(position, dtype=np.float64)
-    r = np.asarray(radius, dtype=np.float64)
-    n, dim = x.shape
-    if n < 2:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    h = 2.0 * float(r.max())
-    cell = np.floor((x - x.min(axis=0)) / h).astype(np.int64) + 1  # a margin of one cell
-    dims = cell.max(axis=0) + 2
-    stride = np.cumprod(np.r_[1, dims[:-1]])
-    key = cell @ stride
-    order = np.argsort(key, kind="stable")
-    sk = key[order]
-    I, J = [], []
-    for off in np.array(np.meshgrid(*[[-1, 0, 1]] * dim, indexing="ij")).reshape(dim, -1).T:
-        nk = key + off @ stride
-        lo = np.searchsorted(sk, nk, "left")
-        hi = np.searchsorted(sk, nk, "right")
-        cnt = hi - lo
-        i = np.repeat(np.arange(n), cnt)
-        start = np.repeat(lo - np.r_[0, np.cumsum(cnt)[:-1]], cnt)
-        j = order[np.arange(i.size) + start]
-        keep = j > i
-        i, j = i[keep], j[keep]
-        d = np.linalg.norm(x[j] - x[i], axis=1)
-        touch = d < r[i] + r[j]
-        I.append(i[touch])
-        J.append(j[touch])
-    return np.concatenate(I), np.concatenate(J)
 
 
 def fabric_tensor(position: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, int]:
@@ -114,72 +85,115 @@ def _key(a: float) -> str:
     return str(int(a)) if float(a).is_integer() else f"{a:g}"
 
 
-def report(test: dict | None, body, specimens, target_strain: float | None = None,
-           samples: int | None = None) -> dict:
-    """The isotropy table of a job: the fabric anisotropy of the body and of each specimen
-    (no test needed) and, with a test, the isotropic deviation of each specimen over the
-    whole range and over the strain windows, on the 20%-particle strain (the thesis code's
-    measure, zeroed where it first turns positive) and on the wall strain."""
-    angles = [float(s.meta.get("angle", i)) for i, s in enumerate(specimens)]
-    F, nc = fabric_tensor(body.position, body.radius)
-    out = {"angles": angles,
-           "fabric": {"body": {"anisotropy": fabric_anisotropy(F), "contacts": nc, "tensor": F.tolist()},
-                      "specimens": {}}}
-    for a, s in zip(angles, specimens):
-        Fs, ns = fabric_tensor(s.position, s.radius)
-        out["fabric"]["specimens"][_key(a)] = {"anisotropy": fabric_anisotropy(Fs), "contacts": ns,
-                                               "tensor": Fs.tolist()}
-    if test is None:
-        out["isotropic_deviation"] = {}
+@dataclass
+class Fabric:
+    """Satake's fabric of a body's contacts: anisotropy (``fabric_anisotropy``), contacts,
+    tensor (dim x dim, as nested lists)."""
+
+    anisotropy: float
+    contacts: int
+    tensor: list
+
+    @classmethod
+    def of(cls, body) -> "Fabric":
+        F, nc = fabric_tensor(body.position, body.radius)
+        return cls(anisotropy=fabric_anisotropy(F), contacts=nc, tensor=F.tolist())
+
+    def to_dict(self) -> dict:
+        return {"anisotropy": self.anisotropy, "contacts": self.contacts, "tensor": self.tensor}
+
+
+@dataclass
+class Window:
+    """The isotropic deviation (percent, by angle key) over a strain range [lo, hi]."""
+
+    range: list
+    isotropic_deviation: dict
+
+    def to_dict(self) -> dict:
+        return {"range": self.range, "isotropic_deviation": self.isotropic_deviation}
+
+
+@dataclass
+class DeviationTable:
+    """The isotropic deviation (percent, by angle key) over the whole range reached by every
+    specimen (``range``; None when empty) and over the strain windows of ``windows_for``."""
+
+    range: list | None
+    isotropic_deviation: dict
+    windows: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"range": self.range, "isotropic_deviation": self.isotropic_deviation,
+                "windows": {k: w.to_dict() for k, w in self.windows.items()}}
+
+
+@dataclass
+class IsotropyReport:
+    """The isotropy table of a job.  angles (degrees); body_fabric, specimen_fabric (by
+    angle key); with a test, particle_strain and wall_strain: the deviation tables on the
+    20%-particle strain (the thesis code's measure) and on the walls' strain."""
+
+    angles: list
+    body_fabric: Fabric
+    specimen_fabric: dict
+    particle_strain: DeviationTable | None = None
+    wall_strain: DeviationTable | None = None
+
+    @property
+    def isotropic_deviation(self) -> dict[str, float]:
+        return {} if self.particle_strain is None else self.particle_strain.isotropic_deviation
+
+    @property
+    def windows(self) -> dict:
+        return {} if self.particle_strain is None else self.particle_strain.windows
+
+    @property
+    def mean_isotropic_deviation(self) -> float:
+        d = self.isotropic_deviation
+        return float(np.mean(list(d.values()))) if d else float("nan")
+
+    def to_dict(self) -> dict:
+        out = {"angles": self.angles,
+               "fabric": {"body": self.body_fabric.to_dict(),
+                          "specimens": {k: f.to_dict() for k, f in self.specimen_fabric.items()}}}
+        if self.particle_strain is None:
+            out["isotropic_deviation"] = {}
+            return out
+        out["particle_strain"] = self.particle_strain.to_dict()
+        out["wall_strain"] = self.wall_strain.to_dict()
+        out["isotropic_deviation"] = self.isotropic_deviation
+        out["windows"] = out["particle_strain"]["windows"]
+        out["mean_isotropic_deviation"] = self.mean_isotropic_deviation
         return out
-    spec = test["specimens"]
-    n = samples or max(len(c["stress"]) for c in spec)
-    target = target_strain or max(float(np.max(c["strain_wall"])) for c in spec)
-    for measure, key in (("particle", "strain"), ("wall", "strain_wall")):
-        curves = [(np.asarray(c[key]), np.asarray(c["stress"])) for c in spec]
-        whole = deviation_on(curves, 0.0, target, n)
-        block = {"range": list(whole[1]) if whole else None,
-                 "isotropic_deviation": _by_angle(angles, whole[0]) if whole else {}, "windows": {}}
-        for name, (lo, hi) in windows_for(target).items():
-            w = deviation_on(curves, lo, hi, max(2, n // 4))
-            block["windows"][name] = {"range": list(w[1]) if w else [lo, hi],
-                                      "isotropic_deviation": _by_angle(angles, w[0]) if w else {}}
-        out[f"{measure}_strain"] = block
-    out["isotropic_deviation"] = out["particle_strain"]["isotropic_deviation"]
-    out["windows"] = out["particle_strain"]["windows"]
-    out["mean_isotropic_deviation"] = float(np.mean(list(out["isotropic_deviation"].values()))) \
-        if out["isotropic_deviation"] else float("nan")
-    return out
 
 
-# ---- is a body still one body? ---------------------------------------------------------------
-def bonded_components(position: np.ndarray, reach: np.ndarray) -> np.ndarray:
-    """Connected components of the bond graph (pairs with D < reach_i + reach_j, reach the
-    attraction radius): a label per particle, 0..k-1, largest component first."""
-    n = len(position)
-    i, j = contact_pairs(position, reach)
-    lab = np.arange(n)
-    while True:  # min-label propagation with pointer jumping: O(log) rounds in practice
-        old = lab.copy()
-        m = np.minimum(lab[i], lab[j])
-        np.minimum.at(lab, i, m)
-        np.minimum.at(lab, j, m)
-        lab = lab[lab]
-        if np.array_equal(lab, old):
-            break
-    _, inv, counts = np.unique(lab, return_inverse=True, return_counts=True)
-    order = np.argsort(-counts, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return rank[inv]
+def deviation_table(angles, curves: list[tuple[np.ndarray, np.ndarray]], target: float, n: int) -> DeviationTable:
+    whole = deviation_on(curves, 0.0, target, n)
+    table = DeviationTable(range=list(whole[1]) if whole else None,
+                           isotropic_deviation=_by_angle(angles, whole[0]) if whole else {})
+    for name, (lo, hi) in windows_for(target).items():
+        w = deviation_on(curves, lo, hi, max(2, n // 4))
+        table.windows[name] = Window(range=list(w[1]) if w else [lo, hi],
+                                     isotropic_deviation=_by_angle(angles, w[0]) if w else {})
+    return table
 
 
-def integrity(body) -> dict:
-    """How many pieces a body is in: components of its bond graph (attraction range, or
-    contact for a body with no attraction), the largest one's share, and the particles
-    that are on their own."""
-    reach = np.asarray(body.attraction_radii(), dtype=np.float64) * (1.0 + 1e-9)
-    lab = bonded_components(body.position, reach)
-    counts = np.bincount(lab)
-    return {"components": int(len(counts)), "largest_fraction": float(counts[0] / body.n),
-            "isolated_particles": int(np.sum(counts == 1))}
+def report(test, body, specimens, target_strain: float | None = None, samples: int | None = None) -> IsotropyReport:
+    """The isotropy table of a job: the fabric anisotropy of the body and of each specimen
+    (no test needed) and, with a test (a ``CompressionResult``), the isotropic deviation of
+    each specimen over the whole range and over the strain windows, on the 20%-particle strain
+    (zeroed where it first turns positive) and on the wall strain."""
+    angles = [float(s.meta.get("angle", i)) for i, s in enumerate(specimens)]
+    rep = IsotropyReport(angles=angles, body_fabric=Fabric.of(body),
+                         specimen_fabric={_key(a): Fabric.of(s) for a, s in zip(angles, specimens)})
+    if test is None:
+        return rep
+    spec = test.specimens
+    n = samples or max(len(c.stress) for c in spec)
+    target = target_strain or max(float(np.max(c.strain_wall)) for c in spec)
+    rep.particle_strain = deviation_table(angles, [(np.asarray(c.strain), np.asarray(c.stress)) for c in spec],
+                                          target, n)
+    rep.wall_strain = deviation_table(angles, [(np.asarray(c.strain_wall), np.asarray(c.stress)) for c in spec],
+                                      target, n)
+    return rep

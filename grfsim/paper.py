@@ -79,11 +79,11 @@ def _run_body(job: dict) -> dict:
     base_doc = {k: v for k, v in doc.items() if k != "test"}
     t0 = time.perf_counter()
     base = run(Scene.from_dict(base_doc), device=job.get("device"))
-    summary = {"name": name, "seed": doc["seed"], "n": base.body.n, "fill": _plain(base.fill),
-               "cure": _plain({k: v for k, v in base.cure.items() if k != "history"}),
+    summary = {"name": name, "seed": doc["seed"], "n": base.body.n,
+               "fill": _plain(base.fill.to_dict() if base.fill else None),
+               "cure": _plain({k: v for k, v in base.cure.to_dict().items() if k != "history"}),
                "specimen_n": [s.n for s in base.specimens], "seconds": dict(base.seconds), "protocols": {},
-               "device": base.device,
-               "fabric_anisotropy_body": base.isotropy["fabric"]["body"]["anisotropy"]}
+               "device": base.device, "fabric_anisotropy_body": base.isotropy.body_fabric.anisotropy}
     for p in protocols:
         scene = Scene.from_dict({**doc, "test": {**doc["test"], "protocol": p}})
         t = time.perf_counter()
@@ -98,14 +98,7 @@ def _run_body(job: dict) -> dict:
             from .io import write_json
             write_json(out / f"{name}_{p}_stress_strain.json", res.stress_strain())
         summary["seconds"][f"test_{p}"] = res.seconds["test"]
-        summary["protocols"][p] = {
-            "isotropic_deviation": iso["isotropic_deviation"], "windows": iso["windows"],
-            "wall_strain": iso["wall_strain"], "mean": iso["mean_isotropic_deviation"],
-            "kinetic_to_work_max": test["kinetic_to_work_max"], "kinetic_to_work_final": test["kinetic_to_work_final"],
-            "kinetic_to_elastic_max": test["kinetic_to_elastic_max"], "steps": test["steps"],
-            "dt_limited_by": test["dt_limited_by"], "particle_steps_per_s": test["particle_steps_per_s"],
-            "result": str(h5), "curves": [{k: np.asarray(c[k]).tolist() for k in ("strain", "stress")} |
-                                          {"angle": c["angle"]} for c in test["specimens"]]}
+        summary["protocols"][p] = _protocol_summary(test, iso, h5)
     if job.get("plot_fill") and job.get("files", True) and base.fill is not None:
         from .plots import plot_fill
         f = base.bodies["fill"]
@@ -114,6 +107,18 @@ def _run_body(job: dict) -> dict:
     from .io import write_json
     write_json(out / f"{name}_summary.json", summary)  # each body as it ends: a long run's part survives
     return summary
+
+
+def _protocol_summary(test, iso, h5) -> dict:
+    rep = iso.to_dict()
+    return {"isotropic_deviation": rep["isotropic_deviation"], "windows": rep["windows"],
+            "wall_strain": rep["wall_strain"], "mean": rep["mean_isotropic_deviation"],
+            "kinetic_to_work_max": test.kinetic_to_work_max, "kinetic_to_work_final": test.kinetic_to_work_final,
+            "kinetic_to_elastic_max": test.kinetic_to_elastic_max, "steps": test.steps,
+            "dt_limited_by": test.dt_limited_by, "particle_steps_per_s": test.particle_steps_per_s,
+            "result": str(h5), "curves": [{"strain": np.asarray(c.strain).tolist(),
+                                           "stress": np.asarray(c.stress).tolist(), "angle": c.angle}
+                                          for c in test.specimens]}
 
 
 def _plain(d):
@@ -129,7 +134,7 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
     into ``out``; return the report (the ``grfsim paper --json`` document).
     ``files=False`` writes only ``paper.json`` (benchmarks; no h5py or matplotlib needed)."""
     from .io import write_json
-    from .simulation import resolve_device
+    from .device import resolve_device
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -16,8 +16,13 @@ import numpy as np
 
 from . import isotropy, stages
 from .body import Body
-from .errors import InputError
+from .device import resolve_device
+from .errors import InputError, LimitError
+from .fill import FillStats
+from .isotropy import IsotropyReport
+from .limits import Limits
 from .scene import Scene
+from .stages import CURVE_FIELDS, CompressionResult, CureResult, Ticker
 
 
 @dataclass
@@ -29,12 +34,12 @@ class Result:
     scene: Scene
     device: str
     bodies: dict[str, Body] = field(default_factory=dict)
-    fill: dict | None = None  # fill statistics
-    fill_rejections_before: np.ndarray | None = None
-    cure: dict | None = None
+    fill: FillStats | None = None
+    fill_rejections_before: np.ndarray | None = None  # (n,) total rejections before each particle
+    cure: CureResult | None = None
     specimens: list[Body] = field(default_factory=list)
-    test: dict | None = None
-    isotropy: dict | None = None
+    test: CompressionResult | None = None
+    isotropy: IsotropyReport | None = None
     seconds: dict[str, float] = field(default_factory=dict)  # wall time of each stage
 
     @property
@@ -44,7 +49,7 @@ class Result:
 
     @property
     def isotropic_deviation(self) -> dict[str, float]:
-        return {} if self.isotropy is None else self.isotropy["isotropic_deviation"]
+        return {} if self.isotropy is None else self.isotropy.isotropic_deviation
 
     def stress_strain(self) -> dict:
         """The stress-strain JSON document (SPEC section 7)."""
@@ -52,14 +57,14 @@ class Result:
                "units": None, "protocol": None}
         if self.test is None:
             return out
-        out["protocol"] = self.test["protocol"]
-        out["units"] = self.test.get("units")
-        for c in self.test["specimens"]:
-            out["specimens"].append({"angle": _angle_key_num(c["angle"]), "n": int(c["n"]),
-                                     **{k: np.asarray(c[k]).tolist() for k in CURVE_FIELDS}})
-        out["windows"] = self.isotropy.get("windows") if self.isotropy else None
-        out["kinetic_to_work_final"] = self.test.get("kinetic_to_work_final")
-        out["kinetic_to_elastic_max"] = self.test.get("kinetic_to_elastic_max")
+        out["protocol"] = self.test.protocol
+        out["units"] = self.test.units
+        for c in self.test.specimens:
+            out["specimens"].append({"angle": _angle_key_num(c.angle), "n": int(c.n),
+                                     **{k: np.asarray(getattr(c, k)).tolist() for k in CURVE_FIELDS}})
+        out["windows"] = self.isotropy.to_dict().get("windows") if self.isotropy else None
+        out["kinetic_to_work_final"] = self.test.kinetic_to_work_final
+        out["kinetic_to_elastic_max"] = self.test.kinetic_to_elastic_max
         return out
 
     def write(self, path, xdmf: bool = True) -> None:
@@ -72,10 +77,7 @@ class Result:
 
         if self.test is None:
             raise InputError("test", "the scene has no test stage: there is no stress-strain curve to plot")
-        plot_stress_strain(path, self.test["specimens"], title=title or _title(self))
-
-
-CURVE_FIELDS = ("strain", "strain_raw", "strain_wall", "stress", "lateral_strain", "poisson_ratio", "time")
+        plot_stress_strain(path, self.test.specimens, title=title or _title(self))
 
 
 def _angle_key_num(a: float):
@@ -86,36 +88,60 @@ def _title(r: Result) -> str:
     f = r.scene.fill
     name = {"grf": "GRF", "close_pack": "CP", "body": "body"}[f.method]
     n = r.body.n
-    return f"{name} body, {n} particles, seed {r.scene.seed} ({r.test['protocol']} test)"
+    return f"{name} body, {n} particles, seed {r.scene.seed} ({r.test.protocol} test)"
 
 
 def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | None = None,
-        progress=None, stop=None) -> Result:
+        progress=None, stop=None, limits: Limits | None = None) -> Result:
     """Run the stages of ``scene`` (a Scene, a dict or a path to TOML/JSON) in order.
 
     ``body`` starts from a given body instead of the fill (what ``fill.method = 'body'``
-    loads).  ``progress(stage, done, total)`` is called as stages advance; ``stop()`` is
-    polled at step boundaries and a true value cancels the run (raises ``Cancelled``)."""
-    from .simulation import resolve_device
-
+    loads).  ``progress(stage, done, total)`` is called as stages advance (stages 'fill',
+    'cure', 'settle', 'test'), at least once a second of work; ``stop()`` is polled there and
+    a true value cancels the run (raises ``Cancelled``).  ``limits`` bound the work as it
+    runs (``LimitError``, ``JobTimeout``): particles after the fill, each stage's steps, the
+    job's wall time."""
     if isinstance(scene, dict):
         scene = Scene.from_dict(scene)
     elif not isinstance(scene, Scene):
         scene = Scene.from_file(scene)
     device = resolve_device(device or scene.device)
     res = Result(scene=scene, device=device)
+    job = Ticker(limits=limits)
 
-    def bar(stage):
-        if progress is None and stop is None:
-            return None
-
+    def ticker(stage):
         def update(done, total):
             if stop is not None and stop():
                 raise Cancelled(stage)
             if progress is not None:
                 progress(stage, done, total)
-        return update
+        return job.for_stage(update)
 
+    body = _fill_stage(scene, res, body, device, ticker("fill"))
+    kw = dict(integrator=scene.integrator, device=device, precision=scene.precision)
+    if scene.cure is not None:
+        t = time.perf_counter()
+        body, res.cure = stages.cure(body, scene.cure, ticker=ticker("cure"), **kw)
+        res.bodies["cure"] = body
+        res.seconds["cure"] = time.perf_counter() - t
+    if scene.cut is not None:
+        t = time.perf_counter()
+        res.specimens = stages.cut(body, scene.cut)
+        res.seconds["cut"] = time.perf_counter() - t
+    if scene.test is not None:
+        t = time.perf_counter()
+        res.test = stages.compression_test(res.specimens, scene.test, ticker=ticker("test"),
+                                           settle_ticker=ticker("settle"), **kw)
+        res.seconds["test"] = time.perf_counter() - t
+    if res.specimens:
+        t = time.perf_counter()
+        res.isotropy = isotropy.report(res.test, res.body, res.specimens,
+                                       target_strain=scene.test.strain if scene.test else None)
+        res.seconds["isotropy"] = time.perf_counter() - t
+    return res
+
+
+def _fill_stage(scene: Scene, res: Result, body: Body | None, device: str, ticker: Ticker) -> Body:
     t = time.perf_counter()
     if body is None and scene.fill.method == "body":
         if scene.fill.path is None:
@@ -127,34 +153,18 @@ def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | No
     if body is not None:
         if body.dim != scene.dimension:
             raise InputError("dimension", f"the scene is {scene.dimension}D but the starting body is {body.dim}D")
+        cap = ticker.limits.max_particles
+        if cap is not None and body.n > cap:
+            raise LimitError("fill", f"the starting body holds {body.n} particles, over the limit of {cap}",
+                             body.n, cap)
         res.bodies["fill"] = body
     else:
-        f, body = stages.fill(scene, device=device, progress=bar("fill"))
+        f, body = stages.fill(scene, device=device, ticker=ticker)
         res.fill = f.stats
         res.fill_rejections_before = f.rejections_before
         res.bodies["fill"] = body
     res.seconds["fill"] = time.perf_counter() - t
-
-    kw = dict(integrator=scene.integrator, device=device, precision=scene.precision)
-    if scene.cure is not None:
-        t = time.perf_counter()
-        body, res.cure = stages.cure(body, scene.cure, progress=bar("cure"), **kw)
-        res.bodies["cure"] = body
-        res.seconds["cure"] = time.perf_counter() - t
-    if scene.cut is not None:
-        t = time.perf_counter()
-        res.specimens = stages.cut(body, scene.cut)
-        res.seconds["cut"] = time.perf_counter() - t
-    if scene.test is not None:
-        t = time.perf_counter()
-        res.test = stages.compression_test(res.specimens, scene.test, progress=bar("test"), **kw)
-        res.seconds["test"] = time.perf_counter() - t
-    if res.specimens:
-        t = time.perf_counter()
-        res.isotropy = isotropy.report(res.test, res.body, res.specimens,
-                                       target_strain=scene.test.strain if scene.test else None)
-        res.seconds["isotropy"] = time.perf_counter() - t
-    return res
+    return body
 
 
 class Cancelled(Exception):

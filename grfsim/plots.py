@@ -12,9 +12,11 @@ from matplotlib.collections import EllipseCollection  # noqa: E402
 from .io import atomic_path  # noqa: E402
 
 
-def plot_fill(path, position: np.ndarray, radius: np.ndarray, stats: dict | None = None, title: str = "") -> None:
-    """Disks coloured by radius (3D: projected on x-y) beside the acceptance curve."""
-    has_curve = bool(stats and stats.get("acceptance_curve"))
+def plot_fill(path, position: np.ndarray, radius: np.ndarray, stats=None, title: str = "") -> None:
+    """Disks coloured by radius (3D: projected on x-y) beside the acceptance curve (of the
+    fill's ``FillStats``, when it has one)."""
+    curve = getattr(stats, "acceptance_curve", None)
+    has_curve = bool(curve)
     fig, axes = plt.subplots(1, 2 if has_curve else 1, figsize=(12 if has_curve else 6.5, 6))
     ax = axes[0] if has_curve else axes
     order = np.argsort(-position[:, 2]) if position.shape[1] == 3 else slice(None)
@@ -30,7 +32,7 @@ def plot_fill(path, position: np.ndarray, radius: np.ndarray, stats: dict | None
     fig.colorbar(coll, ax=ax, label="radius", shrink=0.8)
     ax.set_title(title or f"{len(r)} particles")
     if has_curve:
-        c = stats["acceptance_curve"]
+        c = curve
         ax2 = axes[1]
         ax2.semilogx(c["rejections"], c["accepted"], "k.-")
         ax2.set_xlabel("rejections k")
@@ -47,17 +49,16 @@ def plot_fill(path, position: np.ndarray, radius: np.ndarray, stats: dict | None
 ANGLE_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive"]
 
 
-def _curves_axes(ax, specimens, title, strain_key="strain"):
-    grid = None
-    stresses = []
-    for i, c in enumerate(specimens):
-        e, s = np.asarray(c[strain_key]) * 100, np.asarray(c["stress"])
-        ax.plot(e, s, color=ANGLE_COLOURS[i % len(ANGLE_COLOURS)], lw=1.0, label=f"{c['angle']:g}°")
-    top = min(float(np.max(c[strain_key])) for c in specimens)
-    grid = np.linspace(0, top, 400)
+def _curves_axes(ax, curves, title):
+    """``curves``: (angle, strain, stress) of each specimen."""
     from .isotropy import stress_at
-    for c in specimens:
-        stresses.append(stress_at(np.asarray(c[strain_key]), np.asarray(c["stress"]), grid))
+
+    for i, (angle, e, s) in enumerate(curves):
+        ax.plot(np.asarray(e) * 100, np.asarray(s), color=ANGLE_COLOURS[i % len(ANGLE_COLOURS)], lw=1.0,
+                label=f"{angle:g}°")
+    top = min(float(np.max(e)) for _, e, _ in curves)
+    grid = np.linspace(0, top, 400)
+    stresses = [stress_at(np.asarray(e), np.asarray(s), grid) for _, e, s in curves]
     ax.plot(grid * 100, np.mean(stresses, axis=0), "k-", lw=2.0, label="average")
     ax.set_xlabel("axial strain (%)")
     ax.set_ylabel("axial stress")
@@ -66,20 +67,21 @@ def _curves_axes(ax, specimens, title, strain_key="strain"):
     ax.legend(fontsize=8)
 
 
-def plot_stress_strain(path, specimens: list[dict], title: str = "") -> None:
+def plot_stress_strain(path, specimens, title: str = "") -> None:
     """Stress against strain in the thesis's style: one colour per angle, the average in black.
-    ``path`` ending .png or .svg; call twice for both."""
+    ``specimens``: a test's ``SpecimenCurves``; ``path`` ending .png or .svg."""
     fig, ax = plt.subplots(figsize=(7, 5))
-    _curves_axes(ax, specimens, title)
+    _curves_axes(ax, [(c.angle, c.strain, c.stress) for c in specimens], title)
     fig.tight_layout()
     _save(fig, path)
 
 
 def plot_paper(path, panels: list[tuple[str, list[dict]]]) -> None:
-    """Side-by-side stress-strain panels (GRF, CP, ...)."""
+    """Side-by-side stress-strain panels (GRF, CP, ...): each a title and curves as dicts
+    with angle, strain and stress (a paper summary's)."""
     fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 5), squeeze=False)
     for ax, (title, specimens) in zip(axes[0], panels):
-        _curves_axes(ax, specimens, title)
+        _curves_axes(ax, [(c["angle"], c["strain"], c["stress"]) for c in specimens], title)
     fig.tight_layout()
     _save(fig, path)
 

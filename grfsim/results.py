@@ -11,6 +11,7 @@ Root attributes: scene (JSON), seed, grfsim_version, device, D0, m0, omega0.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -18,6 +19,8 @@ import numpy as np
 from . import __version__
 from .body import MATERIAL_FIELDS, Body
 from .errors import InputError
+from .isotropy import _key
+from .stages import CURVE_FIELDS
 from .io import atomic_path
 from .units import units_for
 
@@ -70,7 +73,10 @@ def write_root_attrs(f: h5py.File, scene: dict | None, seed: int, device: str, b
         f.attrs[k] = v
 
 
-def write_fill_stats(g: h5py.Group, stats: dict, rejections_before=None) -> None:
+def write_fill_stats(g: h5py.Group, stats, rejections_before=None) -> None:
+    """A fill's statistics (``FillStats``) as attributes, its acceptance curve and the
+    rejections before each particle as datasets."""
+    stats = stats.to_dict() if hasattr(stats, "to_dict") else stats
     for k, v in stats.items():
         if isinstance(v, (int, float, str, np.integer, np.floating)):
             g.attrs[k] = v
@@ -83,7 +89,7 @@ def write_fill_stats(g: h5py.Group, stats: dict, rejections_before=None) -> None
         g.create_dataset("rejections_before", data=np.asarray(rejections_before, dtype=np.int64))
 
 
-def write_fill_result(path, body: Body, stats: dict, rejections_before, scene: dict | None, seed: int,
+def write_fill_result(path, body: Body, stats, rejections_before, scene: dict | None, seed: int,
                       device: str) -> None:
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
@@ -106,10 +112,6 @@ def _attrs(g: h5py.Group, d: dict) -> None:
 def write_job_result(path, result, xdmf: bool = True) -> None:
     """The job's HDF5 (layout in the README) and, beside it, ``<path>.xdmf`` for ParaView.
     Both written to temporary files and renamed, so a reader never sees half a result."""
-    from pathlib import Path
-
-    from .isotropy import _key
-
     path = Path(path)
     body = result.body
     with atomic_path(path) as tmp:
@@ -125,11 +127,10 @@ def write_job_result(path, result, xdmf: bool = True) -> None:
             if result.cure is not None:
                 g = f.create_group("cure")
                 write_body(g.create_group("particles"), result.bodies["cure"])
-                _attrs(g, {k: v for k, v in result.cure.items() if k != "history"})
-                h = result.cure["history"]
+                _attrs(g, {k: v for k, v in result.cure.to_dict().items() if k != "history"})
                 hg = g.create_group("history")
-                for k in ("step", "kinetic_per_particle", "max_speed", "elastic"):
-                    hg.create_dataset(k, data=np.asarray([x[k] for x in h]))
+                for k, v in result.cure.history_arrays().items():
+                    hg.create_dataset(k, data=v)
             if result.specimens:
                 sg = f.create_group("specimens")
                 for s in result.specimens:
@@ -138,28 +139,32 @@ def write_job_result(path, result, xdmf: bool = True) -> None:
                     one.create_dataset("source_index", data=np.asarray(s.meta["source_index"], dtype=np.int64))
                     one.attrs["angle"] = float(s.meta["angle"])
             if result.test is not None:
-                tg = f.create_group("test")
-                _attrs(tg, {k: v for k, v in result.test.items() if k not in ("specimens", "relax")})
-                for c in result.test["specimens"]:
-                    one = tg.create_group(_key(c["angle"]))
-                    one.attrs["angle"] = float(c["angle"])
-                    one.attrs["n"] = int(c["n"])
-                    for k in ("strain", "strain_raw", "strain_wall", "stress", "lateral_strain", "poisson_ratio",
-                              "time"):
-                        one.create_dataset(k, data=np.asarray(c[k], dtype=np.float64))
+                _write_test(f.create_group("test"), result.test)
             if result.isotropy is not None:
-                ig = f.create_group("isotropy")
-                iso = result.isotropy
-                ig.create_dataset("angle", data=np.asarray(iso["angles"], dtype=np.float64))
-                if iso["isotropic_deviation"]:
-                    ig.create_dataset("isotropic_deviation",
-                                      data=np.asarray([iso["isotropic_deviation"][_key(a)] for a in iso["angles"]]))
-                ig.create_dataset("fabric_anisotropy", data=np.asarray(
-                    [iso["fabric"]["specimens"][_key(a)]["anisotropy"] for a in iso["angles"]]))
-                ig.attrs["body_fabric_anisotropy"] = iso["fabric"]["body"]["anisotropy"]
-                ig.attrs["report"] = json.dumps(iso)
+                _write_isotropy(f.create_group("isotropy"), result.isotropy)
     if xdmf:
         write_xdmf(path.with_suffix(path.suffix + ".xdmf"), path)
+
+
+def _write_test(tg: h5py.Group, test) -> None:
+    _attrs(tg, {k: v for k, v in test.to_dict().items() if k not in ("specimens", "relax")})
+    for c in test.specimens:
+        one = tg.create_group(_key(c.angle))
+        one.attrs["angle"] = float(c.angle)
+        one.attrs["n"] = int(c.n)
+        for k in CURVE_FIELDS:
+            one.create_dataset(k, data=np.asarray(getattr(c, k), dtype=np.float64))
+
+
+def _write_isotropy(ig: h5py.Group, iso) -> None:
+    ig.create_dataset("angle", data=np.asarray(iso.angles, dtype=np.float64))
+    if iso.isotropic_deviation:
+        ig.create_dataset("isotropic_deviation",
+                          data=np.asarray([iso.isotropic_deviation[_key(a)] for a in iso.angles]))
+    ig.create_dataset("fabric_anisotropy",
+                      data=np.asarray([iso.specimen_fabric[_key(a)].anisotropy for a in iso.angles]))
+    ig.attrs["body_fabric_anisotropy"] = iso.body_fabric.anisotropy
+    ig.attrs["report"] = json.dumps(iso.to_dict())
 
 
 def write_xdmf(xdmf_path, h5_path) -> None:

@@ -137,11 +137,13 @@ def _summary(result) -> dict:
     s = {"n": result.body.n, "seconds": result.seconds, "device": result.device,
          "isotropic_deviation": result.isotropic_deviation}
     if result.cure:
-        s["cure"] = {k: result.cure[k] for k in ("reason", "steps", "periods", "cured", "fragmented", "warning")}
+        s["cure"] = {k: getattr(result.cure, k) for k in ("reason", "steps", "periods", "cured", "fragmented",
+                                                           "warning")}
     if result.fill:
-        s["fill"] = {k: result.fill[k] for k in ("n", "packing_fraction") if k in result.fill}
+        s["fill"] = {"n": result.fill.n, "packing_fraction": result.fill.packing_fraction}
     if result.test:
-        s["test"] = {k: result.test[k] for k in ("protocol", "steps", "kinetic_to_work_max", "kinetic_to_elastic_max")}
+        s["test"] = {k: getattr(result.test, k) for k in ("protocol", "steps", "kinetic_to_work_max",
+                                                           "kinetic_to_elastic_max")}
     return s
 
 

@@ -101,10 +101,10 @@ def test_batched_fill_equals_one_at_a_time_loop(case):
         assert np.array_equal(f.position, ref_pos)
         assert np.array_equal(f.radius, ref_rad)
         assert np.array_equal(f.rejections_before, ref_rej)  # the acceptance curve's data
-        parallel += f.stats["parallel_batches"]
+        parallel += f.stats.parallel_batches
     assert parallel > 0  # the parallel path ran
     if counting == "total":
-        assert f.stats["k_final"] == M
+        assert f.stats.k_final == M
 
 
 @pytest.mark.parametrize("case", [CASES[0], CASES[2], CASES[5], CASES[9]], ids=lambda c: f"{c[0]['shape']}-s{c[5]}")
@@ -120,7 +120,7 @@ def test_the_fills_tail_cut_short_of_the_stop_is_exact(case, monkeypatch):
     monkeypatch.setattr(fill_mod, "TAIL_CANDIDATES", 0)
     f = grf(region, r1, alpha, o_max, M, seed, rejection_count=counting, sampling=sampling, device="cpu")
     assert np.array_equal(f.position, ref_pos) and np.array_equal(f.rejections_before, ref_rej)
-    assert f.stats["k_final"] == M
+    assert f.stats.k_final == M
 
 
 def test_thesis_figure3_parameters_small_M():
@@ -128,7 +128,7 @@ def test_thesis_figure3_parameters_small_M():
     ref_pos, ref_rad = reference_grf(region, 1.0, 0.999925, 0.285, 1000, 11)
     f = grf(region, 1.0, 0.999925, 0.285, 1000, 11, device="cpu")
     assert np.array_equal(f.position, ref_pos) and np.array_equal(f.radius, ref_rad)
-    assert f.stats["rn_over_r1"] == pytest.approx(0.999925 ** (f.n - 1))
+    assert f.stats.rn_over_r1 == pytest.approx(0.999925 ** (f.n - 1))
 
 
 @pytest.mark.parametrize("spec", [c[0] for c in CASES[::2]], ids=lambda s: s["shape"])
@@ -218,7 +218,7 @@ def test_bad_polygons(verts, match):
 def test_close_pack_count_and_spacing():
     cp = close_pack({"shape": "disk", "center": [0, 0], "radius": 30.0}, count=2000)
     assert abs(cp.n - 2000) <= 0.02 * 2000
-    r = cp.stats["radius"]
+    r = cp.stats.radius
     d = np.linalg.norm(cp.position[:, None] - cp.position[None], axis=-1)
     np.fill_diagonal(d, np.inf)
     assert np.allclose(d.min(axis=1), 2 * r)

@@ -10,13 +10,15 @@ import oracle
 
 
 def first_difference(a, b, path="$"):
-    """The first path where two canonical documents differ, or None."""
+    """The first path where document ``a`` does not reproduce the recorded ``b``, or None:
+    every recorded value must come back bit for bit; ``a`` may hold fields ``b`` lacks (a
+    result may gain fields without changing one recorded)."""
     if type(a) is not type(b):
         return f"{path}: {type(a).__name__} != {type(b).__name__}"
     if isinstance(a, dict):
-        if a.keys() != b.keys():
-            return f"{path}: keys {sorted(set(a) ^ set(b))} differ"
-        for k in a:
+        if not b.keys() <= a.keys():
+            return f"{path}: recorded keys {sorted(set(b) - set(a))} missing"
+        for k in b:
             d = first_difference(a[k], b[k], f"{path}.{k}")
             if d:
                 return d
@@ -43,4 +45,6 @@ def test_first_difference_finds_one_bit():
     a = {"x": [1.0, 2.0, {"y": 0.1}]}
     b = {"x": [1.0, 2.0, {"y": 0.1 + 2**-56}]}
     assert first_difference(a, a) is None
+    assert first_difference({"x": 1, "new": 2}, {"x": 1}) is None  # a field added
+    assert "missing" in first_difference({"new": 2}, {"x": 1})  # a field lost
     assert (first_difference(a, b) or "").startswith("$.x[2].y: 0.1 != ")

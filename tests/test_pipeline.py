@@ -36,19 +36,19 @@ def test_cure_reaches_its_tolerance_float64(tiny_result):
     body = tiny_result.bodies["fill"]
     spec = Cure(max_steps=40_000, ke_tolerance=1e-10, speed_tolerance=1e-6)
     cured, info = stages.cure(body, spec, device="cpu", precision="float64")
-    assert info["reason"] == "tolerance", info["reason"]
-    u = info["units"]
+    assert info.reason == "tolerance", info.reason
+    u = info.units
     v = np.linalg.norm(cured.velocity, axis=1)
     ke = 0.5 * np.sum(cured.masses() * v**2) / cured.n / (u["m0"] * (u["D0"] * u["omega0"]) ** 2)
     assert ke < spec.ke_tolerance
     assert v.max() / (u["D0"] * u["omega0"]) < spec.speed_tolerance
-    assert info["steps"] < spec.max_steps
+    assert info.steps < spec.max_steps
 
 
 def test_cure_reports_step_limit():
     body = tiny_body()
     _, info = stages.cure(body, Cure(max_steps=10, check_every=10), device="cpu")
-    assert info["reason"] == "step_limit" and not info["cured"] and info["steps"] == 10
+    assert info.reason == "step_limit" and not info.cured and info.steps == 10
 
 
 def tiny_body() -> Body:
@@ -122,15 +122,15 @@ def test_chain_stress_matches_its_springs(beta):
     n, r, k = 12, 0.5, 40.0
     res = stages.compression_test([chain(n, r, k, beta)], TestSpec(strain=0.01, samples=40, settle=False),
                                   device="cpu")
-    c = res["specimens"][0]
-    e, s = np.asarray(c["strain_wall"]), np.asarray(c["stress"])
+    c = res.specimens[0]
+    e, s = np.asarray(c.strain_wall), np.asarray(c.stress)
     late = e > 0.004
     want = np.array([chain_force(x * 2 * r * n, n, k, beta) / (2 * r) for x in e[late]])
     if beta > 1e3:
         np.testing.assert_allclose(want, k * e[late] / 2, rtol=1e-3)  # the reference's own limit
     np.testing.assert_allclose(s[late], want, rtol=0.02)
-    assert np.all(np.abs(c["lateral_strain"]) < 1e-9)
-    assert res["kinetic_to_work_final"] < 0.01
+    assert np.all(np.abs(c.lateral_strain) < 1e-9)
+    assert res.kinetic_to_work_final < 0.01
 
 
 # ---- isotropic deviation -----------------------------------------------------------------------
@@ -166,18 +166,18 @@ def test_fabric_isotropic_and_lattice():
 # ---- a whole job, its files and the CLI ------------------------------------------------------------
 def test_run_produces_every_stage(tiny_result):
     r = tiny_result
-    assert set(r.bodies) == {"fill", "cure"} and r.cure["cured"]
+    assert set(r.bodies) == {"fill", "cure"} and r.cure.cured
     assert [s.meta["angle"] for s in r.specimens] == [0.0, 45.0, 90.0]
     assert set(r.isotropic_deviation) == {"0", "45", "90"}
     assert all(np.isfinite(v) and v >= 0 for v in r.isotropic_deviation.values())
-    for c in r.test["specimens"]:
-        assert len(c["stress"]) >= 100 and c["strain_wall"][-1] == pytest.approx(0.02, rel=0.02)
-        assert np.all(np.isfinite(c["stress"]))
-        assert c["stress"][-1] > 0  # compressed
+    for c in r.test.specimens:
+        assert len(c.stress) >= 100 and c.strain_wall[-1] == pytest.approx(0.02, rel=0.02)
+        assert np.all(np.isfinite(c.stress))
+        assert c.stress[-1] > 0  # compressed
     # quasi-static: by the end of loading the kinetic energy is a few % of the walls' work.  Its
     # peak is set by slips, which in a 75-particle specimen release bursts: 0.16-1.16 of the
     # work so far over the tiny scene's seeds 1-4 (the final ratio: 0.007-0.041)
-    assert r.test["kinetic_to_work_final"] < 0.05
+    assert r.test.kinetic_to_work_final < 0.05
 
 
 def test_job_hdf5_round_trip(tiny_result, tmp_path):
@@ -190,10 +190,10 @@ def test_job_hdf5_round_trip(tiny_result, tmp_path):
     for s in tiny_result.specimens:
         key = f"{s.meta['angle']:g}"
         np.testing.assert_array_equal(back["bodies"][f"specimen/{key}"].position, s.position)
-    for c in tiny_result.test["specimens"]:
-        t = back["test"][f"{c['angle']:g}"]
+    for c in tiny_result.test.specimens:
+        t = back["test"][f"{c.angle:g}"]
         for k in ("strain", "stress", "lateral_strain", "poisson_ratio", "strain_wall"):
-            np.testing.assert_array_equal(t[k], c[k])
+            np.testing.assert_array_equal(t[k], getattr(c, k))
     assert back["isotropy"]["isotropic_deviation"] == tiny_result.isotropic_deviation
     for k in ("D0", "m0", "omega0", "seed", "grfsim_version", "device"):
         assert k in back["attrs"]
@@ -263,9 +263,9 @@ def test_heavy_damping_is_stable_and_dissipative():
     mode about z times faster than one pair, so the step must follow the network's rate
     (bounded by power iteration) or RK2 blows up; with it the energy only falls."""
     from grfsim import Simulation
-    from grfsim.stages import THESIS_DAMPING_RATIO, _thesis_damping
+    from grfsim.stages import THESIS_DAMPING_RATIO, thesis_damping
 
-    body = _thesis_damping(tiny_body(), THESIS_DAMPING_RATIO)
+    body = thesis_damping(tiny_body(), THESIS_DAMPING_RATIO)
     rng = np.random.default_rng(3)
     body.velocity[:] = rng.normal(0, 0.05, body.velocity.shape)
     sim = Simulation(body, device="cpu")
@@ -284,14 +284,14 @@ def test_cure_reports_a_body_that_comes_apart():
 
     body = dense_random_body(300, 2, packing=1.6, tension=False, damping_ratio=0.0, seed=4)  # percolating
     _, info = stages.cure(body, Cure(max_steps=3000, accelerator="none", check_every=500), device="cpu")
-    assert info["integrity_before"]["largest_fraction"] > 0.8  # random centres: a few strays at start
-    assert info["fragmented"] and not info["cured"]
-    assert info["integrity"]["largest_fraction"] < 0.5 and "o_max" in info["warning"]
+    assert info.integrity_before.largest_fraction > 0.8  # random centres: a few strays at start
+    assert info.fragmented and not info.cured
+    assert info.integrity.largest_fraction < 0.5 and "o_max" in info.warning
 
 
 def test_cured_tiny_body_is_whole(tiny_result):
-    assert not tiny_result.cure["fragmented"] and tiny_result.cure["warning"] is None
-    assert tiny_result.cure["integrity"]["largest_fraction"] > 0.99
+    assert not tiny_result.cure.fragmented and tiny_result.cure.warning is None
+    assert tiny_result.cure.integrity.largest_fraction > 0.99
 
 
 def test_paper_names_a_body_the_cure_did_not_bring_to_rest():
@@ -323,7 +323,7 @@ def test_a_test_whose_step_shortens_still_reaches_its_strain(monkeypatch):
     monkeypatch.setattr(Simulation, "step", step)
     res = stages.compression_test([chain(12, 0.5, 40.0, 50.0)], TestSpec(strain=0.01, samples=40, settle=False),
                                   device="cpu")
-    e = np.asarray(res["specimens"][0]["strain_wall"])
+    e = np.asarray(res.specimens[0].strain_wall)
     assert calls["n"] > 6 and abs(e[-1] - 0.01) < 1e-3 * 0.01
 
 
@@ -339,7 +339,7 @@ def test_a_cured_body_is_at_rest():
     _, body = stages.fill(Scene.from_dict({k: v for k, v in doc.items() if k not in ("cure", "cut", "test")}),
                           device="cpu")
     cured, info = stages.cure(body, Cure(), device="cpu")
-    assert info["cured"]
+    assert info.cured
     later, _ = stages.cure(cured, Cure(max_steps=5000, ke_tolerance=1e-300, speed_tolerance=1e-300), device="cpu")
     moved = np.sqrt(np.mean(np.sum((later.position - cured.position) ** 2, axis=1)))
     assert moved < 5e-5 * doc["fill"]["r1"]

@@ -18,6 +18,7 @@ from .diagnostics import Diagnostics, bytes_per_particle, measure
 from .guard import Guard
 from .integrate import RK2
 from .neighbors import NeighborList
+from .sampling import sampled_run
 from .state import State
 from .walls import Wall, WallSet
 
@@ -148,19 +149,15 @@ class Simulation:
         the guard). ``progress(done, total)`` and ``callback(diag)`` are optional."""
         if steps < 0:
             raise InputError("steps", f"must be >= 0, got {steps}")
-        sample_every = int(sample_every or max(1, steps // 20))
-        out, done = [], 0
-        while done < steps:
-            n = min(sample_every, steps - done)
-            self.step(n)
-            done += n
-            d = self.diagnostics()
-            self.check(d)
+        out = []
+
+        def on_sample(d, done, total):
             out.append(d)
             if callback:
                 callback(d)
-            if progress:
-                progress(done, steps)
+            return total
+
+        sampled_run(self, int(steps), int(sample_every or max(1, steps // 20)), on_sample, tick=progress)
         return out
 
     # ---- samples, the guard and results ---------------------------------------------------------

@@ -11,6 +11,7 @@ import numpy as np
 from ..bands import BandedForce
 from ..body import Body
 from ..kernels.spec import BAND_TAIL
+from ..pairs import contact_pairs
 from ..units import Units, _largest_pair
 
 SAMPLE_LIMIT = 200_000  # particles the network damping estimate looks at
@@ -134,8 +135,6 @@ def _network_pairs(body: Body, units: Units, force: BandedForce):
     a large body: host numpy takes ~3 s per 1e5 particles, and the bulk sets the fastest
     mode of a homogeneous body; the 1.5 of 2 margin covers the sampling and contacts that
     change later), their masses, and every pair within reach with its largest series c."""
-    from ..isotropy import contact_pairs
-
     u = units
     x = np.asarray(body.position, np.float64) / u.D0
     keep = slice(None)

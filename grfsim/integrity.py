@@ -1,0 +1,50 @@
+"""Is a body still one body?  The connected pieces of its bond graph."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .pairs import contact_pairs
+
+
+@dataclass(frozen=True)
+class Integrity:
+    """components: pieces of the bond graph; largest_fraction: the largest piece's share of
+    the particles; isolated_particles: particles bonded to none."""
+
+    components: int
+    largest_fraction: float
+    isolated_particles: int
+
+
+def bonded_components(position: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """Connected components of the bond graph (pairs with D < reach_i + reach_j, reach the
+    attraction radius): a label per particle, 0..k-1, largest component first."""
+    n = len(position)
+    i, j = contact_pairs(position, reach)
+    lab = np.arange(n)
+    while True:  # min-label propagation with pointer jumping: O(log) rounds in practice
+        old = lab.copy()
+        m = np.minimum(lab[i], lab[j])
+        np.minimum.at(lab, i, m)
+        np.minimum.at(lab, j, m)
+        lab = lab[lab]
+        if np.array_equal(lab, old):
+            break
+    _, inv, counts = np.unique(lab, return_inverse=True, return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return rank[inv]
+
+
+def integrity(body) -> Integrity:
+    """How many pieces a body is in: components of its bond graph (attraction range, or
+    contact for a body with no attraction), the largest one's share, and the particles
+    that are on their own."""
+    reach = np.asarray(body.attraction_radii(), dtype=np.float64) * (1.0 + 1e-9)
+    lab = bonded_components(body.position, reach)
+    counts = np.bincount(lab)
+    return Integrity(components=int(len(counts)), largest_fraction=float(counts[0] / body.n),
+                     isolated_particles=int(np.sum(counts == 1)))

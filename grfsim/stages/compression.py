@@ -1,0 +1,320 @@
+"""The compression test (SPEC section 5): each specimen between its own two rigid walls, all
+specimens side by side in one simulation."""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from ..body import Body
+from ..engine import Simulation, Wall
+from ..engine.sampling import sampled_run
+from ..scene import Cure, Integrator, Test
+from ..units import units_for
+from .cure import CureResult, cure, slowest_mode_damping, wave_speed
+from .driver import Ticker
+
+QUASI_STATIC_TRANSITS = 40  # the test lasts this many compression-wave transits of the specimen
+THESIS_DAMPING_RATIO = 150.0  # the thesis code's damping (several hundred at cure), halved at test
+STRAIN_LAYER = 0.2  # the strain is measured on the top and bottom 20% of particles (the thesis code's)
+CURVE_FIELDS = ("strain", "strain_raw", "strain_wall", "stress", "lateral_strain", "poisson_ratio", "time")
+
+
+@dataclass
+class SpecimenCurves:
+    """One specimen's test, one row per sample (arrays (samples,)).
+
+    strain: from the mean height of the top and bottom 20% of particles, zeroed where it
+    first turns positive (SPEC section 5); strain_raw: before zeroing; strain_wall: the walls'
+    closure over the specimen's height; stress: mean wall force / width (3D: / area), user
+    units; lateral_strain: of the left and right 20%; poisson_ratio: lateral / axial (NaN
+    while the strain is not positive); time: user units.  angle (degrees), n (particles)."""
+
+    angle: float
+    n: int
+    strain: np.ndarray
+    strain_raw: np.ndarray
+    strain_wall: np.ndarray
+    stress: np.ndarray
+    lateral_strain: np.ndarray
+    poisson_ratio: np.ndarray
+    time: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {"angle": self.angle, "n": self.n, **{k: getattr(self, k) for k in CURVE_FIELDS}}
+
+
+@dataclass
+class CompressionResult:
+    """A compression test: the curves per specimen and how the test ran.
+
+    protocol; steps, sample_every; relax: the settle before the walls came in (or None);
+    seconds (wall time); duration (user time of the loading); wall_speed: each specimen's
+    bottom wall speed (user units); kinetic_to_work_max / _final and kinetic_to_elastic_max /
+    _final: kinetic energy over the walls' work and over the stored elastic energy (second
+    half of the test; quasi-static when small); units {D0, m0, omega0}; dt (user time),
+    dt_limited_by; particle_steps_per_s."""
+
+    specimens: list[SpecimenCurves]
+    protocol: str
+    steps: int
+    sample_every: int
+    relax: CureResult | None
+    seconds: float
+    duration: float
+    wall_speed: list
+    kinetic_to_work_max: float
+    kinetic_to_work_final: float
+    kinetic_to_elastic_max: float
+    kinetic_to_elastic_final: float
+    units: dict
+    dt: float
+    dt_limited_by: str
+    particle_steps_per_s: float
+
+    def to_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d["specimens"] = [c.to_dict() for c in self.specimens]
+        d["relax"] = None if self.relax is None else self.relax.to_dict()
+        return d
+
+
+def thesis_damping(body: Body, ratio: float) -> Body:
+    """The thesis code's heavy damping: c = 2 ratio sqrt(k m_mid) (a pair damping ratio ~ ratio)."""
+    mid = body.n // 2
+    m = float(body.masses()[mid])
+    cc = 2 * ratio * math.sqrt(float(np.atleast_1d(body.k_c)[mid if np.ndim(body.k_c) else 0]) * m)
+    ct = 2 * ratio * math.sqrt(float(np.atleast_1d(body.k_t)[mid if np.ndim(body.k_t) else 0]) * m)
+    return replace(body, c_c=cc, c_t=ct, meta=dict(body.meta))
+
+
+def side_by_side(specimens: list[Body]) -> tuple[Body, np.ndarray]:
+    """One body holding the specimens in a row along x, far enough apart not to interact.
+    Returns it and the particle offsets of each specimen."""
+    reach = 4.0 * max(float(np.max(s.attraction_radii())) for s in specimens) + 1.0
+    x_off, parts = 0.0, []
+    for s in specimens:
+        p = s.position.copy()
+        p[:, 0] += x_off - float(np.min(p[:, 0] - s.radius))
+        x_off = float(np.max(p[:, 0] + s.radius)) + reach
+        parts.append(p)
+    base = specimens[0]
+
+    def cat(name):
+        vals = [getattr(s, name) for s in specimens]
+        if all(np.ndim(v) == 0 and v == vals[0] for v in vals):
+            return vals[0]
+        return np.concatenate([np.broadcast_to(v, (s.n,)) for v, s in zip(vals, specimens)])
+
+    body = Body(position=np.vstack(parts), velocity=np.vstack([s.velocity for s in specimens]),
+                radius=np.concatenate([s.radius for s in specimens]), mass=cat("mass"), k_c=cat("k_c"),
+                k_t=cat("k_t"), c_c=cat("c_c"), c_t=cat("c_t"), beta=cat("beta"),
+                attraction_ratio=base.attraction_ratio,
+                attraction_radius=None if base.attraction_radius is None else
+                np.concatenate([s.attraction_radii() for s in specimens]))
+    return body, np.cumsum([0] + [s.n for s in specimens])
+
+
+def loading_duration(spec: Test, body: Body, heights) -> float:
+    """How long the walls take to reach ``spec.strain`` (user time units): from the wall
+    speed if given; the thesis code's 6.7% in 5 periods; or 40 compression-wave transits of
+    the mean specimen height (quasi-static)."""
+    u0 = units_for(body)
+    if spec.wall_speed is not None:
+        return spec.strain * float(np.mean(heights)) / (2.0 * spec.wall_speed * u0.velocity)
+    if spec.protocol == "thesis":
+        return (spec.strain / (2 * 10.0 / 300.0)) * 5 * 2 * math.pi / u0.omega0
+    return QUASI_STATIC_TRANSITS * float(np.mean(heights)) / wave_speed(body)
+
+
+def loading_walls(body: Body, y_bot: float, y_top: float, strain: float, duration: float) -> list:
+    """The two rigid walls of one specimen (bottom moving up, top down) that close by
+    ``strain`` of its height y_top - y_bot in ``duration``, damped with the body's largest c_c."""
+    vw = strain * (y_top - y_bot) / (2.0 * duration)  # the specimen reaches the target strain at the end
+    up = np.eye(body.dim)[1]
+    c_wall = float(np.max(body.c_c))
+    return [Wall(point=up * y_bot, normal=up, velocity=up * vw, damping=c_wall),
+            Wall(point=up * y_top, normal=-up, velocity=-up * vw, damping=c_wall)]
+
+
+@dataclass
+class _Frame:
+    """A specimen's reference: its extent, the particles the strains are measured on
+    (bottom, top, left, right 20%) and their reference spans (height, width)."""
+
+    y_bot: float
+    y_top: float
+    layers: dict
+    ref: tuple
+
+    @classmethod
+    def of(cls, p: np.ndarray, s: Body) -> "_Frame":
+        y_bot, y_top = float(np.min(p[:, 1] - s.radius)), float(np.max(p[:, 1] + s.radius))
+        q = max(1, int(round(STRAIN_LAYER * s.n)))
+        order_y, order_x = np.argsort(p[:, 1]), np.argsort(p[:, 0])
+        L = {"bottom": order_y[:q], "top": order_y[-q:], "left": order_x[:q], "right": order_x[-q:]}
+        ref = (p[L["top"], 1].mean() - p[L["bottom"], 1].mean(), p[L["right"], 0].mean() - p[L["left"], 0].mean())
+        return cls(y_bot, y_top, L, ref)
+
+
+@dataclass
+class _Recorder:
+    """Curves and energy ratios, sample by sample."""
+
+    specimens: list
+    offsets: np.ndarray
+    frames: list
+    walls: list
+    elastic0: float
+    curves: list = field(default_factory=list)
+    work: float = 0.0
+    last_t: float = 0.0
+    ke_work: list = field(default_factory=list)
+    ke_elastic: list = field(default_factory=list)
+
+    def __post_init__(self):
+        self.curves = [{k: [] for k in CURVE_FIELDS if k != "strain_raw"} for _ in self.specimens]
+        body_dim = self.specimens[0].dim
+        self.area = [(_width(s) if body_dim == 2 else _width(s) * _depth(s)) for s in self.specimens]
+
+    def sample(self, d, x: np.ndarray) -> None:
+        wf = np.asarray(d.wall_forces)
+        dt_s = d.time - self.last_t
+        self.last_t = d.time
+        for g, s in enumerate(self.specimens):
+            xs = x[self.offsets[g]:self.offsets[g + 1]]
+            F, L = self.frames[g], self.frames[g].layers
+            ytop, ybot = xs[L["top"], 1].mean(), xs[L["bottom"], 1].mean()
+            xl, xr = xs[L["left"], 0].mean(), xs[L["right"], 0].mean()
+            eps = 1.0 - (ytop - ybot) / F.ref[0]
+            lat = (xr - xl - F.ref[1]) / (F.ref[1] if F.ref[1] > 0 else _width(s))
+            vw = self.walls[2 * g].velocity[1]
+            closure = 2.0 * vw * d.time
+            fb, ft = wf[2 * g][1], wf[2 * g + 1][1]  # force ON the walls: bottom pushed down (<0), top up (>0)
+            c = self.curves[g]
+            c["strain"].append(eps)
+            c["strain_wall"].append(closure / (F.y_top - F.y_bot))
+            c["stress"].append(0.5 * (ft - fb) / self.area[g])
+            c["lateral_strain"].append(lat)
+            c["poisson_ratio"].append(lat / eps if eps > 0 else float("nan"))
+            c["time"].append(d.time)
+            self.work += (-fb * vw + ft * vw) * dt_s
+        self.ke_work.append(d.kinetic / self.work if self.work > 0 else float("nan"))
+        # the elastic energy is a potential (bonds hold negative energy): take what the test stored
+        stored = d.elastic - self.elastic0
+        self.ke_elastic.append(d.kinetic / stored if stored > 0 else float("nan"))
+
+    def specimen_curves(self) -> list[SpecimenCurves]:
+        out = []
+        for g, s in enumerate(self.specimens):
+            c = {k: np.asarray(v) for k, v in self.curves[g].items()}
+            out.append(SpecimenCurves(angle=s.meta.get("angle", float(g)), n=s.n, strain=zero_strain(c["strain"]),
+                                      strain_raw=c["strain"], **{k: c[k] for k in CURVE_FIELDS[2:]}))
+        return out
+
+
+def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrator | None = None,
+                     device: str | None = "auto", precision: str = "float32", relax: Cure | None = None,
+                     progress=None, ticker: Ticker | None = None, settle_ticker: Ticker | None = None) -> CompressionResult:
+    """Uniaxial compression of all specimens side by side in one simulation, each between its
+    own two rigid walls (bottom moving up, top moving down) to ``spec.strain``.
+
+    quasi_static: the walls move at strain * c / (2 * 40) each, c the compression-wave speed,
+    so the test lasts 40 wave transits of the specimen (the kinetic-to-work ratio reported
+    shows how quasi-static it was), after the cut specimens settle to rest (``relax``, default
+    the cure's defaults).  thesis: the thesis code's protocol, walls closing 6.7% in 5
+    periods of the stiffest pair with damping 150 x critical, no settling."""
+    integrator = integrator or Integrator()
+    ticker = ticker or Ticker(progress)
+    if spec.protocol == "thesis":
+        specimens = [thesis_damping(s, THESIS_DAMPING_RATIO) for s in specimens]
+    body, offsets = side_by_side(specimens)
+    relax = _settle_spec(relax, spec, specimens)
+    relax_result = None
+    if relax is not None:
+        # the cut frees the specimens' surfaces: let them settle before the walls come in
+        body, relax_result = cure(body, relax, integrator=integrator, device=device, precision=precision,
+                                  ticker=settle_ticker or ticker.for_stage(None))
+    frames = [_Frame.of(body.position[offsets[g]:offsets[g + 1]], s) for g, s in enumerate(specimens)]
+    duration = loading_duration(spec, body, [F.y_top - F.y_bot for F in frames])
+    walls = [w for F in frames for w in loading_walls(body, F.y_bot, F.y_top, spec.strain, duration)]
+    groups = np.concatenate([np.full(s.n, g, dtype=np.int32) for g, s in enumerate(specimens)])
+    sim = Simulation(body, walls=walls, wall_groups=groups, device=device, precision=precision,
+                     steps_per_period=integrator.steps_per_period, skin=integrator.skin)
+    t_end = duration * sim.units.omega0  # non-dimensional
+    steps = int(math.ceil(t_end / sim.dt))
+    ticker.check_steps("test", steps, f"the {spec.protocol} test")
+    every = max(1, steps // spec.samples)
+    rec = _Recorder(specimens, offsets, frames, walls, sim.diagnostics().elastic)
+    t0 = time.perf_counter()
+    steps = sampled_run(sim, steps, every, _sampler(sim, rec, t_end, ticker), advance=ticker.advance,
+                        tick=ticker.tick, last_step_alone=True)
+    return _result(spec, sim, body, rec, steps, every, relax_result, duration, walls, time.perf_counter() - t0)
+
+
+def _settle_spec(relax: Cure | None, spec: Test, specimens: list[Body]) -> Cure | None:
+    if relax is None and spec.settles:
+        relax = Cure()
+    if relax is not None and relax.background_damping == "auto":
+        # the specimens sit side by side but move alone: the largest one's slowest mode counts
+        relax = relax.model_copy(update={"background_damping": min(slowest_mode_damping(s) for s in specimens)})
+    return relax
+
+
+def _sampler(sim, rec: _Recorder, t_end: float, ticker: Ticker):
+    """The test's on_sample: record the sample; where the engine shortened dt (the damping
+    bound refreshed as the specimens densify) run to the same end time, not the same number
+    of steps."""
+    state = {"dt": sim.dt}
+
+    def on_sample(d, done, total):
+        if sim.dt != state["dt"]:
+            state["dt"] = sim.dt
+            total = done + max(0, int(math.ceil((t_end - sim.t) / sim.dt)))
+            ticker.check_steps("test", total, "the test, with its step shortened,")
+        rec.sample(d, sim.positions())
+        return total
+
+    return on_sample
+
+
+def _result(spec: Test, sim, body: Body, rec: _Recorder, steps: int, every: int, relax_result, duration: float,
+            walls: list, seconds: float) -> CompressionResult:
+    half = np.asarray(rec.ke_work[len(rec.ke_work) // 2:], dtype=float)
+    el = np.asarray(rec.ke_elastic[len(rec.ke_elastic) // 2:], dtype=float)
+    return CompressionResult(
+        specimens=rec.specimen_curves(), protocol=spec.protocol, steps=steps, sample_every=every, relax=relax_result,
+        seconds=seconds, duration=duration, wall_speed=[w.velocity[1] for w in walls[::2]],
+        # quasi-static when the kinetic energy is a small part of the work the walls did
+        # and of the elastic energy stored (second half of the test: the first has little work)
+        kinetic_to_work_max=_nanmax(half), kinetic_to_work_final=float(rec.ke_work[-1]),
+        kinetic_to_elastic_max=_nanmax(el), kinetic_to_elastic_final=float(rec.ke_elastic[-1]),
+        units=units_for(body).as_dict(), dt=sim.dt / sim.units.omega0, dt_limited_by=sim.dt_limited_by,
+        particle_steps_per_s=body.n * steps / seconds)
+
+
+def _width(s: Body) -> float:
+    return float(np.max(s.position[:, 0] + s.radius) - np.min(s.position[:, 0] - s.radius))
+
+
+def _depth(s: Body) -> float:
+    return float(np.max(s.position[:, 2] + s.radius) - np.min(s.position[:, 2] - s.radius))
+
+
+def _nanmax(a: np.ndarray) -> float:
+    return float(np.nanmax(a)) if a.size and np.isfinite(a).any() else float("nan")
+
+
+def zero_strain(strain: np.ndarray) -> np.ndarray:
+    """SPEC section 5: the specimens first expand as the cut releases residual stress; the
+    strain is zeroed where it first turns positive after that expansion (samples before it
+    come out negative and are left out of the isotropic deviation)."""
+    e = np.asarray(strain, dtype=np.float64)
+    i_min = int(np.argmin(e)) if e.size else 0
+    pos = np.nonzero(e[i_min:] > 0)[0]
+    if e.size == 0 or e[i_min] >= 0 or pos.size == 0:
+        return e.copy()
+    i0 = i_min + int(pos[0])
+    return e - e[i0]

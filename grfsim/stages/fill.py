@@ -1,0 +1,30 @@
+"""The fill stage: a scene's fill (GRF or close pack) and the body derived from it."""
+from __future__ import annotations
+
+from ..body import Body
+from ..fill import Fill, close_pack, grf, make_body
+from ..regions import make_region
+from ..scene import Scene
+from .driver import Ticker
+
+
+def fill(scene: Scene, device: str | None = None, progress=None, ticker: Ticker | None = None) -> tuple[Fill, Body]:
+    """Run the scene's fill (GRF or close pack) and derive the body's properties (SPEC
+    section 4).  ``progress(k, M)`` after each batch of trials."""
+    spec = scene.fill
+    if spec.method == "body":
+        raise ValueError("fill.method 'body' has no fill to run: load the body instead")
+    ticker = ticker or Ticker(progress)
+    limits = ticker.limits
+    region = make_region(spec.region.model_dump())
+    if spec.method == "grf":
+        f = grf(region, spec.r1, spec.alpha, spec.o_max, spec.max_rejections, scene.seed,
+                rejection_count=spec.rejection_count, sampling=spec.sampling,
+                device=device or scene.device, progress=ticker.tick, max_particles=limits.max_particles)
+    else:
+        f = close_pack(region, radius=spec.radius, count=spec.count, max_particles=limits.max_particles)
+    m = scene.material
+    body = make_body(f, density=m.density, k_c=m.k_c, k_t=m.k_t, c_c=m.c_c, c_t=m.c_t, beta=m.beta,
+                     attraction_ratio=m.attraction_ratio, stiffness_law=m.stiffness_law,
+                     r_ref=getattr(spec, "r1", None))
+    return f, body
