@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import material
+
 THESIS = {"grf": {"0": 3.17, "30": 2.64, "60": 3.60, "90": 3.22}, "cp": {"0": 11.6, "30": 11.7, "60": 11.6, "90": 11.7},
           "source": "Coppola 2017, table of isotropic deviations (CP: about 11.6-11.7% each)"}
 SCALES = {"small": 0.2, "thesis": 1.0, "large": 215.0}
@@ -52,8 +54,9 @@ def scenes(scale: str | float = "small", seeds=(0, 1, 2), protocol: str = "quasi
     R = R_THESIS * math.sqrt(s)
     width = 2 * R * 150.0 / 430.0
     common = {"dimension": 2, "device": device, "precision": "float32",
-              "material": {"density": 1.0, "k_c": 20 * math.pi, "k_t": 20 * math.pi / 3, "c_c": "critical_middle",
-                           "c_t": "critical_middle", "beta": 50.0, "attraction_ratio": 1.5},
+              "material": {"density": material.DENSITY, "k_c": material.THESIS_K_C, "k_t": material.THESIS_K_T,
+                           "c_c": material.DAMPING, "c_t": material.DAMPING, "beta": material.BETA,
+                           "attraction_ratio": material.ATTRACTION_RATIO},
               # steps to cure grow with the body (13,800 at s = 1, 40,800-48,200 at s = 10, over
               # 200,000 at s = 100: bench/RESULTS.md): the limit grows faster, s^0.75
               "cure": {"max_steps": int(max(200_000, 60_000 * s ** 0.75))},

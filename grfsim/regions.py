@@ -13,8 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
+from .kernels.fill_stream import (REGION_BOX, REGION_CYLINDER, REGION_DISK, REGION_POLYGON, REGION_RECTANGLE,
+                                  REGION_SPHERE)
 
-KINDS = {"disk": 0, "rectangle": 1, "polygon": 2, "sphere": 3, "box": 4, "cylinder": 5}
+KINDS = {"disk": REGION_DISK, "rectangle": REGION_RECTANGLE, "polygon": REGION_POLYGON, "sphere": REGION_SPHERE,
+         "box": REGION_BOX, "cylinder": REGION_CYLINDER}
 
 
 @dataclass

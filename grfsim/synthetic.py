@@ -3,12 +3,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import material as defaults
 from .body import Body
 
 
 def dense_random_body(n: int, dim: int = 2, *, packing: float = 0.8, rmin: float = 0.5, rmax: float = 1.0,
-                      seed: int = 0, k_c: float = 62.83, k_t: float = 20.94, damping_ratio: float = 0.5,
-                      beta: float = 50.0, attraction_ratio: float = 1.5, tension: bool = True,
+                      seed: int = 0, k_c: float = defaults.K_C, k_t: float = defaults.K_T, damping_ratio: float = 0.5,
+                      beta: float = defaults.BETA, attraction_ratio: float = defaults.ATTRACTION_RATIO,
+                      tension: bool = True,
                       sort: bool = False) -> Body:
     """``n`` particles of radii uniform in [rmin, rmax] at random centres in a square (cube)
     holding them at the given packing fraction: dense and overlapping, like a GRF body before

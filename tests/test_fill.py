@@ -112,7 +112,7 @@ def test_the_fills_tail_cut_short_of_the_stop_is_exact(case, monkeypatch):
     """The batches that end the fill short of the stop (cut to the rejections left, some
     ending with k exactly M) give the one-at-a-time loop's particles: at small M the cut
     only happens with the candidate threshold at 0."""
-    fill_mod = importlib.import_module("grfsim.fill")  # (grfsim.fill is also a function)
+    fill_mod = importlib.import_module("grfsim.fill.grf")
     spec, r1, alpha, o_max, M, seed, counting, sampling = case
     region = make_region(spec)
     ref_pos, ref_rad, ref_rej = reference_grf(region, r1, alpha, o_max, M, seed, counting, sampling,

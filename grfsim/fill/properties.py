@@ -1,0 +1,48 @@
+"""The per-particle properties a fill's body derives (SPEC section 4): mass from a density,
+stiffness constant or proportional to mass, damping given or critical for the middle particle."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import material as defaults
+from ..body import Body
+from ..errors import InputError
+from .stats import Fill
+
+
+def make_body(fill: Fill, *, density: float = defaults.DENSITY, k_c: float = defaults.K_C,
+              k_t: float = defaults.K_T, c_c: float | str = defaults.DAMPING, c_t: float | str = defaults.DAMPING,
+              beta: float = defaults.BETA, attraction_ratio: float = defaults.ATTRACTION_RATIO,
+              stiffness_law: str = defaults.STIFFNESS_LAW, r_ref: float | None = None) -> Body:
+    """Body from a fill (SPEC section 4): mass = density * volume; stiffness the same for all
+    (``constant``) or ``proportional_to_mass`` (k_i = k * m_i / m_ref, m_ref the mass of a
+    particle of radius ``r_ref``, default the largest); damping given or ``critical_middle``:
+    c = 2 sqrt(k m) for the middle particle (index n/2 in fill order)."""
+    dim = fill.position.shape[1]
+    r = fill.radius
+    if not (density > 0):
+        raise InputError("material.density", f"must be > 0, got {density}")
+    m = density * (np.pi * r**2 if dim == 2 else 4.0 / 3.0 * np.pi * r**3)
+    if stiffness_law == "constant":
+        kc, kt = float(k_c), float(k_t)
+    elif stiffness_law == "proportional_to_mass":
+        rr = float(r_ref if r_ref is not None else np.max(r))
+        m_ref = density * (np.pi * rr**2 if dim == 2 else 4.0 / 3.0 * np.pi * rr**3)
+        kc, kt = k_c * m / m_ref, k_t * m / m_ref
+    else:
+        raise InputError("material.stiffness_law", f"must be 'constant' or 'proportional_to_mass', got {stiffness_law!r}")
+    mid = len(r) // 2
+
+    def damping(name, value, k):
+        if value == "critical_middle":
+            km = float(np.atleast_1d(k)[mid] if np.ndim(k) else k)
+            return 2.0 * math.sqrt(km * float(m[mid]))
+        if isinstance(value, str) or not (value >= 0):
+            raise InputError(f"material.{name}", f"must be a number >= 0 or 'critical_middle', got {value!r}")
+        return float(value)
+
+    return Body(position=fill.position, radius=r, mass=m, k_c=kc, k_t=kt, c_c=damping("c_c", c_c, kc),
+                c_t=damping("c_t", c_t, kt), beta=beta, attraction_ratio=attraction_ratio,
+                meta={"fill": fill.stats})
