@@ -20,17 +20,16 @@ import argparse
 import json
 import math
 import os
-import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import common  # noqa: E402,F401  (grfsim on the path)
 
 import numpy as np  # noqa: E402
 
 from grfsim import Body, Scene, Simulation, stages  # noqa: E402
 from grfsim.scene import Cure, Cut  # noqa: E402
 from grfsim.scene import Test as TestSpec  # noqa: E402
-from step import commit, device_name  # noqa: E402
+from common import commit, device_name  # noqa: E402
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 ZETA, V0, K, MU = 0.1, 0.05, 1.0, 0.5

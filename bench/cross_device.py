@@ -13,13 +13,13 @@ import json
 import os
 import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import common  # noqa: E402,F401  (grfsim on the path)
 
 import numpy as np  # noqa: E402
 
 from grfsim import Simulation, run  # noqa: E402
 from grfsim.fill import grf, make_body  # noqa: E402
-from step import commit  # noqa: E402
+from common import commit  # noqa: E402
 
 FILLS = [
     ({"shape": "disk", "center": [0, 0], "radius": 40.0}, 1.0, 0.999925, 0.285, 100_000, 0),

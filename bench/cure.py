@@ -11,17 +11,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import common  # noqa: E402,F401  (grfsim on the path)
 
 import numpy as np  # noqa: E402
 
 from grfsim import Scene, stages  # noqa: E402
 from grfsim.paper import scenes  # noqa: E402
 from grfsim.scene import Cure  # noqa: E402
-from step import commit, device_name  # noqa: E402
+from common import commit, device_name  # noqa: E402
 
 
 def main():

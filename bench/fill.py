@@ -14,15 +14,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import common  # noqa: E402,F401  (grfsim on the path)
 
 import warp as wp  # noqa: E402
 
 from grfsim.fill import grf  # noqa: E402
-from step import commit, device_name  # noqa: E402
+from common import commit, device_name  # noqa: E402
 
 
 def rates(log):

@@ -19,17 +19,14 @@ particle-step.  The FMA peak is measured too, to express a pair's work in FLOP-e
 
 import argparse
 import json
-import math
 import os
-import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import common  # noqa: E402,F401  (grfsim on the path)
 
-import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
-from step import commit, device_name  # noqa: E402
+from common import commit, device_name  # noqa: E402
 
 
 def copy_bandwidth(device, nbytes):

@@ -11,15 +11,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import tempfile
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import common  # noqa: E402,F401  (grfsim on the path)
 
 from grfsim.paper import paper  # noqa: E402
-from grfsim.simulation import resolve_device  # noqa: E402
-from step import commit, device_name  # noqa: E402
+from grfsim import resolve_device  # noqa: E402
+from common import commit, device_name  # noqa: E402
 
 
 def main() -> int:

@@ -13,17 +13,15 @@ The test runs one specimen (the 0 degree cut) under the thesis protocol's walls.
 import argparse
 import json
 import math
-import os
 import subprocess
-import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import common  # noqa: E402,F401  (grfsim on the path)
 
 import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
-from step import commit, device_name  # noqa: E402
+from common import commit, device_name  # noqa: E402
 
 
 def gpu_memory_used(device):
@@ -64,7 +62,7 @@ def main(argv=None):
     from grfsim import stages
     from grfsim.paper import scenes
     from grfsim.scene import Scene
-    from grfsim.simulation import Simulation
+    from grfsim import Simulation
     from grfsim.units import units_for
 
     dev = a.device

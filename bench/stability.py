@@ -18,10 +18,9 @@ import argparse
 import json
 import math
 import os
-import sys
 from dataclasses import replace
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import common  # noqa: E402,F401  (grfsim on the path)
 
 import numpy as np  # noqa: E402
 
@@ -29,7 +28,7 @@ from grfsim import CollapseError, InstabilityError, Simulation  # noqa: E402
 from grfsim.bands import ATTRACTION, CONTACT, ZERO, Band, BandedForce, Edge  # noqa: E402
 from grfsim.fill import grf, make_body  # noqa: E402
 from grfsim.engine import gyration_radius as _gyration_radius  # noqa: E402
-from step import commit, device_name  # noqa: E402
+from common import commit, device_name  # noqa: E402
 
 
 def base(o_max=0.285, alpha=0.9995, radius=14.0, M=5000):

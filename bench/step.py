@@ -14,42 +14,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
-import subprocess
-import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import common  # noqa: E402,F401  (grfsim on the path)
 
 import warp as wp  # noqa: E402
 
+from common import commit, device_name  # noqa: E402
 from grfsim import Simulation  # noqa: E402
 from grfsim.synthetic import dense_random_body  # noqa: E402
-
-
-def device_name(device: str) -> str:
-    if device.startswith("cuda"):
-        return wp.get_device(device).name
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "cpu"
-
-
-def commit() -> str:
-    """The commit measured: $GRFSIM_COMMIT (set it where there is no git history, e.g. the GPU
-    machine), else git's."""
-    if os.environ.get("GRFSIM_COMMIT"):
-        return os.environ["GRFSIM_COMMIT"]
-    try:
-        return subprocess.check_output(["git", "rev-parse", "--short", "HEAD"], text=True,
-                                       cwd=os.path.dirname(__file__)).strip()
-    except Exception:
-        return "unknown"
 
 
 def grf_like_body(n, dim, scene, device, ratio=1.5):

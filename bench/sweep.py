@@ -15,7 +15,7 @@ import sys
 import tempfile
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import common  # noqa: E402,F401  (grfsim on the path)
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 
 import h5py  # noqa: E402
@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 import grfsim  # noqa: E402
 from grfsim.client import Client  # noqa: E402
 from servers import Server  # noqa: E402
-from step import commit, device_name  # noqa: E402
+from common import commit, device_name  # noqa: E402
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 

@@ -22,7 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import material
+from . import isotropy, material, stages
+from .device import resolve_device
+from .errors import InputError
+from .io import write_json
+from .pipeline import run
+from .scene import Scene
 
 THESIS = {"grf": {"0": 3.17, "30": 2.64, "60": 3.60, "90": 3.22}, "cp": {"0": 11.6, "30": 11.7, "60": 11.6, "90": 11.7},
           "source": "Coppola 2017, table of isotropic deviations (CP: about 11.6-11.7% each)"}
@@ -38,10 +43,8 @@ def scale_factor(scale: str | float) -> float:
     try:
         s = float(scale)
     except ValueError:
-        from .errors import InputError
         raise InputError("scale", f"{scale!r}: use small, thesis, large or a positive number") from None
     if not (0.01 <= s <= 1e5):
-        from .errors import InputError
         raise InputError("scale", f"{s}: must be between 0.01 and 1e5")
     return s
 
@@ -74,9 +77,6 @@ def scenes(scale: str | float = "small", seeds=(0, 1, 2), protocol: str = "quasi
 def _run_body(job: dict) -> dict:
     """One body: fill, cure, cut once, then a test per protocol.  Writes its files; returns
     a plain summary (picklable, JSON-able)."""
-    from . import isotropy, stages
-    from .pipeline import run
-    from .scene import Scene, Test
 
     doc, protocols, out, name = job["scene"], job["protocols"], Path(job["out"]), job["name"]
     base_doc = {k: v for k, v in doc.items() if k != "test"}
@@ -98,7 +98,6 @@ def _run_body(job: dict) -> dict:
         h5 = out / f"{name}_{p}.h5"
         if job.get("files", True):
             res.write(h5)
-            from .io import write_json
             write_json(out / f"{name}_{p}_stress_strain.json", res.stress_strain())
         summary["seconds"][f"test_{p}"] = res.seconds["test"]
         summary["protocols"][p] = _protocol_summary(test, iso, h5)
@@ -107,7 +106,6 @@ def _run_body(job: dict) -> dict:
         f = base.bodies["fill"]
         plot_fill(out / f"{name}_fill.png", f.position, f.radius, base.fill, title=f"{name}: {f.n} particles")
     summary["seconds"]["total"] = time.perf_counter() - t0
-    from .io import write_json
     write_json(out / f"{name}_summary.json", summary)  # each body as it ends: a long run's part survives
     return summary
 
@@ -136,9 +134,6 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
     """Run the experiment; write every job's HDF5/JSON, the plots and ``paper.json``
     into ``out``; return the report (the ``grfsim paper --json`` document).
     ``files=False`` writes only ``paper.json`` (benchmarks; no h5py or matplotlib needed)."""
-    from .io import write_json
-    from .device import resolve_device
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     device = resolve_device(device)
@@ -147,10 +142,8 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
     first = _job(docs["grf"][0], f"grf_seed{seeds[0]}", protocols, out, device, plot_fill=True, files=files)
     jobs = jobs or (min(os.cpu_count() or 1, 2) if device == "cpu" else 1)
     # the CP body needs the first GRF body's count: fill it (fast) before the pool starts
-    from .scene import Scene
-    from .stages import fill as run_fill
 
-    f0, _ = run_fill(Scene.from_dict({k: v for k, v in docs["grf"][0].items() if k not in ("cure", "cut", "test")}),
+    f0, _ = stages.fill(Scene.from_dict({k: v for k, v in docs["grf"][0].items() if k not in ("cure", "cut", "test")}),
                      device=device)
     cp_doc = {**docs["cp"], "fill": {**docs["cp"]["fill"], "count": f0.n}}
     todo = [first] + [_job(d, f"grf_seed{d['seed']}", protocols, out, device, files=files) for d in docs["grf"][1:]]
@@ -261,7 +254,7 @@ def format_report(rep: dict) -> list[str]:
         mg, mc = g["mean_over_angles"], c["mean_over_angles"]
         lines.append(f"{'mean':>6} | {np.mean(list(THESIS['grf'].values())):10.2f} | {mg['mean']:15.2f} ± "
                      f"{mg['std']:<8.2f} | {'':>24} | {mc:7.2f} | {np.mean(list(THESIS['cp'].values())):9.1f}")
-        lines.append(f"windows (mean over angles; GRF: mean ± sd over seeds):")
+        lines.append("windows (mean over angles; GRF: mean ± sd over seeds):")
         for w, rng in (("toe", "0-0.5%"), ("linear", "0.5-2%"), ("large", "2-4%")):
             gm = [_nanmean([x["windows"][w].get(k, np.nan) for k in keys]) for x in g["seeds"]]
             cm = _nanmean([c["windows"][w].get(k, np.nan) for k in keys])

@@ -10,6 +10,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import EllipseCollection  # noqa: E402
 
 from .io import atomic_path  # noqa: E402
+from .isotropy import stress_at  # noqa: E402
 
 
 def plot_fill(path, position: np.ndarray, radius: np.ndarray, stats=None, title: str = "") -> None:
@@ -51,8 +52,6 @@ ANGLE_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
 
 def _curves_axes(ax, curves, title):
     """``curves``: (angle, strain, stress) of each specimen."""
-    from .isotropy import stress_at
-
     for i, (angle, e, s) in enumerate(curves):
         ax.plot(np.asarray(e) * 100, np.asarray(s), color=ANGLE_COLOURS[i % len(ANGLE_COLOURS)], lw=1.0,
                 label=f"{angle:g}°")

@@ -21,7 +21,6 @@ import warp as wp
 
 from ..body import Body
 from ..errors import InstabilityError
-from ..kernels import EngineKernels
 from ..kernels.spec import BAND_TAIL, MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, N_MAXIMA
 from ..units import Units
 from .state import State, nondim

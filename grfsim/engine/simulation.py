@@ -8,12 +8,12 @@ import numpy as np
 import warp as wp
 
 from ..bands import BandedForce
-from ..body import MATERIAL_FIELDS, Body
+from ..body import Body
 from ..device import resolve_device
 from ..errors import InputError
-from ..kernels import KernelSpec, engine_kernels
+from ..kernels import engine_kernels
 from ..units import units_for
-from . import timestep
+from . import setup, timestep
 from .diagnostics import Diagnostics, bytes_per_particle, measure
 from .guard import Guard
 from .integrate import RK2
@@ -53,20 +53,20 @@ class Simulation:
                  skin: float = 0.3, energy_growth_tolerance: float = 0.5, wall_groups: np.ndarray | None = None,
                  drag: float | None = None, graphs: bool | None = None, one_pass: bool | None = None,
                  erf_tails: str | None = None, kernel_options: dict | None = None):
-        _validate(precision, steps_per_period, skin, erf_tails)
-        _check_walls(walls, body.dim)
+        setup.validate(precision, steps_per_period, skin, erf_tails)
+        setup.check_walls(walls, body.dim)
         self.body, self.dim, self.precision = body, body.dim, precision
         self.steps_per_period, self.skin = float(steps_per_period), float(skin)
         self.device = resolve_device(device)
         self.erf_tails, self.kernel_options = erf_tails, tuple(sorted((kernel_options or {}).items()))
-        self.wall_groups = _wall_groups(wall_groups, body.n, len(walls))
-        self.force = force or _default_force(body)
+        self.wall_groups = setup.wall_groups(wall_groups, body.n, len(walls))
+        self.force = force or setup.default_force(body)
         self.units = u = units_for(body, [w.stiffness for w in walls], uses_tension="k_t" in self.force.fields)
         self.drag = 0.0 if drag is None else float(drag) / u.omega0
         choice = timestep.choose_dt(body, self.force, u, walls, self.steps_per_period, self.drag)
         self.dt_limited_by, self.band_slope_ratio = choice.limited_by, choice.band_slope_ratio
         self.network_damping_rate, self.damping_refreshes, self._refresh_pairs = choice.network_damping_rate, 0, None
-        self.spec = kernel_spec(body, self.force, u, self.precision, walls, self.wall_groups is not None,
+        self.spec = setup.kernel_spec(body, self.force, u, self.precision, walls, self.wall_groups is not None,
                                 self.drag > 0, erf_tails, self.kernel_options, self.device)
         self.k = engine_kernels(self.spec)
         self.state = State(body, u, self.k, self.device, precision, self.drag, self.wall_groups)
@@ -222,56 +222,3 @@ class Simulation:
 
     def bytes_per_particle(self) -> float:
         return bytes_per_particle(self.state, self.lists)
-
-
-def _validate(precision, steps_per_period, skin, erf_tails) -> None:
-    if precision not in ("float32", "float64"):
-        raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
-    if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period) and steps_per_period > 0):
-        raise InputError("integrator.steps_per_period", f"must be > 0 (dt > 0), got {steps_per_period}")
-    if not (skin > 0):
-        raise InputError("skin", f"must be > 0, got {skin}")
-    if erf_tails not in (None, "all", "zero", "none"):
-        raise InputError("erf_tails", f"must be 'all', 'zero' or 'none', got {erf_tails!r}")
-
-
-def _check_walls(walls, dim: int) -> None:
-    for w in walls:
-        if w.point.shape != (dim,) or w.normal.shape != (dim,) or w.velocity.shape != (dim,):
-            raise InputError("wall", f"point, normal and velocity must have {dim} components")
-
-
-def _wall_groups(groups, n: int, n_walls: int):
-    if groups is None:
-        return None
-    g = np.asarray(groups, dtype=np.int32)
-    if g.shape != (n,) or g.min() < 0 or 2 * (int(g.max()) + 1) > n_walls:
-        raise InputError("wall_groups", "need one group per particle, and walls 2g and 2g+1 for each group g")
-    return g
-
-
-def _default_force(body: Body) -> BandedForce:
-    force = BandedForce.bilinear(tension=body.has_tension)
-    damped = any(np.any(np.asarray(body.material(c)) > 0) for c in ("c_c", "c_t"))
-    return force if damped else force.without_damping()
-
-
-def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, grouped: bool, drag: bool,
-                erf_tails: str | None, module_options: tuple, device: str) -> KernelSpec:
-    """What a scene's kernels are specialised to: band edges, laws (material fields or
-    non-dimensional constants), the uniform fields, walls, drag, the erf tails."""
-    def ref(x, kind):
-        if x is None:
-            return None
-        if isinstance(x, str):
-            return ("f", x)
-        return ("v", float(x) / (units.stiffness if kind == "k" else units.damping))
-
-    uniform = frozenset(f for f in ("mass",) + MATERIAL_FIELDS if np.ndim(body.material(f)) == 0)
-    laws = tuple((ref(b.k, "k"), ref(b.c, "c")) for b in force.bands)
-    wall_damped = any(w.damping > 0 for w in walls) and bool(np.any(np.asarray(body.c_c) > 0))
-    return KernelSpec(dim=body.dim, dtype=precision, edges=tuple((e.base, e.scale) for e in force.edges), laws=laws,
-                      uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
-                      n_walls=len(walls), wall_damping=wall_damped, wall_groups=grouped, drag=drag,
-                      erf_tails=erf_tails or ("none" if device.startswith("cuda") else "all"),
-                      module_options=module_options)

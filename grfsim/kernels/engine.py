@@ -14,7 +14,7 @@ import warp as wp
 
 from .diagnostics import diagnostics_kernel
 from .integrate import acceleration_func, rk2_kernels
-from .neighbors import neighbor_kernels, permute_kernels
+from .neighbors import neighbor_kernels, order_kernels, permute_kernels
 from .pair import pair_law
 from .spec import KernelSpec, lists_struct, material_struct, walls_struct
 from .walls import wall_law
@@ -63,6 +63,6 @@ def engine_kernels(spec: KernelSpec) -> EngineKernels:
     stage1, stage2, clock = rk2_kernels(spec, acceleration_func(spec, law, walls), kernel)
     return EngineKernels(rk2_stage1=stage1, rk2_stage2=stage2, advance_clock=clock,
                          diagnostics=diagnostics_kernel(spec, law, walls, kernel),
-                         **neighbor_kernels(spec, law, kernel), **permute_kernels(spec, kernel),
+                         **neighbor_kernels(spec, law, kernel), **order_kernels(spec, kernel), **permute_kernels(spec, kernel),
                          Material=material_struct(spec.dtype), Walls=walls_struct(spec.dim, spec.dtype),
                          Lists=lists_struct(), vec=spec.vec, scalar=spec.scalar)

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import warp as wp
 
 from .fill_cells import cell_funcs, insertion_kernels
-from .fill_scan import scan_kernels
+from .fill_scan import commit_kernels, hard_scan_kernels, serial_scan_kernels
 from .fill_stream import NEAR_SLOTS, fill_module, inside_func, stream_kernel, trial_point_func
-from .fill_trials import trial_kernels
+from .fill_trials import candidate_kernels, trial_kernels
 
 __all__ = ["FillKernels", "NEAR_SLOTS", "fill_kernels", "stream_kernel"]
 
@@ -51,7 +51,10 @@ def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool) 
         return wp.kernel(f, module=module)
 
     cell_of, cell_index, clears = cell_funcs(dim)
-    trials = trial_kernels(dim, sampling_region, kernel, trial_point_func(dim), inside_func(dim, kind), cell_of,
-                           cell_index, clears)
-    return FillKernels(**trials, **scan_kernels(dim, consecutive, kernel),
+    trial_point = trial_point_func(dim)
+    return FillKernels(**trial_kernels(dim, sampling_region, kernel, trial_point, inside_func(dim, kind), cell_of,
+                                       cell_index, clears),
+                       **candidate_kernels(dim, kernel, trial_point),
+                       **serial_scan_kernels(dim, consecutive, kernel),
+                       **hard_scan_kernels(dim, kernel), **commit_kernels(dim, consecutive, kernel),
                        **insertion_kernels(dim, kernel, cell_of, cell_index), vec=wp.types.vector(dim, wp.float64))

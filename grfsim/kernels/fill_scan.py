@@ -12,7 +12,8 @@ import warp as wp
 from .fill_stream import NEAR_SLOTS, N_STATE, ST_K, ST_N, ST_REJECTIONS, ST_STOPPED, ST_TRIALS
 
 
-def scan_kernels(dim: int, consecutive: bool, kernel) -> dict:
+def serial_scan_kernels(dim: int, consecutive: bool, kernel) -> dict:
+    """The one-at-a-time walk of every candidate of a batch (one that may stop the fill)."""
     d = wp.float64
     vec = wp.types.vector(dim, d)
 
@@ -107,13 +108,20 @@ def scan_kernels(dim: int, consecutive: bool, kernel) -> dict:
             st[e] = s[e]
         consumed[0] = done
 
-    # ---- the fast path: a batch that can neither stop the fill nor fill its radius table -------
-    # (ncand <= amax and k + counted trials <= M, checked on the host).  Every candidate with
-    # need 0 and no near earlier candidate ("sure") is accepted whatever the others do, so
-    # one thread decides only the rest ("hard": need > 0 or near), in order; a_c, the
-    # particles accepted before candidate c, is then a prefix sum, and the accepted ones
-    # are written in parallel.  For any j < c: a_j = (j - hs_j) + hcum[hs_j], hs_j the hard
-    # candidates before j, hcum[h] the hard ones accepted among the first h.
+    return {"scan_candidates": scan_candidates}
+
+
+def hard_scan_kernels(dim: int, kernel) -> dict:
+    """The fast path of a batch that can neither stop the fill nor fill its radius table
+    (ncand <= amax and k + counted trials <= M, checked on the host).  Every candidate with
+    need 0 and no near earlier candidate ("sure") is accepted whatever the others do, so
+    one thread decides only the rest ("hard": need > 0 or near), in order; a_c, the
+    particles accepted before candidate c, is then a prefix sum, and the accepted ones
+    are written in parallel.  For any j < c: a_j = (j - hs_j) + hcum[hs_j], hs_j the hard
+    candidates before j, hcum[h] the hard ones accepted among the first h."""
+    d = wp.float64
+    vec = wp.types.vector(dim, d)
+
     @kernel
     def classify(cneed: wp.array(dtype=wp.int32), near: wp.array(dtype=wp.int32), hard: wp.array(dtype=wp.int32)):
         c = wp.tid()
@@ -175,6 +183,15 @@ def scan_kernels(dim: int, consecutive: bool, kernel) -> dict:
                 hacc += 1
         hcum[nhard] = hacc
 
+    return {"classify": classify, "scan_hard": scan_hard}
+
+
+def commit_kernels(dim: int, consecutive: bool, kernel) -> dict:
+    """The fast path's decisions written in parallel: the accepted candidates placed, the
+    state advanced by the whole batch."""
+    d = wp.float64
+    vec = wp.types.vector(dim, d)
+
     @kernel
     def accept_flags(hard: wp.array(dtype=wp.int32), hard_slot: wp.array(dtype=wp.int32),
                      hres: wp.array(dtype=wp.int32), flag: wp.array(dtype=wp.int32)):
@@ -221,5 +238,4 @@ def scan_kernels(dim: int, consecutive: bool, kernel) -> dict:
             st[ST_K] = st[ST_K] + rej
         consumed[0] = nb
 
-    return {"scan_candidates": scan_candidates, "classify": classify, "scan_hard": scan_hard,
-            "accept_flags": accept_flags, "commit": commit, "finish": finish}
+    return {"accept_flags": accept_flags, "commit": commit, "finish": finish}

@@ -64,6 +64,14 @@ def trial_kernels(dim: int, sampling_region: bool, kernel, trial_point, inside, 
         keys[b] = cell_index(cell_of(trial_point(key, t0 + wp.int64(b), lo, w), glo, h, dims), dims)
         vals[b] = b
 
+    return {"evaluate_trials": evaluate_trials, "trial_cells": trial_cells}
+
+
+def candidate_kernels(dim: int, kernel, trial_point) -> dict:
+    """The batch's candidates laid out in trial order, and the near ones marked."""
+    d = wp.float64
+    vec = wp.types.vector(dim, d)
+
     @kernel
     def compact(flag: wp.array(dtype=wp.int32), slot: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int32)):
         b = wp.tid()
@@ -117,5 +125,4 @@ def trial_kernels(dim: int, sampling_region: bool, kernel, trial_point, inside, 
             near[c] = 1
         ncount[c] = found
 
-    return {"evaluate_trials": evaluate_trials, "trial_cells": trial_cells, "compact": compact,
-            "gather_candidates": gather_candidates, "near_candidates": near_candidates}
+    return {"compact": compact, "gather_candidates": gather_candidates, "near_candidates": near_candidates}

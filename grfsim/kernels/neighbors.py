@@ -68,6 +68,15 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
         if c > room:
             overflow[0] = 1
 
+    return {"to_grid_points": to_grid_points, "count_neighbours": count_neighbours,
+            "fill_neighbours": fill_neighbours}
+
+
+def order_kernels(spec: KernelSpec, kernel) -> dict:
+    """The lists' room from the last counts, the motion maxima of the skin rule, and the
+    grid's cell order."""
+    s, vec = spec.scalar, spec.vec
+
     @kernel
     def room_from_counts(counts: wp.array(dtype=wp.int32), room: wp.array(dtype=wp.int32)):
         i = wp.tid()
@@ -88,9 +97,7 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
         i = wp.tid()
         perm[i] = wp.hash_grid_point_id(grid, i)
 
-    return {"to_grid_points": to_grid_points, "count_neighbours": count_neighbours,
-            "fill_neighbours": fill_neighbours, "room_from_counts": room_from_counts,
-            "motion_maxima": motion_maxima, "cell_order": cell_order}
+    return {"room_from_counts": room_from_counts, "motion_maxima": motion_maxima, "cell_order": cell_order}
 
 
 def permute_kernels(spec: KernelSpec, kernel) -> dict:

@@ -1,0 +1,65 @@
+"""What a ``Simulation`` is built from: its parameters checked, the default force, and the
+kernel spec of a scene."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..bands import BandedForce
+from ..body import MATERIAL_FIELDS, Body
+from ..errors import InputError
+from ..kernels import KernelSpec
+
+
+def validate(precision, steps_per_period, skin, erf_tails) -> None:
+    if precision not in ("float32", "float64"):
+        raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
+    if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period) and steps_per_period > 0):
+        raise InputError("integrator.steps_per_period", f"must be > 0 (dt > 0), got {steps_per_period}")
+    if not (skin > 0):
+        raise InputError("skin", f"must be > 0, got {skin}")
+    if erf_tails not in (None, "all", "zero", "none"):
+        raise InputError("erf_tails", f"must be 'all', 'zero' or 'none', got {erf_tails!r}")
+
+
+def check_walls(walls, dim: int) -> None:
+    for w in walls:
+        if w.point.shape != (dim,) or w.normal.shape != (dim,) or w.velocity.shape != (dim,):
+            raise InputError("wall", f"point, normal and velocity must have {dim} components")
+
+
+def wall_groups(groups, n: int, n_walls: int):
+    if groups is None:
+        return None
+    g = np.asarray(groups, dtype=np.int32)
+    if g.shape != (n,) or g.min() < 0 or 2 * (int(g.max()) + 1) > n_walls:
+        raise InputError("wall_groups", "need one group per particle, and walls 2g and 2g+1 for each group g")
+    return g
+
+
+def default_force(body: Body) -> BandedForce:
+    force = BandedForce.bilinear(tension=body.has_tension)
+    damped = any(np.any(np.asarray(body.material(c)) > 0) for c in ("c_c", "c_t"))
+    return force if damped else force.without_damping()
+
+
+def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, grouped: bool, drag: bool,
+                erf_tails: str | None, module_options: tuple, device: str) -> KernelSpec:
+    """What a scene's kernels are specialised to: band edges, laws (material fields or
+    non-dimensional constants), the uniform fields, walls, drag, the erf tails."""
+    def ref(x, kind):
+        if x is None:
+            return None
+        if isinstance(x, str):
+            return ("f", x)
+        return ("v", float(x) / (units.stiffness if kind == "k" else units.damping))
+
+    uniform = frozenset(f for f in ("mass",) + MATERIAL_FIELDS if np.ndim(body.material(f)) == 0)
+    laws = tuple((ref(b.k, "k"), ref(b.c, "c")) for b in force.bands)
+    wall_damped = any(w.damping > 0 for w in walls) and bool(np.any(np.asarray(body.c_c) > 0))
+    return KernelSpec(dim=body.dim, dtype=precision, edges=tuple((e.base, e.scale) for e in force.edges), laws=laws,
+                      uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
+                      n_walls=len(walls), wall_damping=wall_damped, wall_groups=grouped, drag=drag,
+                      erf_tails=erf_tails or ("none" if device.startswith("cuda") else "all"),
+                      module_options=module_options)
