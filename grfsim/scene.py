@@ -42,7 +42,7 @@ class Material(_Model):
 
 
 class Integrator(_Model):
-    method: Literal["rk2"] = "rk2"
+    method: Literal["rk2", "velocity_verlet"] = "rk2"
     steps_per_period: float = Field(50.0, gt=0)
     skin: float = Field(0.3, gt=0, description="neighbour-list buffer, in D0")
 
@@ -128,6 +128,9 @@ FillSpec = Annotated[Union[GRFFill, ClosePackFill, BodyFill], Field(discriminato
 
 
 class Cure(_Model):
+    method: Literal["damped", "fire"] = Field(
+        "damped", description="damped: dynamics with the material's damping (and the background drag) to rest; "
+                              "fire: the FIRE minimiser on the undamped forces, to force balance")
     max_steps: int = Field(200_000, ge=0)
     ke_tolerance: float = Field(1e-8, gt=0, description="kinetic energy per particle, in m0 (D0 omega0)^2")
     speed_tolerance: float = Field(1e-5, gt=0, description="largest speed, in D0 omega0")
@@ -149,6 +152,8 @@ class Cure(_Model):
             raise ValueError(f"{v}: must be between 0 and 100, or 'auto'")
         return x
     check_every: int = Field(200, ge=1)
+    force_tolerance: float = Field(1e-5, gt=0, description="fire: the largest residual force on a particle, in "
+                                                          "k_c D0 (k_c the body's largest)")
 
 
 class Cut(_Model):

@@ -5,8 +5,9 @@ diagnostics (diagnostics.py) and the stability guard (guard.py).  Its kernels li
 from .diagnostics import Diagnostics
 from .guard import gyration_radius
 from .simulation import Simulation
-from .timestep import band_slope_bound, band_slope_ratio, choose_dt, network_damping_rate
+from .integrate import METHODS, FireParameters
+from .timestep import band_slope_bound, band_slope_ratio, choose_dt, network_damping_rate, network_frequency
 from .walls import Wall
 
-__all__ = ["Diagnostics", "Simulation", "Wall", "band_slope_bound", "band_slope_ratio", "choose_dt",
-           "gyration_radius", "network_damping_rate"]
+__all__ = ["METHODS", "Diagnostics", "FireParameters", "Simulation", "Wall", "band_slope_bound", "band_slope_ratio",
+           "choose_dt", "gyration_radius", "network_damping_rate", "network_frequency"]

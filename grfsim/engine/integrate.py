@@ -1,22 +1,28 @@
-"""RK2 (Heun, SPEC section 3) behind one ``advance``: two fused kernels and the device clock
-a step; on a GPU, runs of steps replay captured CUDA graphs (a launch costs more host time
+"""The time integrators behind one ``advance``: RK2 (Heun, SPEC section 3, the default),
+velocity Verlet, and FIRE (velocity Verlet with FIRE's mixing, SPEC section 9: a
+minimiser).  RK2 and velocity Verlet launch a few fused kernels and the device clock a
+step; on a GPU, runs of steps replay captured CUDA graphs (a launch costs more host time
 than a small body's kernel takes)."""
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
 
 import warp as wp
 
 from ..kernels import EngineKernels
 
 GRAPH_SIZES = 6  # captured runs of 2^6 = 64, 32, ..., 1 steps
+METHODS = ("rk2", "velocity_verlet", "fire")
 
 
-class RK2:
-    """``advance(m, ...)`` launches m steps with no checks in between.  With ``graphs`` the
-    steps replay captured graphs of 64, 32, ..., 1 steps that add up to m; a graph holds the
-    arrays and dt it was captured with, so ``invalidate`` must follow any change of them."""
+class _Graphs:
+    """Steps launched plainly, or replayed from captured graphs of 64, 32, ..., 1 steps that
+    add up to m; a graph holds the arrays and dt it was captured with, so ``invalidate``
+    must follow any change of them."""
 
-    def __init__(self, k: EngineKernels, device: str, graphs: bool):
-        self.k, self.device, self.graphs = k, device, bool(graphs)
+    def __init__(self, device: str, graphs: bool):
+        self.device, self.graphs = device, bool(graphs)
         self._cache = {}
 
     def invalidate(self) -> None:
@@ -26,18 +32,10 @@ class RK2:
     def captured(self) -> int:
         return len(self._cache)
 
-    def _launch_one(self, state, lists, walls, clock, dt: float) -> None:
-        k, dev = self.k, self.device
-        ins = [state.x, state.v, lists, state.mat, walls, clock, k.scalar(dt), state.x1, state.v1, state.a1]
-        wp.launch(k.rk2_stage1, state.n, inputs=ins, device=dev)
-        wp.launch(k.rk2_stage2, state.n, inputs=ins, device=dev)
-        wp.launch(k.advance_clock, 1, inputs=[clock, wp.float64(dt)], device=dev)
-
-    def advance(self, m: int, state, lists, walls, clock, dt: float) -> None:
-        """``lists`` and ``walls``: the kernels' Lists and Walls structs."""
+    def run(self, m: int, launch_one) -> None:
         if not self.graphs:
             for _ in range(m):
-                self._launch_one(state, lists, walls, clock, dt)
+                launch_one()
             return
         while m > 0:
             c = 1 << min(GRAPH_SIZES, m.bit_length() - 1)
@@ -46,9 +44,150 @@ class RK2:
                 wp.capture_begin(device=self.device, force_module_load=False)
                 try:
                     for _ in range(c):
-                        self._launch_one(state, lists, walls, clock, dt)
+                        launch_one()
                 finally:
                     g = wp.capture_end(device=self.device)
                 self._cache[c] = g
             wp.capture_launch(g)
             m -= c
+
+
+class RK2(_Graphs):
+    """Heun's method: g1 = F(z), g2 = F(z + dt g1), z_new = z + dt/2 (g1 + g2), two fused
+    kernels a step; the walls' force is the mean of its two evaluations."""
+
+    stages = 2
+    keeps_acceleration = False  # a1 is a stage buffer, rewritten before it is read
+
+    def __init__(self, k: EngineKernels, device: str, graphs: bool):
+        super().__init__(device, graphs)
+        self.k = k
+
+    def prime(self, state, lists, walls, clock) -> None:
+        pass
+
+    def advance(self, m: int, state, lists, walls, clock, dt: float) -> list:
+        """``lists`` and ``walls``: the kernels' Lists and Walls structs.  Returns the steps' dts."""
+        k, dev = self.k, self.device
+        ins = [state.x, state.v, lists, state.mat, walls, clock, k.scalar(dt), state.x1, state.v1, state.a1]
+
+        def launch_one():
+            wp.launch(k.rk2_stage1, state.n, inputs=ins, device=dev)
+            wp.launch(k.rk2_stage2, state.n, inputs=ins, device=dev)
+            wp.launch(k.advance_clock, 1, inputs=[clock, wp.float64(dt)], device=dev)
+
+        self.run(m, launch_one)
+        return [dt] * m
+
+    def accelerations(self, state, lists, walls, clock) -> wp.array:
+        """Each particle's acceleration now (into a1, via the first stage with dt = 0)."""
+        k = self.k
+        ins = [state.x, state.v, lists, state.mat, walls, clock, k.scalar(0.0), state.x1, state.v1, state.a1]
+        wp.launch(k.rk2_stage1, state.n, inputs=ins, device=self.device)
+        return state.a1
+
+    def max_dt(self, dt: float) -> float:
+        return dt
+
+
+class VelocityVerlet(RK2):
+    """One force evaluation a step; the dashpots see the half-step velocity (see
+    ``kernels.integrate.vv_kernels``).  ``a1`` carries the accelerations from step to step:
+    it is primed at the start and travels with the state's sort."""
+
+    stages = 1
+    keeps_acceleration = True
+
+    def prime(self, state, lists, walls, clock) -> None:
+        wp.launch(self.k.force_eval, state.n, inputs=[state.x, state.v, lists, state.mat, walls, clock, state.a1],
+                  device=self.device)
+
+    def advance(self, m: int, state, lists, walls, clock, dt: float) -> list:
+        k, dev = self.k, self.device
+        h = k.scalar(dt)
+
+        def launch_one():
+            wp.launch(k.vv_drift, state.n, inputs=[state.x, state.v, state.a1, h, state.v1], device=dev)
+            wp.launch(k.vv_kick, state.n, inputs=[state.x, state.v1, lists, state.mat, walls, clock, h, state.v,
+                                                  state.a1], device=dev)
+            wp.launch(k.advance_clock, 1, inputs=[clock, wp.float64(dt)], device=dev)
+
+        self.run(m, launch_one)
+        return [dt] * m
+
+    def accelerations(self, state, lists, walls, clock) -> wp.array:
+        """Each particle's acceleration now (into v1, free outside a step)."""
+        wp.launch(self.k.force_eval, state.n, inputs=[state.x, state.v, lists, state.mat, walls, clock, state.v1],
+                  device=self.device)
+        return state.v1
+
+
+@dataclass
+class FireParameters:
+    """FIRE's constants (SPEC section 9, Bitzek et al. 2006's defaults); dt_max is set from
+    the dynamic step and the network's stability bound."""
+
+    n_min: int = 5
+    f_inc: float = 1.1
+    f_dec: float = 0.5
+    alpha_start: float = 0.1
+    f_alpha: float = 0.99
+    dt_max_factor: float = 10.0  # dt_max = this x the dynamic step, within the stability bound
+    stability_margin: float = 0.9  # dt_max <= this x 2 / omega_max (the explicit step's bound)
+
+
+class Fire(VelocityVerlet):
+    """FIRE: velocity Verlet on the (undamped) forces; after each step, with P = F . v over
+    the body: P > 0: v <- (1 - alpha) v + alpha |v| F / |F|, and after n_min such steps in a
+    row dt <- min(dt f_inc, dt_max), alpha <- alpha f_alpha; P <= 0: v <- 0, dt <- dt f_dec,
+    alpha <- alpha_start.  The decisions are the host's (four sums read a step), so steps
+    are launched plainly.  ``max_force`` is the largest |F_i| after the last step
+    (non-dimensional)."""
+
+    def __init__(self, k: EngineKernels, device: str, dt: float, omega_max: float,
+                 params: FireParameters | None = None):
+        super().__init__(k, device, graphs=False)
+        self.p = params or FireParameters()
+        bound = self.p.stability_margin * 2.0 / omega_max if omega_max > 0 else math.inf
+        self.dt_max = min(self.p.dt_max_factor * dt, bound)
+        self.dt = min(dt, self.dt_max)
+        self.alpha, self.n_pos = self.p.alpha_start, 0
+        self.max_force = math.inf
+        self.sums = wp.zeros(4, dtype=wp.float64, device=device)
+
+    def advance(self, m: int, state, lists, walls, clock, dt: float) -> list:
+        dts = []
+        for _ in range(m):
+            dts += super().advance(1, state, lists, walls, clock, self.dt)
+            self._mix(state)
+        return dts
+
+    def _mix(self, state) -> None:
+        k, dev, p = self.k, self.device, self.p
+        self.sums.zero_()
+        wp.launch(k.fire_sums, state.n, inputs=[state.v, state.a1, state.mat, self.sums], device=dev)
+        power, f2, v2, fmax2 = (float(x) for x in self.sums.numpy())
+        self.max_force = math.sqrt(fmax2)
+        if power > 0:
+            b = self.alpha * math.sqrt(v2) / math.sqrt(f2) if f2 > 0 else 0.0
+            wp.launch(k.fire_mix, state.n, inputs=[state.v, state.a1, state.mat, k.scalar(1.0 - self.alpha),
+                                                   k.scalar(b)], device=dev)
+            self.n_pos += 1
+            if self.n_pos > p.n_min:
+                self.dt = min(self.dt * p.f_inc, self.dt_max)
+                self.alpha *= p.f_alpha
+        else:
+            wp.launch(k.zero_velocity, state.n, inputs=[state.v], device=dev)
+            self.dt *= p.f_dec
+            self.alpha, self.n_pos = p.alpha_start, 0
+
+    def max_dt(self, dt: float) -> float:
+        return self.dt_max
+
+
+def make_integrator(method: str, k: EngineKernels, device: str, graphs: bool, dt: float, omega_max: float = 0.0):
+    if method == "rk2":
+        return RK2(k, device, graphs)
+    if method == "velocity_verlet":
+        return VelocityVerlet(k, device, graphs)
+    return Fire(k, device, dt, omega_max)

@@ -10,9 +10,10 @@ from ..bands import BandedForce
 from ..body import MATERIAL_FIELDS, Body
 from ..errors import InputError
 from ..kernels import KernelSpec
+from .integrate import METHODS
 
 
-def validate(precision, steps_per_period, skin, erf_tails) -> None:
+def validate(precision, steps_per_period, skin, erf_tails, method: str = "rk2") -> None:
     if precision not in ("float32", "float64"):
         raise InputError("precision", f"must be 'float32' or 'float64', got {precision!r}")
     if not (isinstance(steps_per_period, (int, float)) and math.isfinite(steps_per_period) and steps_per_period > 0):
@@ -21,6 +22,8 @@ def validate(precision, steps_per_period, skin, erf_tails) -> None:
         raise InputError("skin", f"must be > 0, got {skin}")
     if erf_tails not in (None, "all", "zero", "none"):
         raise InputError("erf_tails", f"must be 'all', 'zero' or 'none', got {erf_tails!r}")
+    if method not in METHODS:
+        raise InputError("integrator.method", f"must be one of {', '.join(METHODS)}, got {method!r}")
 
 
 def check_walls(walls, dim: int) -> None:
@@ -45,7 +48,7 @@ def default_force(body: Body) -> BandedForce:
 
 
 def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, grouped: bool, drag: bool,
-                erf_tails: str | None, module_options: tuple, device: str) -> KernelSpec:
+                erf_tails: str | None, module_options: tuple, device: str, method: str = "rk2") -> KernelSpec:
     """What a scene's kernels are specialised to: band edges, laws (material fields or
     non-dimensional constants), the uniform fields, walls, drag, the erf tails."""
     def ref(x, kind):
@@ -62,4 +65,4 @@ def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, gr
                       uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
                       n_walls=len(walls), wall_damping=wall_damped, wall_groups=grouped, drag=drag,
                       erf_tails=erf_tails or ("none" if device.startswith("cuda") else "all"),
-                      module_options=module_options)
+                      module_options=module_options, integrator=method)

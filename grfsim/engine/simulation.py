@@ -16,7 +16,7 @@ from ..units import units_for
 from . import setup, timestep
 from .diagnostics import Diagnostics, bytes_per_particle, measure
 from .guard import Guard
-from .integrate import RK2
+from .integrate import make_integrator
 from .neighbors import NeighborList
 from .sampling import sampled_run
 from .state import State
@@ -52,8 +52,8 @@ class Simulation:
                  device: str | None = "auto", precision: str = "float32", steps_per_period: float = 50,
                  skin: float = 0.3, energy_growth_tolerance: float = 0.5, wall_groups: np.ndarray | None = None,
                  drag: float | None = None, graphs: bool | None = None, one_pass: bool | None = None,
-                 erf_tails: str | None = None, kernel_options: dict | None = None):
-        setup.validate(precision, steps_per_period, skin, erf_tails)
+                 erf_tails: str | None = None, kernel_options: dict | None = None, method: str = "rk2"):
+        setup.validate(precision, steps_per_period, skin, erf_tails, method)
         setup.check_walls(walls, body.dim)
         self.body, self.dim, self.precision = body, body.dim, precision
         self.steps_per_period, self.skin = float(steps_per_period), float(skin)
@@ -66,8 +66,9 @@ class Simulation:
         choice = timestep.choose_dt(body, self.force, u, walls, self.steps_per_period, self.drag)
         self.dt_limited_by, self.band_slope_ratio = choice.limited_by, choice.band_slope_ratio
         self.network_damping_rate, self.damping_refreshes, self._refresh_pairs = choice.network_damping_rate, 0, None
+        self.method = method
         self.spec = setup.kernel_spec(body, self.force, u, self.precision, walls, self.wall_groups is not None,
-                                self.drag > 0, erf_tails, self.kernel_options, self.device)
+                                      self.drag > 0, erf_tails, self.kernel_options, self.device, method)
         self.k = engine_kernels(self.spec)
         self.state = State(body, u, self.k, self.device, precision, self.drag, self.wall_groups)
         self.n = body.n
@@ -77,12 +78,17 @@ class Simulation:
                                   else one_pass)
         # on a GPU, runs of steps between neighbour checks replay captured CUDA graphs (Warp
         # also records CPU graphs: the tests use that)
-        self.integrator = RK2(self.k, self.device, self.device.startswith("cuda") if graphs is None else graphs)
+        omega = timestep.network_frequency(body, u, self.force) if method == "fire" else 0.0
+        self.integrator = make_integrator(method, self.k, self.device,
+                                          self.device.startswith("cuda") if graphs is None else graphs, choice.dt, omega)
+        self.state.sort_accelerations = self.integrator.keeps_acceleration
         self._dt = choice.dt
         self.step_count, self.t = 0, 0.0  # t: non-dimensional, the host's copy of the device clock
         self.clock = wp.zeros(1, dtype=wp.float64, device=self.device)
         self.guard = Guard(body, self.force, u, self.walls, self.steps_per_period, energy_growth_tolerance)
         self.rebuild()
+        self.integrator.prime(self.state, self.lists.struct, self.wall_set.struct, self.clock)
+        self.wall_set.reset()  # (priming evaluated the walls' force)
         d = self.diagnostics()
         self.guard.start(d, self._min_gap)
 
@@ -104,14 +110,14 @@ class Simulation:
         while remaining > 0:
             # steps up to and including the next look at the motion run back to back
             m = min(remaining, self.lists.steps_to_check + 1)
-            self.integrator.advance(m, self.state, self.lists.struct, self.wall_set.struct, self.clock, self._dt)
-            for _ in range(m):
-                self.t += self._dt  # the device clock's additions, on the host
+            for dt in self.integrator.advance(m, self.state, self.lists.struct, self.wall_set.struct, self.clock,
+                                              self._dt):
+                self.t += dt  # the device clock's additions, on the host
             self.step_count += m
             remaining -= m
             self.lists.steps_to_check -= m - 1
             self._skin_rule()  # after the step: a1 then holds this step's accelerations
-        self.wall_set.accumulate(n_steps)
+        self.wall_set.accumulate(n_steps, self.integrator.stages)
 
     def _skin_rule(self) -> None:
         if not self.lists.due():
@@ -122,7 +128,7 @@ class Simulation:
         if disp > 0.5 * self.skin:
             self.rebuild()
             disp = 0.0
-        self.lists.schedule(disp, vmax, amax, self._dt)
+        self.lists.schedule(disp, vmax, amax, self.integrator.max_dt(self._dt))
 
     def rebuild(self) -> None:
         """Re-sort the state by cell and rebuild the lists now; bound the damping again if
@@ -184,14 +190,10 @@ class Simulation:
     def forces(self) -> np.ndarray:
         """(n, dim) total force on each particle at the current state (pairs, walls and the
         drag), in the user's force unit and the body's particle order."""
-        k, st = self.k, self.state
-        saved = wp.clone(self.wall_set.struct.force)  # the stage adds to the walls' force sums: keep them
-        ins = [st.x, st.v, self.lists.struct, st.mat, self.wall_set.struct, self.clock, k.scalar(0.0), st.x1, st.v1,
-               st.a1]
-        wp.launch(k.rk2_stage1, self.n, inputs=ins, device=self.device)
+        saved = wp.clone(self.wall_set.struct.force)  # the evaluation adds to the walls' force sums: keep them
+        a = self.integrator.accelerations(self.state, self.lists.struct, self.wall_set.struct, self.clock)
         wp.copy(self.wall_set.struct.force, saved)
-        a = st.unsort(st.a1, self.units.D0 * self.units.omega0**2)
-        return a * self.body.masses()[:, None]
+        return self.state.unsort(a, self.units.D0 * self.units.omega0**2) * self.body.masses()[:, None]
 
     def to_body(self) -> Body:
         return self.body.with_state(self.positions(), self.velocities())

@@ -47,6 +47,7 @@ class State:
                              if getattr(self.mat, name).shape[0] == self.n]
         self.scalar_scratch = wp.zeros(self.n, dtype=k.scalar, device=device)
         self.has_groups = wall_groups is not None
+        self.sort_accelerations = False  # a1 carries state (velocity Verlet): it travels with the sort
 
     def _vec(self, a) -> wp.array:
         return wp.array(np.ascontiguousarray(a, dtype=self.np_dtype), dtype=self.k.vec, device=self.device)
@@ -88,7 +89,7 @@ class State:
     def sort(self, perm: wp.array, int_scratch: wp.array) -> None:
         """Re-order every per-particle array by ``perm`` (slot i takes the particle in slot
         perm[i]); a1 is rewritten by RK2's first stage before it is read."""
-        for a in (self.x, self.v):
+        for a in (self.x, self.v) + ((self.a1,) if self.sort_accelerations else ()):
             self.gather(a, perm, self.x1)
         self.gather(self.ids, perm, int_scratch)
         if self.has_groups:

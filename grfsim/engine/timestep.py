@@ -130,11 +130,11 @@ def band_slope_bound(body: Body, force: BandedForce, units: Units, sharp: bool =
     return bound
 
 
-def _network_pairs(body: Body, units: Units, force: BandedForce):
-    """The particles the estimate looks at (all, or the SAMPLE_LIMIT nearest the centroid of
+def _network_pairs(body: Body, units: Units):
+    """The particles the estimates look at (all, or the SAMPLE_LIMIT nearest the centroid of
     a large body: host numpy takes ~3 s per 1e5 particles, and the bulk sets the fastest
     mode of a homogeneous body; the 1.5 of 2 margin covers the sampling and contacts that
-    change later), their masses, and every pair within reach with its largest series c."""
+    change later): (positions, masses, the selection, every pair within reach i, j)."""
     u = units
     x = np.asarray(body.position, np.float64) / u.D0
     keep = slice(None)
@@ -146,29 +146,24 @@ def _network_pairs(body: Body, units: Units, force: BandedForce):
     beta_min = float(np.min(np.asarray(body.beta, np.float64)))
     reach = (np.asarray(body.attraction_radii(), np.float64) / u.D0 + BAND_TAIL / beta_min)[keep]
     i, j = contact_pairs(x, reach)
-    cmax = np.zeros(i.size)
-    for name in ("c_c", "c_t"):
-        if name in force.fields:
-            c = np.broadcast_to(np.asarray(body.material(name), np.float64) / u.damping, (body.n,))[keep]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                cij = np.where(c[i] + c[j] > 0, c[i] * c[j] / (c[i] + c[j]), 0.0)
-            cmax = np.maximum(cmax, cij)
-    return x, m, i, j, cmax
+    return x, m, keep, i, j
 
 
-def network_damping_rate(body: Body, units: Units, force: BandedForce, walls, iterations: int = 60) -> float:
-    """Largest decay rate (non-dimensional) of the dashpot network of ``body`` as it stands:
-    the top eigenvalue of M^-1/2 C M^-1/2, C the damping matrix of every pair within
-    reach (each with the larger of its series c_c and c_t, band weight 1: an upper bound of
-    the banded operator), found by power iteration; plus a wall contact's c / m.  O(n z)."""
-    x, m, i, j, cmax = _network_pairs(body, units, force)
+def _series_max(body: Body, keep, i, j, fields, scale: float) -> np.ndarray:
+    """Per pair, the largest series value of ``fields`` (non-dimensional: over ``scale``)."""
+    vmax = np.zeros(i.size)
+    for name in fields:
+        c = np.broadcast_to(np.asarray(body.material(name), np.float64) / scale, (body.n,))[keep]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cij = np.where(c[i] + c[j] > 0, c[i] * c[j] / (c[i] + c[j]), 0.0)
+        vmax = np.maximum(vmax, cij)
+    return vmax
+
+
+def _top_eigenvalue(x, m, i, j, weight, iterations: int) -> float:
+    """The top eigenvalue of M^-1/2 W M^-1/2, W the matrix of pair weights along the pair
+    directions (sum over pairs of w_ij n n^T (e_i - e_j)(e_i - e_j)^T), by power iteration."""
     n, dim = x.shape
-    wall = 0.0
-    if walls:
-        c = np.asarray(body.material("c_c"), np.float64) / units.damping
-        wall = float(np.max(c)) / float(np.min(m))
-    if i.size == 0:
-        return wall
     d = x[j] - x[i]
     nv = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
     sm = np.sqrt(m)
@@ -178,7 +173,7 @@ def network_damping_rate(body: Body, units: Units, force: BandedForce, walls, it
     for _ in range(iterations):
         w /= np.linalg.norm(w)
         v = w / sm[:, None]
-        rel = np.einsum("pk,pk->p", v[i] - v[j], nv) * cmax  # c_ij n . (v_i - v_j)
+        rel = np.einsum("pk,pk->p", v[i] - v[j], nv) * weight  # w_ij n . (v_i - v_j)
         f = rel[:, None] * nv
         y = np.zeros_like(w)
         for a in range(dim):
@@ -186,4 +181,35 @@ def network_damping_rate(body: Body, units: Units, force: BandedForce, walls, it
         y /= sm[:, None]
         lam = float(np.linalg.norm(y))
         w = y
-    return 1.05 * lam + wall  # power iteration approaches from below: a margin
+    return lam
+
+
+def network_damping_rate(body: Body, units: Units, force: BandedForce, walls, iterations: int = 60) -> float:
+    """Largest decay rate (non-dimensional) of the dashpot network of ``body`` as it stands:
+    the top eigenvalue of M^-1/2 C M^-1/2, C the damping matrix of every pair within
+    reach (each with the larger of its series c_c and c_t, band weight 1: an upper bound of
+    the banded operator), found by power iteration; plus a wall contact's c / m.  O(n z)."""
+    x, m, keep, i, j = _network_pairs(body, units)
+    cmax = _series_max(body, keep, i, j, [f for f in ("c_c", "c_t") if f in force.fields], units.damping)
+    wall = 0.0
+    if walls:
+        c = np.asarray(body.material("c_c"), np.float64) / units.damping
+        wall = float(np.max(c)) / float(np.min(m))
+    if i.size == 0:
+        return wall
+    return 1.05 * _top_eigenvalue(x, m, i, j, cmax, iterations) + wall  # power iteration approaches from below
+
+
+def network_frequency(body: Body, units: Units, force: BandedForce, iterations: int = 60) -> float:
+    """Largest angular frequency (non-dimensional) of the spring network of ``body``: the
+    square root of the top eigenvalue of M^-1/2 K M^-1/2 with every pair within reach at the
+    larger of its series k_c and k_t plus the contact edge's 0.242 |k_c - k_t| (an upper
+    bound of the banded pair stiffness, ``band_slope_bound``).  The undamped explicit step
+    is stable below 2 / this."""
+    x, m, keep, i, j = _network_pairs(body, units)
+    if i.size == 0:
+        return 0.0
+    kc = _series_max(body, keep, i, j, ["k_c"], units.stiffness)
+    kt = _series_max(body, keep, i, j, ["k_t"], units.stiffness) if "k_t" in force.fields else 0.0 * kc
+    k = np.maximum(kc, kt) + 0.242 * np.abs(kc - kt)
+    return math.sqrt(1.05 * _top_eigenvalue(x, m, i, j, k, iterations))

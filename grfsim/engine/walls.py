@@ -66,12 +66,13 @@ class WallSet:
     def __len__(self) -> int:
         return len(self.walls)
 
-    def accumulate(self, n_steps: int) -> None:
-        """Add the force the kernels summed over the last ``n_steps`` steps (the mean of the
-        two RK2 stages) to the running sum; zero the device sums."""
+    def accumulate(self, n_steps: int, stages: int = N_STAGES) -> None:
+        """Add the force the kernels summed over the last ``n_steps`` steps (the mean over
+        the integrator's ``stages`` force evaluations a step) to the running sum; zero the
+        device sums."""
         if self.walls:
             wf = self.struct.force.numpy().reshape(N_STAGES, -1, self.dim)
-            self._sum += 0.5 * (wf[0] + wf[1])
+            self._sum += (wf[0] + wf[1]) / 2 if stages == 2 else wf[0]
             self._steps += int(n_steps)
             self.struct.force.zero_()
 

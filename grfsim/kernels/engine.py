@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import warp as wp
 
 from .diagnostics import diagnostics_kernel
-from .integrate import acceleration_func, rk2_kernels
+from .integrate import acceleration_func, clock_kernel, fire_kernels, rk2_kernels, vv_kernels
 from .neighbors import neighbor_kernels, order_kernels, permute_kernels
 from .pair import pair_law
 from .spec import KernelSpec, lists_struct, material_struct, walls_struct
@@ -24,8 +24,6 @@ from .walls import wall_law
 class EngineKernels:
     """The kernels of one scene and the types they take."""
 
-    rk2_stage1: wp.Kernel
-    rk2_stage2: wp.Kernel
     advance_clock: wp.Kernel
     diagnostics: wp.Kernel
     to_grid_points: wp.Kernel
@@ -43,6 +41,14 @@ class EngineKernels:
     Lists: type
     vec: type
     scalar: type
+    rk2_stage1: wp.Kernel | None = None  # integrator "rk2"
+    rk2_stage2: wp.Kernel | None = None
+    vv_drift: wp.Kernel | None = None  # "velocity_verlet" and "fire"
+    vv_kick: wp.Kernel | None = None
+    force_eval: wp.Kernel | None = None
+    fire_sums: wp.Kernel | None = None  # "fire"
+    fire_mix: wp.Kernel | None = None
+    zero_velocity: wp.Kernel | None = None
 
 
 def module_name(spec: KernelSpec) -> str:
@@ -60,9 +66,17 @@ def engine_kernels(spec: KernelSpec) -> EngineKernels:
 
     law = pair_law(spec)
     walls = wall_law(spec)
-    stage1, stage2, clock = rk2_kernels(spec, acceleration_func(spec, law, walls), kernel)
-    return EngineKernels(rk2_stage1=stage1, rk2_stage2=stage2, advance_clock=clock,
-                         diagnostics=diagnostics_kernel(spec, law, walls, kernel),
+    accel = acceleration_func(spec, law, walls)
+    if spec.integrator == "rk2":
+        stage1, stage2, clock = rk2_kernels(spec, accel, kernel)
+        steps = {"rk2_stage1": stage1, "rk2_stage2": stage2, "advance_clock": clock}
+    else:
+        drift, kick, force_eval = vv_kernels(spec, accel, kernel)
+        steps = {"vv_drift": drift, "vv_kick": kick, "force_eval": force_eval,
+                 "advance_clock": clock_kernel(kernel)}
+        if spec.integrator == "fire":
+            steps.update(zip(("fire_sums", "fire_mix", "zero_velocity"), fire_kernels(spec, law, kernel)))
+    return EngineKernels(**steps, diagnostics=diagnostics_kernel(spec, law, walls, kernel),
                          **neighbor_kernels(spec, law, kernel), **order_kernels(spec, kernel), **permute_kernels(spec, kernel),
                          Material=material_struct(spec.dtype), Walls=walls_struct(spec.dim, spec.dtype),
                          Lists=lists_struct(), vec=spec.vec, scalar=spec.scalar)

@@ -106,8 +106,82 @@ def rk2_kernels(spec: KernelSpec, accel, kernel):
         X[i] = X[i] + h * (V[i] + V1[i])
         V[i] = V[i] + h * (A1[i] + a)
 
+    return rk2_stage1, rk2_stage2, clock_kernel(kernel)
+
+
+def clock_kernel(kernel):
     @kernel
     def advance_clock(clock: wp.array(dtype=wp.float64), dt: wp.float64):
         clock[0] = clock[0] + dt  # the host's t += dt, the same float64 addition
 
-    return rk2_stage1, rk2_stage2, advance_clock
+    return advance_clock
+
+
+def vv_kernels(spec: KernelSpec, accel, kernel):
+    """(vv_drift, vv_kick, force_eval): velocity Verlet, one force evaluation a step, the
+    dashpots seeing the half-step velocity (as LAMMPS's velocity Verlet does):
+        v' = v + dt/2 a,   x <- x + dt v',   a <- a(x, v'; t + dt),   v <- v' + dt/2 a.
+    ``A`` holds each particle's acceleration from step to step (``force_eval`` primes it)."""
+    s, vec = spec.scalar, spec.vec
+    Material = material_struct(spec.dtype)
+    Walls = walls_struct(spec.dim, spec.dtype)
+    Lists = lists_struct()
+
+    @kernel
+    def vv_drift(X: wp.array(dtype=vec), V: wp.array(dtype=vec), A: wp.array(dtype=vec), dt: s,
+                 V1: wp.array(dtype=vec)):
+        i = wp.tid()
+        vh = V[i] + s(0.5) * dt * A[i]
+        V1[i] = vh
+        X[i] = X[i] + dt * vh
+
+    @kernel
+    def vv_kick(X: wp.array(dtype=vec), V1: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
+                clock: wp.array(dtype=wp.float64), dt: s, V: wp.array(dtype=vec), A: wp.array(dtype=vec)):
+        # reads the half-step velocities V1 of neighbours, writes V and A of its own only
+        i = wp.tid()
+        t = s(clock[0])
+        a = accel(i, X, V1, lists, m, walls, 0, t + dt)
+        A[i] = a
+        V[i] = V1[i] + s(0.5) * dt * a
+
+    @kernel
+    def force_eval(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
+                   clock: wp.array(dtype=wp.float64), A: wp.array(dtype=vec)):
+        i = wp.tid()
+        A[i] = accel(i, X, V, lists, m, walls, 0, s(clock[0]))
+
+    return vv_drift, vv_kick, force_eval
+
+
+def fire_kernels(spec: KernelSpec, law: PairLaw, kernel):
+    """(fire_sums, fire_mix, zero_velocity) of FIRE (SPEC section 9, Bitzek et al. 2006):
+    sums = [P = F . v, |F|^2, |v|^2, max |F_i|^2] over the body (float64), F = m a; the mix
+    v <- a_v v + b_f F; and v <- 0."""
+    s, vec = spec.scalar, spec.vec
+    Material = material_struct(spec.dtype)
+    d = wp.float64
+
+    @kernel
+    def fire_sums(V: wp.array(dtype=vec), A: wp.array(dtype=vec), m: Material, sums: wp.array(dtype=d)):
+        i = wp.tid()
+        mi = wp.static(law.own_mass)(m.mass, m.mass0, i)
+        f = mi * A[i]
+        v = V[i]
+        f2 = d(wp.length_sq(f))
+        wp.atomic_add(sums, 0, d(wp.dot(f, v)))
+        wp.atomic_add(sums, 1, f2)
+        wp.atomic_add(sums, 2, d(wp.length_sq(v)))
+        wp.atomic_max(sums, 3, f2)
+
+    @kernel
+    def fire_mix(V: wp.array(dtype=vec), A: wp.array(dtype=vec), m: Material, a_v: s, b_f: s):
+        i = wp.tid()
+        mi = wp.static(law.own_mass)(m.mass, m.mass0, i)
+        V[i] = a_v * V[i] + b_f * (mi * A[i])
+
+    @kernel
+    def zero_velocity(V: wp.array(dtype=vec)):
+        V[wp.tid()] = vec()
+
+    return fire_sums, fire_mix, zero_velocity

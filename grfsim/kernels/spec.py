@@ -48,6 +48,9 @@ class KernelSpec:
     # Warp module options for these kernels, as sorted (name, value) pairs: e.g. fast_math,
     # block_dim, default_grid_stride (tuning on a GPU; bench/step.py --kernel-options)
     module_options: tuple = ()
+    # the time integration: "rk2" (Heun), "velocity_verlet", or "fire" (velocity Verlet
+    # with FIRE's mixing: a minimiser)
+    integrator: str = "rk2"
 
     @property
     def damping(self) -> bool:

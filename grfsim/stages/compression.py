@@ -242,7 +242,7 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
     walls = [w for F in frames for w in loading_walls(body, F.y_bot, F.y_top, spec.strain, duration)]
     groups = np.concatenate([np.full(s.n, g, dtype=np.int32) for g, s in enumerate(specimens)])
     sim = Simulation(body, walls=walls, wall_groups=groups, device=device, precision=precision,
-                     steps_per_period=integrator.steps_per_period, skin=integrator.skin)
+                     steps_per_period=integrator.steps_per_period, skin=integrator.skin, method=integrator.method)
     t_end = duration * sim.units.omega0  # non-dimensional
     steps = int(math.ceil(t_end / sim.dt))
     ticker.check_steps("test", steps, f"the {spec.protocol} test")

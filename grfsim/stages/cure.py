@@ -9,6 +9,7 @@ import numpy as np
 
 from ..body import Body
 from ..engine import Simulation
+from ..engine.setup import default_force
 from ..engine.sampling import sampled_run
 from ..integrity import Integrity, integrity
 from ..scene import Cure, Integrator
@@ -28,7 +29,9 @@ class CureResult:
     periods (of the stiffest pair); kinetic_per_particle (m0 (D0 omega0)^2), max_speed
     (D0 omega0): at the end; seconds (wall time); accelerator, background_damping (damping
     ratio in omega0, or None); dt (user time), dt_limited_by; units {D0, m0, omega0};
-    history: one row per check, HISTORY_FIELDS (elastic energy in user units)."""
+    history: one row per check, HISTORY_FIELDS (elastic energy in user units); method
+    ('damped' | 'fire'); max_force: the largest force on a particle at the end, in k_c D0
+    (k_c the body's largest; with damping, the dashpots' share is that of the final speeds)."""
 
     cured: bool
     reason: str
@@ -47,12 +50,16 @@ class CureResult:
     dt_limited_by: str
     units: dict
     history: list
+    method: str = "damped"
+    max_force: float = float("nan")
 
     def to_dict(self) -> dict:
         return asdict(self)
 
     def history_arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.asarray([h[k] for h in self.history]) for k in HISTORY_FIELDS}
+        """The history as arrays (FIRE's also has max_force, in k_c D0)."""
+        keys = HISTORY_FIELDS + (("max_force",) if self.history and "max_force" in self.history[0] else ())
+        return {k: np.asarray([h[k] for h in self.history]) for k in keys}
 
 
 def slowest_mode_damping(body: Body) -> float:
@@ -77,19 +84,21 @@ def wave_speed(body: Body) -> float:
 
 def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device: str | None = "auto",
          precision: str = "float32", progress=None, ticker: Ticker | None = None) -> tuple[Body, CureResult]:
-    """Integrate with no external force until the kinetic energy per particle and the
-    largest speed are under their tolerances (non-dimensional: m0 (D0 omega0)^2 and D0 omega0),
-    or the step limit.  ``accelerator='background'`` adds a drag -gamma v on absolute velocity,
-    gamma = 2 zeta_b omega0: it damps the slow, long-wavelength modes that pair damping barely
-    touches, and vanishes at rest, so the equilibrium is the same."""
+    """Bring a body to rest with no external force (SPEC sections 5 and 9).
+
+    ``method='damped'``: integrate with the material's damping until the kinetic energy per
+    particle and the largest speed are under their tolerances (non-dimensional: m0 (D0
+    omega0)^2 and D0 omega0), or the step limit.  ``accelerator='background'`` adds a drag
+    -gamma v on absolute velocity, gamma = 2 zeta_b omega0: it damps the slow, long-wavelength
+    modes that pair damping barely touches, and vanishes at rest, so the equilibrium is the
+    same.  ``method='fire'``: FIRE on the undamped forces until the largest force on a
+    particle is under ``force_tolerance`` k_c D0 and the kinetic energy under its tolerance."""
     integrator = integrator or Integrator()
     ticker = ticker or Ticker(progress)
     ticker.check_steps("cure.max_steps", spec.max_steps, "the cure")
-    zeta = slowest_mode_damping(body) if spec.background_damping == "auto" else float(spec.background_damping)
-    drag = 2.0 * zeta * units_for(body).omega0 if spec.accelerator == "background" else None
-    sim = Simulation(body, device=device, precision=precision, steps_per_period=integrator.steps_per_period,
-                     skin=integrator.skin, drag=drag)
+    sim, zeta = _simulation(body, spec, integrator, device, precision)
     u = sim.units
+    force_unit = float(np.max(body.k_c)) * u.D0  # k_c D0, user units
     t0 = time.perf_counter()
     history, end = [], {"reason": "step_limit"}
 
@@ -97,6 +106,8 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
         ke = d.kinetic / body.n / (u.m0 * u.velocity**2)
         vmax = d.max_speed / u.velocity
         history.append({"step": done, "kinetic_per_particle": ke, "max_speed": vmax, "elastic": d.elastic})
+        if spec.method == "fire":
+            history[-1]["max_force"] = sim.integrator.max_force * u.force / force_unit
         reason = _at_rest(history, spec) if done > 0 else None  # at rest but out of balance is not cured
         if reason:
             end["reason"] = reason
@@ -106,12 +117,27 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
     on_sample(sim.diagnostics(), 0, spec.max_steps)
     steps = sampled_run(sim, spec.max_steps, spec.check_every, on_sample, advance=ticker.advance, tick=ticker.tick)
     out = sim.to_body()
-    return out, _result(body, out, sim, end["reason"], steps, history, spec, zeta, time.perf_counter() - t0)
+    max_force = float(np.max(np.linalg.norm(sim.forces(), axis=1))) / force_unit
+    return out, _result(body, out, sim, end["reason"], steps, history, spec, zeta, time.perf_counter() - t0,
+                        max_force)
+
+
+def _simulation(body: Body, spec: Cure, integrator: Integrator, device, precision) -> tuple[Simulation, float | None]:
+    """The cure's simulation, and the background damping ratio (None without a drag)."""
+    common = dict(device=device, precision=precision, steps_per_period=integrator.steps_per_period,
+                  skin=integrator.skin)
+    if spec.method == "fire":
+        return Simulation(body, force=default_force(body).without_damping(), method="fire", **common), None
+    zeta = slowest_mode_damping(body) if spec.background_damping == "auto" else float(spec.background_damping)
+    drag = 2.0 * zeta * units_for(body).omega0 if spec.accelerator == "background" else None
+    return Simulation(body, drag=drag, method=integrator.method, **common), zeta
 
 
 def _at_rest(history: list, spec: Cure) -> str | None:
     h = history[-1]
     ke, vmax = h["kinetic_per_particle"], h["max_speed"]
+    if spec.method == "fire":
+        return _balanced(history, spec)
     if ke < spec.ke_tolerance and vmax < spec.speed_tolerance:
         return "tolerance"
     # float32 rounding leaves a floor of speed noise: at rest to the precision available when
@@ -122,8 +148,22 @@ def _at_rest(history: list, spec: Cure) -> str | None:
     return None
 
 
-def _result(before: Body, out: Body, sim, reason: str, steps: int, history: list, spec: Cure, zeta: float,
-            seconds: float) -> CureResult:
+def _balanced(history: list, spec: Cure) -> str | None:
+    """FIRE's stop: the largest force under its tolerance with the kinetic energy under its
+    own; or, in float32, the force at its rounding floor (no lower over the last five checks)
+    within 10x of the tolerance."""
+    h = history[-1]
+    f, ke = h["max_force"], h["kinetic_per_particle"]
+    if f < spec.force_tolerance and ke < spec.ke_tolerance:
+        return "tolerance"
+    if (f < 10 * spec.force_tolerance and ke < spec.ke_tolerance and len(history) > 5
+            and min(x["max_force"] for x in history[-6:-1]) <= f * 1.05):
+        return "rounding_floor"
+    return None
+
+
+def _result(before: Body, out: Body, sim, reason: str, steps: int, history: list, spec: Cure, zeta: float | None,
+            seconds: float, max_force: float) -> CureResult:
     # a body whose residual energy blew it apart is not a cured body (the thesis warns of
     # this at high O_max): say so, with the pieces, instead of returning it silently
     whole_before, whole_after = integrity(before), integrity(out)
@@ -139,6 +179,7 @@ def _result(before: Body, out: Body, sim, reason: str, steps: int, history: list
                       fragmented=bool(fragmented), integrity_before=whole_before, integrity=whole_after,
                       warning=warning, steps=steps, periods=steps * sim.dt / (2 * math.pi),
                       kinetic_per_particle=history[-1]["kinetic_per_particle"], max_speed=history[-1]["max_speed"],
-                      seconds=seconds, accelerator=spec.accelerator,
+                      seconds=seconds, accelerator=spec.accelerator if spec.method == "damped" else "none",
                       background_damping=zeta if spec.accelerator == "background" else None,
-                      dt=sim.dt / u.omega0, dt_limited_by=sim.dt_limited_by, units=u.as_dict(), history=history)
+                      dt=sim.dt / u.omega0, dt_limited_by=sim.dt_limited_by, units=u.as_dict(), history=history,
+                      method=spec.method, max_force=max_force)

@@ -1,0 +1,126 @@
+"""Velocity Verlet and FIRE beside RK2 (CPU): each against theory."""
+import math
+
+import numpy as np
+import pytest
+
+from grfsim import Body, BandedForce, Simulation, stages
+from grfsim.engine import network_frequency
+from grfsim.scene import Cure
+from conftest import random_body_arrays
+
+
+def pair_body(D, v_rel=0.0, *, k_c=2.0, k_t=0.0, c_c=0.0, beta=4000.0, ratio=1.0):
+    x = np.zeros((2, 2))
+    x[1, 0] = D
+    v = np.zeros((2, 2))
+    v[0, 0], v[1, 0] = 0.5 * v_rel, -0.5 * v_rel
+    return Body(position=x, velocity=v, radius=0.5, mass=1.0, k_c=k_c, k_t=k_t, c_c=c_c, c_t=0.0, beta=beta,
+                attraction_ratio=ratio)
+
+
+@pytest.mark.parametrize("spp", [10, 50])
+def test_velocity_verlet_conserves_its_shadow_energy(spp):
+    """Undamped, one linear spring about contact (k_t = k_c, as in the RK2 amplification
+    test): velocity Verlet conserves E~ = mu v^2 / 2 + k g^2 (1 - (w h)^2 / 4) / 2 exactly (a
+    symplectic map's invariant of the linear oscillator), so the energy stays within
+    (w h)^2 / 4 of its start over any number of periods, where RK2's grows as
+    (1 + (w h)^4 / 4) per step."""
+    k, mu = 1.0, 0.5
+    sim = Simulation(pair_body(1.1, k_c=2.0, k_t=2.0, ratio=2.0), device="cpu", precision="float64",
+                     steps_per_period=spp, method="velocity_verlet")
+    wh = 2 * math.pi / spp
+
+    def energies():
+        x, v = sim.positions(), sim.velocities()
+        g, vr = x[1, 0] - x[0, 0] - 1.0, v[1, 0] - v[0, 0]
+        return 0.5 * mu * vr**2 + 0.5 * k * g**2, 0.5 * mu * vr**2 + 0.5 * k * g**2 * (1 - wh**2 / 4)
+
+    E0, S0 = energies()
+    worst = 0.0
+    for _ in range(200):  # 200 x 10 periods
+        sim.step(10 * spp)
+        E, S = energies()
+        assert S / S0 == pytest.approx(1.0, abs=1e-10)
+        worst = max(worst, abs(E / E0 - 1))
+    assert worst <= wh**2 / 4 * (1 + 1e-6)
+
+
+def test_velocity_verlet_collision_matches_the_damped_oscillator():
+    """The head-on collision of tests/test_engine.py with velocity Verlet (the dashpot sees
+    the half-step velocity): contact time and restitution of the damped oscillator, to 0.5%
+    at 200 steps per period."""
+    zeta, k, mu, v0 = 0.1, 1.0, 0.5, 0.05
+    c = 2 * zeta * math.sqrt(k * mu)
+    sim = Simulation(pair_body(1.01, v_rel=v0, c_c=2 * c), device="cpu", precision="float64",
+                     steps_per_period=200, method="velocity_verlet")
+    t, g, vr = [0.0], [0.01], [-v0]
+    for _ in range(400):
+        sim.step(1)
+        x, v = sim.positions(), sim.velocities()
+        t.append(sim.time)
+        g.append(x[1, 0] - x[0, 0] - 1.0)
+        vr.append(v[1, 0] - v[0, 0])
+    t, g = np.array(t), np.array(g)
+    inside = np.where(g < 0)[0]
+    i0, i1 = inside[0], inside[-1]
+    t_in = t[i0 - 1] + (t[i0] - t[i0 - 1]) * g[i0 - 1] / (g[i0 - 1] - g[i0])
+    t_out = t[i1] + (t[i1 + 1] - t[i1]) * (-g[i1]) / (g[i1 + 1] - g[i1])
+    wd = math.sqrt(k / mu) * math.sqrt(1 - zeta**2)
+    e = math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
+    assert abs((t_out - t_in) / (math.pi / wd) - 1) < 5e-3
+    assert abs(vr[-1] / v0 / e - 1) < 5e-3
+
+
+def test_velocity_verlet_keeps_momentum_and_its_accelerations_through_rebuilds():
+    """A free damped body: momentum conserved to rounding, and the accelerations carried from
+    step to step follow the re-sorted state (a stale one would break the conservation)."""
+    x, r = random_body_arrays(400, seed=3, packing=0.75)
+    v = np.random.default_rng(3).normal(0, 0.05, x.shape)
+    body = Body(position=x, velocity=v, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5,
+                beta=50.0)
+    sim = Simulation(body, device="cpu", precision="float64", method="velocity_verlet")
+    p0 = np.array(sim.diagnostics().momentum)
+    ds = sim.run(4000, sample_every=1000)
+    scale = float(np.sum(np.pi * r**2 * np.linalg.norm(v, axis=1)))
+    assert sim.rebuilds > 2
+    assert max(np.linalg.norm(np.array(d.momentum) - p0) for d in ds) < 1e-11 * scale
+
+
+def test_fire_step_stays_within_the_networks_stability_bound():
+    x, r = random_body_arrays(300, seed=5, packing=0.8)
+    body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, beta=50.0)
+    sim = Simulation(body, device="cpu", precision="float64", method="fire")
+    w = network_frequency(body, sim.units, sim.force)
+    assert sim.integrator.dt_max <= 0.9 * 2.0 / w + 1e-15
+    assert sim.integrator.dt_max <= 10 * 2 * math.pi / 50 + 1e-15
+
+
+def test_fire_cure_reaches_force_balance():
+    """FIRE brings an overlapping body to force balance: the largest force on a particle,
+    evaluated afresh on the body it returns (float64, undamped), is under the tolerance."""
+    x, r = random_body_arrays(300, seed=5, packing=0.8)
+    body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.0, c_t=0.0, beta=50.0)
+    spec = Cure(method="fire", force_tolerance=1e-7, ke_tolerance=1e-14, max_steps=20_000, check_every=100)
+    out, res = stages.cure(body, spec, device="cpu", precision="float64")
+    assert res.cured and res.reason == "tolerance" and res.method == "fire"
+    check = Simulation(out, force=BandedForce.bilinear().without_damping(), device="cpu", precision="float64")
+    fmax = float(np.max(np.linalg.norm(check.forces(), axis=1))) / (62.8 * check.units.D0)
+    assert fmax < 1e-7 and res.max_force == pytest.approx(fmax, rel=1e-6, abs=1e-12)
+    assert res.history[-1]["max_force"] < 1e-7
+
+
+def test_velocity_verlet_chain_stress_matches_its_springs():
+    """The sharp-band chain of tests/test_pipeline.py compressed with velocity Verlet: the
+    stress is k eps_wall / 2 (springs in series), to 2%."""
+    from grfsim.scene import Integrator
+    from grfsim.scene import Test as TestSpec
+    from test_pipeline import chain
+
+    res = stages.compression_test([chain(12, 0.5, 40.0, 1e4)], TestSpec(strain=0.01, samples=40, settle=False),
+                                  integrator=Integrator(method="velocity_verlet"), device="cpu")
+    c = res.specimens[0]
+    e, s = np.asarray(c.strain_wall), np.asarray(c.stress)
+    late = e > 0.004
+    np.testing.assert_allclose(s[late], 40.0 * e[late] / 2, rtol=0.02)
+    assert res.kinetic_to_work_final < 0.01
