@@ -1,0 +1,404 @@
+"""grfsim and LAMMPS side by side on the CPU: the same 2D body, the same compression-only
+Hookean spring-dashpot, the same k, damping, step and skin (issue 18).
+
+    python bench/peers/lammps.py [--lmp /tmp/lmp/bin/lmp] [--quick] [--n 10000 100000 1000000]
+                                 [--json PATH] [--keep DIR]
+
+LAMMPS comes from PyPI in a scratch venv of its own (the project does not install it):
+
+    python3 -m venv /tmp/lmp && /tmp/lmp/bin/pip install lammps mpich numpy
+
+and runs as a subprocess (``--lmp``: its ``lmp``; ``mpirun -np 2`` from beside it, with
+``<venv>/lib`` on LD_LIBRARY_PATH), so grfsim's venv and LAMMPS's stay apart.
+``bench/peers/README.md`` has the mapping of every parameter.
+
+1. Collision check: two equal particles head on (collision.py), both codes at the same dt,
+   against each other and against the damped oscillator.
+2. Band check: grfsim's compression band with a sharp erf edge (beta D0 = ``--beta``) is a
+   compression-only Hookean contact to how close: the same collision at several beta.
+3. Error against dt on the collision (phase-averaged; collision.py): grfsim RK2 float64 and
+   float32, grfsim velocity Verlet when Simulation has ``method``, LAMMPS velocity Verlet;
+   the steps per period each needs for a target error.
+4. Throughput on a GRF fill (radii 1 -> 0.5, O_max ``--o-max``, disk, no walls, no gravity,
+   thesis material with k_t = 0), relaxed ``--relax`` steps in grfsim (float64) so that the
+   fill's overlaps are mostly released, then handed with its velocities to both codes:
+   particle-steps/s of grfsim (float32, float64, one core:
+   Warp's CPU kernels are single-threaded) and LAMMPS (1 and 2 MPI ranks), the same number
+   of steps from the same state after the same warm-up (compiles and set-up excluded;
+   LAMMPS timed by its own loop time).
+5. Ratios: per step, and per simulated time at equal error ((particle-steps/s) * dt at each
+   code's dt for the target error).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(HERE, "..", ".."))
+
+import numpy as np  # noqa: E402
+
+from grfsim import BandedForce, Simulation  # noqa: E402
+from grfsim.fill import grf, make_body  # noqa: E402
+
+import collision as C  # noqa: E402
+import lammps_io  # noqa: E402
+
+SPP = 50  # the engine's default steps per period: the scene's step in both codes
+SKIN = 0.3  # the engine's default skin, in D0
+
+
+def cpu_name() -> str:
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "cpu"
+
+
+def commit() -> str:
+    try:
+        out = subprocess.check_output(["git", "rev-parse", "--short", "HEAD"], text=True, cwd=HERE).strip()
+        dirty = subprocess.call(["git", "diff", "--quiet", "HEAD", "--", "."], cwd=HERE) != 0
+        return out + ("+dirty" if dirty else "")
+    except Exception:
+        return "unknown"
+
+
+# ---- the scene ------------------------------------------------------------------------------
+def scene_body(n: int, o_max: float, beta: float, seed: int = 1):
+    """A GRF fill of about n particles (radii 1 -> 0.5, alpha = 0.5^(1/n), M = 30 n) in a disk
+    sized from a pilot fill's packing, with the thesis material (k_c = 62.83, c_c critical
+    for the middle particle, density 1), no tensile band (k_t = 0, R = r) and band
+    sharpness ``beta`` (per D0)."""
+    mean_r2 = 0.75 / (2.0 * math.log(2.0))  # mean r^2 of r = 0.5^(i/n), i in [0, n)
+    m = min(n, 5000)
+    pilot = grf({"shape": "disk", "center": [0.0, 0.0], "radius": math.sqrt(m * mean_r2 / 0.6)}, 1.0,
+                0.5 ** (1.0 / m), o_max, 30 * m, seed=seed, device="cpu")
+    phi = pilot.stats["packing_fraction"]
+    t = time.perf_counter()
+    f = grf({"shape": "disk", "center": [0.0, 0.0], "radius": math.sqrt(n * mean_r2 / phi)}, 1.0, 0.5 ** (1.0 / n),
+            o_max, 30 * n, seed=seed, device="cpu")
+    body = make_body(f, k_t=0.0, c_t=0.0, beta=beta, attraction_ratio=1.0)
+    body.meta["fill_seconds"] = time.perf_counter() - t
+    return body
+
+
+def contact_constants(body) -> dict:
+    """The pair constants both codes use (user units): grfsim's series rule for a uniform
+    material, k = k_c / 2, c = c_c / 2 (SPEC eq. 12)."""
+    return {"k_n": float(body.k_c) / 2.0, "damp": float(body.c_c) / 2.0}
+
+
+def reference_pair(body, zeta: float | None) -> C.Pair:
+    """Two of the body's middle particles (index n/2: the one c_c is critical for) with the
+    body's k_c; damping the body's c_c (zeta = 1) or scaled to ``zeta``.  Approach speed:
+    an undamped peak overlap of 2% of r_i + r_j; contact begins inside the second step."""
+    i = body.n // 2
+    r, m = float(body.radius[i]), float(body.masses()[i])
+    cc = contact_constants(body)
+    p = C.Pair(r=r, m=m, k=cc["k_n"], c=cc["damp"], v0=1.0, gap=0.0)
+    c = cc["damp"] if zeta is None else zeta * 2.0 * math.sqrt(p.k * m / 2)
+    return C.Pair(r=r, m=m, k=p.k, c=c, v0=0.02 * 2 * r * p.omega, gap=0.0)
+
+
+# ---- 1-2: collision and band checks ---------------------------------------------------------------
+def collision_check(base: C.Pair, lmp: str, beta: float, spps=(50, 400)) -> dict:
+    """Both codes at the same dt on one collision (contact in mid-step): their trajectories
+    against each other, and contact time and restitution against the exact values."""
+    out = {"zeta": base.zeta, "exact": {"restitution": base.restitution, "contact_time": base.contact_duration,
+                                        "delta_max": base.delta_max}, "rows": []}
+    for spp in spps:
+        p = C.at_phase(base, spp, 0.5)
+        g = C.run_grfsim(p, spp, "float64", beta)
+        lm = C.run_lammps(p, g["dt"], lmp)
+        n = min(len(g["gap"]), len(lm["gap"]))
+        row = {"steps_per_period": spp, "dt": g["dt"], "steps": g["steps"],
+               "trajectory_difference": float(np.max(np.abs(g["gap"][:n] - lm["gap"][:n])) / p.delta_max),
+               "grfsim_rk2_float64": C.errors(p, g), "lammps": C.errors(p, lm)}
+        if C.has_method():
+            row["grfsim_vv_float64"] = C.errors(p, C.run_grfsim(p, spp, "float64", beta, "velocity_verlet"))
+        out["rows"].append(row)
+        out["lammps_version"] = lm["version"]
+    return out
+
+
+def band_check(base: C.Pair, betas=(50.0, 1e3, 1e4, 1e5, 1e6), spp=1600) -> dict:
+    """grfsim float64 at a fine step for several band sharpnesses: errors against the exact
+    Hookean contact, and the trajectory's distance from the sharpest band's (the band's
+    own effect, the integrator's error removed)."""
+    p = C.at_phase(base, spp, 0.5)
+    runs = {b: C.run_grfsim(p, spp, "float64", b) for b in betas}
+    ref = runs[max(betas)]
+    rows = []
+    for b in betas:
+        e = C.errors(p, runs[b])
+        e["beta_D0"] = b
+        e["vs_sharpest"] = float(np.max(np.abs(runs[b]["gap"] - ref["gap"])) / p.delta_max)
+        rows.append(e)
+    return {"steps_per_period": spp, "zeta": p.zeta, "sharpest": max(betas), "rows": rows}
+
+
+# ---- 3: error against dt ----------------------------------------------------------------------
+def integrators() -> list[tuple[str, str, str]]:
+    """(code, method, precision) of every integrator measured."""
+    out = [("grfsim", "rk2", "float64"), ("grfsim", "rk2", "float32")]
+    if C.has_method():
+        out += [("grfsim", "velocity_verlet", "float64"), ("grfsim", "velocity_verlet", "float32")]
+    return out + [("lammps", "velocity_verlet", "float64")]
+
+
+def key(code, method, precision) -> str:
+    return f"{code} {method} {precision}"
+
+
+def error_curves(base: C.Pair, spps, lmp: str, beta: float, n_samples: int) -> dict:
+    """Per integrator, per nominal spp: each metric's mean and max over the samples (onset
+    phase, step stretch) of collision.samples; every code meets the same samples."""
+    curves = {}
+    for code, method, prec in integrators():
+        rows = []
+        for spp in spps:
+            errs = []
+            for ph, stretch in C.samples(n_samples):
+                s = spp / stretch
+                p = C.at_phase(base, s, ph)
+                if code == "grfsim":
+                    r = C.run_grfsim(p, s, prec, beta, method)
+                else:
+                    r = C.run_lammps(p, 2 * math.pi / (s * p.omega), lmp)
+                errs.append(C.errors(p, r))
+            row = {"steps_per_period": spp}
+            for metric in ("trajectory", "restitution", "contact_time"):
+                vals = [e[metric] for e in errs if metric in e]
+                if vals:
+                    row[metric] = float(np.mean(vals))
+                    row[metric + "_max"] = float(np.max(vals))
+            rows.append(row)
+        curves[key(code, method, prec)] = rows
+    return curves
+
+
+def spp_for(curves: dict, metric: str, target: float) -> dict:
+    out = {}
+    for name, rows in curves.items():
+        curve = [(r["steps_per_period"], r[metric]) for r in rows if metric in r]
+        if curve:
+            res = C.spp_at(curve, target)
+            res["order"] = C.order_of(curve)
+            out[name] = res
+    return out
+
+
+# ---- 4: throughput ----------------------------------------------------------------------------
+def grfsim_rate(body, precision: str, method: str, steps: int, warmup: int) -> dict:
+    kw = {"method": method} if method != "rk2" else {}
+    t = time.perf_counter()
+    sim = Simulation(body, force=BandedForce.bilinear(tension=False), device="cpu", precision=precision,
+                     steps_per_period=SPP, skin=SKIN, **kw)
+    sim.step(warmup)  # kernels compile on first use: outside the timing
+    setup = time.perf_counter() - t
+    r0 = sim.rebuilds
+    t = time.perf_counter()
+    sim.step(steps)
+    sec = time.perf_counter() - t
+    return {"code": "grfsim", "method": method, "precision": precision, "ranks": 1, "steps": steps, "seconds": sec,
+            "particle_steps_per_s": body.n * steps / sec, "neighbour_builds": sim.rebuilds - r0,
+            "pairs_per_particle": sim.n_pairs_listed / body.n / 2,  # listed from both sides
+            "setup_and_warmup_seconds": setup, "dt": sim.dt / sim.units.omega0, "dt_limited_by": sim.dt_limited_by}
+
+
+def lammps_rates(body, dt: float, skin: float, steps: int, warmup: int, lmp: str, ranks_list, gran_hooke: bool,
+                 keep: str | None) -> list[dict]:
+    cc = contact_constants(body)
+    out = []
+    with lammps_io.Workdir(keep) as wd:
+        lammps_io.write_data(os.path.join(wd, "body.data"), body.position, body.radius, body.masses(), body.velocity)
+        cases = [("granular", cc["damp"], r) for r in ranks_list]
+        if gran_hooke:
+            # damping per effective mass: the middle pair's (not the same damping elsewhere)
+            m_mid = float(body.masses()[body.n // 2])
+            cases.append(("gran/hooke", cc["damp"] / (m_mid / 2), 1))
+        for style, damp, ranks in cases:
+            script = lammps_io.input_script("body.data", k_n=cc["k_n"], damp=damp, dt=dt, skin=skin,
+                                            runs=[warmup, steps], pair=style)
+            res = lammps_io.run(lmp, script, wd, ranks=ranks)
+            loop = res["runs"][1]
+            out.append({"code": "lammps", "method": "velocity_verlet", "precision": "float64", "ranks": ranks,
+                        "pair_style": style, "steps": loop["steps"], "seconds": loop["seconds"],
+                        "particle_steps_per_s": loop["atoms"] * loop["steps"] / loop["seconds"],
+                        "neighbour_builds": loop["neighbour_builds"], "dangerous_builds": loop["dangerous_builds"],
+                        "pairs_per_particle": loop["neighbours_per_atom"],  # half list: each pair once
+                        "atoms_at_end": loop["atoms"], "warnings": res["warnings"], "version": res["version"],
+                        "same_scene": style == "granular"})
+    return out
+
+
+def relaxed(body, steps: int):
+    """The body after ``steps`` untimed grfsim steps (float64 RK2, the scene's step): the
+    fill's overlaps (up to O_max) mostly released, positions and velocities as they stand."""
+    if steps <= 0:
+        return body, 0.0
+    t = time.perf_counter()
+    sim = Simulation(body, force=BandedForce.bilinear(tension=False), device="cpu", precision="float64",
+                     steps_per_period=SPP, skin=SKIN)
+    sim.step(steps)
+    out = sim.to_body()
+    out.meta = dict(body.meta)
+    return out, time.perf_counter() - t
+
+
+def throughput(n: int, args, device: str) -> list[dict]:
+    body = scene_body(n, args.o_max, args.beta)
+    body, relax_s = relaxed(body, args.relax)
+    steps = args.steps or max(40, int(6e7 // body.n))
+    warmup = max(20, steps // 10)
+    v = np.linalg.norm(body.velocity, axis=1)
+    print(f"  n = {body.n}: fill {body.meta['fill_seconds']:.1f} s, relaxed {args.relax} steps ({relax_s:.1f} s; "
+          f"largest speed {v.max():.3g}), {steps} steps after {warmup}", flush=True)
+    rows = []
+    for prec in ("float32", "float64"):
+        for method in ["rk2"] + (["velocity_verlet"] if C.has_method() else []):
+            rows.append(grfsim_rate(body, prec, method, steps, warmup))
+    dt = rows[0]["dt"]
+    D0 = 2.0 * float(np.min(body.radius))
+    rows += lammps_rates(body, dt, SKIN * D0, steps, warmup, args.lmp, args.ranks, args.gran_hooke, args.keep)
+    for r in rows:
+        r.update({"device": device, "dimension": 2, "n": body.n, "o_max": args.o_max, "beta_D0": args.beta,
+                  "relax_steps": args.relax, "warmup_steps": warmup})
+        print(f"    {r['code']:>7} {r.get('pair_style', r['method']):>15} {r['precision']:>8} ranks={r['ranks']} "
+              f"{r['particle_steps_per_s']:.3e} psps ({r['seconds']:.1f} s, {r['neighbour_builds']} builds)",
+              flush=True)
+    return rows
+
+
+# ---- 5: ratios --------------------------------------------------------------------------------
+def ratios(results: list[dict], spp_at: dict, label: str) -> list[dict]:
+    """grfsim over LAMMPS (granular, same scene) per step and per simulated time at equal
+    error: psps * dt, dt = period / spp at the target."""
+    out = []
+    lam = {(r["n"], r["ranks"]): r for r in results if r["code"] == "lammps" and r["same_scene"]}
+    lam_spp = spp_at.get(key("lammps", "velocity_verlet", "float64"), {}).get("spp")
+    for g in (r for r in results if r["code"] == "grfsim"):
+        g_spp = spp_at.get(key("grfsim", g["method"], g["precision"]), {}).get("spp")
+        for (n, ranks), lr in lam.items():
+            if n != g["n"]:
+                continue
+            per_step = g["particle_steps_per_s"] / lr["particle_steps_per_s"]
+            per_time = per_step * lam_spp / g_spp if (g_spp and lam_spp) else None
+            out.append({"n": n, "grfsim": f"{g['method']} {g['precision']}", "lammps_ranks": ranks,
+                        "error": label, "per_step": per_step, "grfsim_spp": g_spp, "lammps_spp": lam_spp,
+                        "per_simulated_time_at_equal_error": per_time})
+    return out
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--lmp", default=os.environ.get("LMP", "/tmp/lmp/bin/lmp"), help="LAMMPS's lmp (its venv's bin/)")
+    p.add_argument("--quick", action="store_true", help="N = 1e4 only, few steps, short error curves")
+    p.add_argument("--n", type=int, nargs="+", default=None)
+    p.add_argument("--steps", type=int, default=None, help="timed steps (default 6e7 / n, at least 40)")
+    p.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--o-max", type=float, default=0.15, help="the fill's largest overlap (bench/step.py's GRF body)")
+    p.add_argument("--relax", type=int, default=200, help="untimed grfsim steps before both codes start from the state")
+    p.add_argument("--beta", type=float, default=1e5, help="grfsim band sharpness beta D0 (large: a Hookean step)")
+    p.add_argument("--spp", type=float, nargs="+", default=None, help="steps per period of the error curves")
+    p.add_argument("--targets", type=float, nargs="+", default=[1e-2, 1e-3], help="trajectory error targets")
+    p.add_argument("--restitution-targets", type=float, nargs="+", default=[1e-3, 1e-4])
+    p.add_argument("--no-gran-hooke", dest="gran_hooke", action="store_false",
+                   help="skip the gran/hooke speed reference (damping per effective mass)")
+    p.add_argument("--keep", default=None, help="keep LAMMPS's files in this folder")
+    p.add_argument("--json")
+    a = p.parse_args(argv)
+    if not os.path.exists(a.lmp):
+        sys.exit(f"no LAMMPS at {a.lmp}: python3 -m venv /tmp/lmp && /tmp/lmp/bin/pip install lammps mpich numpy "
+                 f"(or pass --lmp)")
+    sizes = a.n or ([10_000] if a.quick else [10_000, 100_000, 1_000_000])
+    if a.quick and a.steps is None:
+        a.steps = 300
+    spps = a.spp or ([25, 50, 100, 200, 400] if a.quick else [25, 50, 100, 200, 400, 800, 1600, 3200])
+    device = cpu_name()
+    load = {"before": os.getloadavg()}
+    t_all = time.perf_counter()
+
+    material = scene_body(2000, a.o_max, a.beta)  # the material and its middle particle (as every size's)
+    pairs = {"scene": reference_pair(material, None), "bounce": reference_pair(material, 0.1),
+             "elastic": reference_pair(material, 0.0)}
+    print("collision check and band check ...", flush=True)
+    check_spps = (50, 400) if a.quick else (50, 400, 3200)
+    check = {c: collision_check(pairs[c], a.lmp, a.beta, check_spps) for c in ("bounce", "scene")}
+    band = band_check(pairs["bounce"], spp=400 if a.quick else 1600)
+    n_samples = 4 if a.quick else 8
+    print(f"error against dt ({n_samples} samples per step size) ...", flush=True)
+    curves = {c: error_curves(pairs[c], spps, a.lmp, a.beta, n_samples) for c in pairs}
+    print("throughput ...", flush=True)
+    results = []
+    for n in sizes:
+        results += throughput(n, a, device)
+    load["after"] = os.getloadavg()
+
+    equal = {"reference": "two middle particles of the scene head on (collision.py), each error the mean over "
+                          f"{n_samples} samples of contact-onset phase and step stretch",
+             "zeta": {c: pairs[c].zeta for c in pairs}, "samples": C.samples(n_samples), "curves": curves,
+             "targets": []}
+    plan = [("scene", "trajectory", a.targets), ("bounce", "trajectory", a.targets),
+            ("bounce", "restitution", a.restitution_targets), ("elastic", "trajectory", a.targets)]
+    for case, metric, targets in plan:
+        for tgt in targets:
+            at = spp_for(curves[case], metric, tgt)
+            label = f"{case} (zeta {pairs[case].zeta:.2f}) {metric} {tgt:g}"
+            equal["targets"].append({"case": case, "zeta": pairs[case].zeta, "metric": metric, "target": tgt,
+                                     "spp": at, "ratios": ratios(results, at, label)})
+    doc = {"results": results, "collision_check": check, "band_check": band, "equal_error": equal,
+           "device": device, "cores": os.cpu_count(), "commit": commit(), "date": time.strftime("%Y-%m-%d"),
+           "load_average": load, "o_max": a.o_max, "relax_steps": a.relax, "beta_D0": a.beta, "steps_per_period": SPP, "skin_D0": SKIN,
+           "seconds": time.perf_counter() - t_all, "command": " ".join(sys.argv),
+           "grfsim_has_velocity_verlet": C.has_method()}
+    report(doc)
+    if a.json:
+        tmp = a.json + ".tmp"
+        with open(tmp, "w") as fh:
+            json.dump(doc, fh, indent=1, default=float)
+        os.replace(tmp, a.json)
+
+
+def report(doc: dict) -> None:
+    """The short table on stdout."""
+    print(f"\n{doc['device']}, commit {doc['commit']}, load {doc['load_average']['before']} -> "
+          f"{doc['load_average']['after']}")
+    for case, chk in doc["collision_check"].items():
+        for r in chk["rows"]:
+            print(f"collision {case} zeta={chk['zeta']:.2f} spp={r['steps_per_period']}: |grfsim - LAMMPS| "
+                  f"{r['trajectory_difference']:.2e} of delta_max; vs exact: grfsim {r['grfsim_rk2_float64']['trajectory']:.2e}"
+                  f", LAMMPS {r['lammps']['trajectory']:.2e}"
+                  + (f"; restitution err grfsim {r['grfsim_rk2_float64']['restitution']:.2e} LAMMPS "
+                     f"{r['lammps']['restitution']:.2e}" if "restitution" in r["lammps"] else ""))
+    print("\nband check (beta D0, trajectory vs exact, vs sharpest, restitution err):")
+    for r in doc["band_check"]["rows"]:
+        print(f"  {r['beta_D0']:>9g} {r['trajectory']:.2e} {r['vs_sharpest']:.2e} {r['restitution']:.2e}")
+    print(f"\n{'code':>7} {'integrator':>15} {'prec':>8} {'ranks':>5} {'n':>9} {'particle-steps/s':>16} {'builds':>6} {'pairs/particle':>14}")
+    for r in doc["results"]:
+        print(f"{r['code']:>7} {r.get('pair_style', r['method']):>15} {r['precision']:>8} {r['ranks']:>5} "
+              f"{r['n']:>9} {r['particle_steps_per_s']:>16.3e} {r['neighbour_builds']:>6} {r['pairs_per_particle']:>14.2f}")
+    print("\nratios grfsim / LAMMPS (granular): per step | per simulated time at equal error")
+    for t in doc["equal_error"]["targets"]:
+        spp = {k: (v["spp"] and round(v["spp"], 1)) for k, v in t["spp"].items()}
+        print(f"  {t['case']} {t['metric']} {t['target']:g}: spp at target {spp}")
+        for r in t["ratios"]:
+            pt = r["per_simulated_time_at_equal_error"]
+            print(f"    n={r['n']:>8} {r['grfsim']:>24} vs {r['lammps_ranks']} rank(s): {r['per_step']:.3f} | "
+                  + (f"{pt:.3f}" if pt else "n/a"))
+
+
+if __name__ == "__main__":
+    main()
