@@ -133,13 +133,6 @@ def grfsim_sim(p: Pair, spp: float, precision: str, beta: float, method: str = "
                       steps_per_period=spp, skin=skin, **kw)
 
 
-def user_dt(p: Pair, spp: float) -> float:
-    """The step grfsim takes at ``spp`` (user time), read from a Simulation: LAMMPS is given
-    the same number."""
-    sim = grfsim_sim(p, spp, "float64", 1e5)
-    return sim.dt / sim.units.omega0
-
-
 def run_grfsim(p: Pair, spp: float, precision: str, beta: float, method: str = "rk2") -> dict:
     """Gap and relative velocity at every step of grfsim's run."""
     sim = grfsim_sim(p, spp, precision, beta, method)

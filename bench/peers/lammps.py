@@ -133,20 +133,28 @@ def collision_check(base: C.Pair, lmp: str, beta: float, spps=(50, 400)) -> dict
     return out
 
 
-def band_check(base: C.Pair, betas=(50.0, 1e3, 1e4, 1e5, 1e6), spp=1600) -> dict:
-    """grfsim float64 at a fine step for several band sharpnesses: errors against the exact
-    Hookean contact, and the trajectory's distance from the sharpest band's (the band's
-    own effect, the integrator's error removed)."""
-    p = C.at_phase(base, spp, 0.5)
-    runs = {b: C.run_grfsim(p, spp, "float64", b) for b in betas}
-    ref = runs[max(betas)]
+def band_check(base: C.Pair, n_samples: int, betas=(50.0, 1e3, 1e4, 1e5, 1e6, 1e7), spps=(400, 3200)) -> dict:
+    """grfsim float64 with several band sharpnesses beta D0, on the collision's samples:
+    the mean errors against the exact Hookean contact, and the mean distance of the
+    trajectory from the sharpest band's at the same step (the band's own effect)."""
     rows = []
-    for b in betas:
-        e = C.errors(p, runs[b])
-        e["beta_D0"] = b
-        e["vs_sharpest"] = float(np.max(np.abs(runs[b]["gap"] - ref["gap"])) / p.delta_max)
-        rows.append(e)
-    return {"steps_per_period": spp, "zeta": p.zeta, "sharpest": max(betas), "rows": rows}
+    for spp in spps:
+        runs = {b: [] for b in betas}
+        for ph, stretch in C.samples(n_samples):
+            s = spp / stretch
+            p = C.at_phase(base, s, ph)
+            for b in betas:
+                r = C.run_grfsim(p, s, "float64", b)
+                runs[b].append((C.errors(p, r), r["gap"], p.delta_max))
+        sharp = runs[max(betas)]
+        for b in betas:
+            errs = [e for e, _, _ in runs[b]]
+            rows.append({"steps_per_period": spp, "beta_D0": b,
+                         "trajectory": float(np.mean([e["trajectory"] for e in errs])),
+                         "restitution": float(np.mean([e["restitution"] for e in errs])),
+                         "vs_sharpest": float(np.mean([np.max(np.abs(g - gs)) / dm for (_, g, dm), (_, gs, _)
+                                                       in zip(runs[b], sharp)]))})
+    return {"zeta": base.zeta, "sharpest": max(betas), "samples": n_samples, "rows": rows}
 
 
 # ---- 3: error against dt ----------------------------------------------------------------------
@@ -218,12 +226,22 @@ def grfsim_rate(body, precision: str, method: str, steps: int, warmup: int) -> d
             "setup_and_warmup_seconds": setup, "dt": sim.dt / sim.units.omega0, "dt_limited_by": sim.dt_limited_by}
 
 
+def cell_order(x: np.ndarray, h: float) -> np.ndarray:
+    """Indices of the particles in row-major order of square cells of side h: a fill places
+    particles at random, and LAMMPS sorts its atoms only every 1000 steps (its default), so
+    it gets them in spatial order from the start, as grfsim's first neighbour build does."""
+    c = np.floor((x - x.min(axis=0)) / h).astype(np.int64)
+    return np.lexsort((c[:, 0], c[:, 1]))
+
+
 def lammps_rates(body, dt: float, skin: float, steps: int, warmup: int, lmp: str, ranks_list, gran_hooke: bool,
                  keep: str | None) -> list[dict]:
     cc = contact_constants(body)
     out = []
     with lammps_io.Workdir(keep) as wd:
-        lammps_io.write_data(os.path.join(wd, "body.data"), body.position, body.radius, body.masses(), body.velocity)
+        o = cell_order(body.position, 2.0 * float(np.max(body.radius)) + skin)
+        lammps_io.write_data(os.path.join(wd, "body.data"), body.position[o], body.radius[o], body.masses()[o],
+                             body.velocity[o])
         cases = [("granular", cc["damp"], r) for r in ranks_list]
         if gran_hooke:
             # damping per effective mass: the middle pair's (not the same damping elsewhere)
@@ -261,7 +279,7 @@ def relaxed(body, steps: int):
 def throughput(n: int, args, device: str) -> list[dict]:
     body = scene_body(n, args.o_max, args.beta)
     body, relax_s = relaxed(body, args.relax)
-    steps = args.steps or max(40, int(6e7 // body.n))
+    steps = args.steps or max(40, int(8e7 // body.n))
     warmup = max(20, steps // 10)
     v = np.linalg.norm(body.velocity, axis=1)
     print(f"  n = {body.n}: fill {body.meta['fill_seconds']:.1f} s, relaxed {args.relax} steps ({relax_s:.1f} s; "
@@ -307,11 +325,11 @@ def main(argv=None):
     p.add_argument("--lmp", default=os.environ.get("LMP", "/tmp/lmp/bin/lmp"), help="LAMMPS's lmp (its venv's bin/)")
     p.add_argument("--quick", action="store_true", help="N = 1e4 only, few steps, short error curves")
     p.add_argument("--n", type=int, nargs="+", default=None)
-    p.add_argument("--steps", type=int, default=None, help="timed steps (default 6e7 / n, at least 40)")
+    p.add_argument("--steps", type=int, default=None, help="timed steps (default 8e7 / n, at least 40)")
     p.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     p.add_argument("--o-max", type=float, default=0.15, help="the fill's largest overlap (bench/step.py's GRF body)")
     p.add_argument("--relax", type=int, default=200, help="untimed grfsim steps before both codes start from the state")
-    p.add_argument("--beta", type=float, default=1e5, help="grfsim band sharpness beta D0 (large: a Hookean step)")
+    p.add_argument("--beta", type=float, default=1e7, help="grfsim band sharpness beta D0 (large: a Hookean step)")
     p.add_argument("--spp", type=float, nargs="+", default=None, help="steps per period of the error curves")
     p.add_argument("--targets", type=float, nargs="+", default=[1e-2, 1e-3], help="trajectory error targets")
     p.add_argument("--restitution-targets", type=float, nargs="+", default=[1e-3, 1e-4])
@@ -326,7 +344,7 @@ def main(argv=None):
     sizes = a.n or ([10_000] if a.quick else [10_000, 100_000, 1_000_000])
     if a.quick and a.steps is None:
         a.steps = 300
-    spps = a.spp or ([25, 50, 100, 200, 400] if a.quick else [25, 50, 100, 200, 400, 800, 1600, 3200])
+    spps = a.spp or ([25, 50, 100, 200, 400] if a.quick else [25, 50, 100, 200, 400, 800, 1600, 3200, 6400])
     device = cpu_name()
     load = {"before": os.getloadavg()}
     t_all = time.perf_counter()
@@ -337,8 +355,8 @@ def main(argv=None):
     print("collision check and band check ...", flush=True)
     check_spps = (50, 400) if a.quick else (50, 400, 3200)
     check = {c: collision_check(pairs[c], a.lmp, a.beta, check_spps) for c in ("bounce", "scene")}
-    band = band_check(pairs["bounce"], spp=400 if a.quick else 1600)
     n_samples = 4 if a.quick else 8
+    band = band_check(pairs["bounce"], n_samples, spps=(400,) if a.quick else (400, 3200))
     print(f"error against dt ({n_samples} samples per step size) ...", flush=True)
     curves = {c: error_curves(pairs[c], spps, a.lmp, a.beta, n_samples) for c in pairs}
     print("throughput ...", flush=True)
@@ -383,9 +401,10 @@ def report(doc: dict) -> None:
                   f", LAMMPS {r['lammps']['trajectory']:.2e}"
                   + (f"; restitution err grfsim {r['grfsim_rk2_float64']['restitution']:.2e} LAMMPS "
                      f"{r['lammps']['restitution']:.2e}" if "restitution" in r["lammps"] else ""))
-    print("\nband check (beta D0, trajectory vs exact, vs sharpest, restitution err):")
+    print("\nband check (spp, beta D0: trajectory err vs exact, distance from the sharpest, restitution err):")
     for r in doc["band_check"]["rows"]:
-        print(f"  {r['beta_D0']:>9g} {r['trajectory']:.2e} {r['vs_sharpest']:.2e} {r['restitution']:.2e}")
+        print(f"  {r['steps_per_period']:>5} {r['beta_D0']:>9g} {r['trajectory']:.2e} {r['vs_sharpest']:.2e} "
+              f"{r['restitution']:.2e}")
     print(f"\n{'code':>7} {'integrator':>15} {'prec':>8} {'ranks':>5} {'n':>9} {'particle-steps/s':>16} {'builds':>6} {'pairs/particle':>14}")
     for r in doc["results"]:
         print(f"{r['code']:>7} {r.get('pair_style', r['method']):>15} {r['precision']:>8} {r['ranks']:>5} "
