@@ -220,8 +220,14 @@ def grfsim_rate(body, precision: str, method: str, steps: int, warmup: int) -> d
     t = time.perf_counter()
     sim.step(steps)
     sec = time.perf_counter() - t
+    # where the time goes (a diagnostic, after the timing): one neighbour rebuild on its own
+    t = time.perf_counter()
+    sim.rebuild()
+    rebuild_s = time.perf_counter() - t
+    builds = sim.rebuilds - r0 - 1
     return {"code": "grfsim", "method": method, "precision": precision, "ranks": 1, "steps": steps, "seconds": sec,
-            "particle_steps_per_s": body.n * steps / sec, "neighbour_builds": sim.rebuilds - r0,
+            "particle_steps_per_s": body.n * steps / sec, "neighbour_builds": builds,
+            "rebuild_seconds": rebuild_s, "rebuild_share": min(1.0, builds * rebuild_s / sec),
             "pairs_per_particle": sim.n_pairs_listed / body.n / 2,  # listed from both sides
             "setup_and_warmup_seconds": setup, "dt": sim.dt / sim.units.omega0, "dt_limited_by": sim.dt_limited_by}
 
@@ -232,34 +238,6 @@ def cell_order(x: np.ndarray, h: float) -> np.ndarray:
     it gets them in spatial order from the start, as grfsim's first neighbour build does."""
     c = np.floor((x - x.min(axis=0)) / h).astype(np.int64)
     return np.lexsort((c[:, 0], c[:, 1]))
-
-
-def lammps_rates(body, dt: float, skin: float, steps: int, warmup: int, lmp: str, ranks_list, gran_hooke: bool,
-                 keep: str | None) -> list[dict]:
-    cc = contact_constants(body)
-    out = []
-    with lammps_io.Workdir(keep) as wd:
-        o = cell_order(body.position, 2.0 * float(np.max(body.radius)) + skin)
-        lammps_io.write_data(os.path.join(wd, "body.data"), body.position[o], body.radius[o], body.masses()[o],
-                             body.velocity[o])
-        cases = [("granular", cc["damp"], r) for r in ranks_list]
-        if gran_hooke:
-            # damping per effective mass: the middle pair's (not the same damping elsewhere)
-            m_mid = float(body.masses()[body.n // 2])
-            cases.append(("gran/hooke", cc["damp"] / (m_mid / 2), 1))
-        for style, damp, ranks in cases:
-            script = lammps_io.input_script("body.data", k_n=cc["k_n"], damp=damp, dt=dt, skin=skin,
-                                            runs=[warmup, steps], pair=style)
-            res = lammps_io.run(lmp, script, wd, ranks=ranks)
-            loop = res["runs"][1]
-            out.append({"code": "lammps", "method": "velocity_verlet", "precision": "float64", "ranks": ranks,
-                        "pair_style": style, "steps": loop["steps"], "seconds": loop["seconds"],
-                        "particle_steps_per_s": loop["atoms"] * loop["steps"] / loop["seconds"],
-                        "neighbour_builds": loop["neighbour_builds"], "dangerous_builds": loop["dangerous_builds"],
-                        "pairs_per_particle": loop["neighbours_per_atom"],  # half list: each pair once
-                        "atoms_at_end": loop["atoms"], "warnings": res["warnings"], "version": res["version"],
-                        "same_scene": style == "granular"})
-    return out
 
 
 def relaxed(body, steps: int):
@@ -276,27 +254,80 @@ def relaxed(body, steps: int):
     return out, time.perf_counter() - t
 
 
+def write_scene(wd: str, body, skin: float) -> str:
+    path = os.path.join(wd, "body.data")
+    o = cell_order(body.position, 2.0 * float(np.max(body.radius)) + skin)
+    lammps_io.write_data(path, body.position[o], body.radius[o], body.masses()[o], body.velocity[o])
+    return "body.data"
+
+
+def lammps_rates(wd: str, data: str, body, dt: float, skin: float, steps: int, warmup: int, lmp: str, ranks_list,
+                 gran_hooke: bool) -> list[dict]:
+    """LAMMPS on ``data`` (in ``wd``): the same scene (pair granular) on each of
+    ``ranks_list``, and gran/hooke on one rank as a speed reference."""
+    cc = contact_constants(body)
+    cases = [("granular", cc["damp"], r) for r in ranks_list]
+    if gran_hooke:
+        # damping per effective mass: the middle pair's (not the same damping elsewhere)
+        m_mid = float(body.masses()[body.n // 2])
+        cases.append(("gran/hooke", cc["damp"] / (m_mid / 2), 1))
+    out = []
+    for style, damp, ranks in cases:
+        script = lammps_io.input_script(data, k_n=cc["k_n"], damp=damp, dt=dt, skin=skin, runs=[warmup, steps],
+                                        pair=style)
+        res = lammps_io.run(lmp, script, wd, ranks=ranks)
+        loop = res["runs"][1]
+        out.append({"code": "lammps", "method": "velocity_verlet", "precision": "float64", "ranks": ranks,
+                    "pair_style": style, "steps": loop["steps"], "seconds": loop["seconds"],
+                    "particle_steps_per_s": loop["atoms"] * loop["steps"] / loop["seconds"],
+                    "neighbour_builds": loop["neighbour_builds"], "dangerous_builds": loop["dangerous_builds"],
+                    "pairs_per_particle": loop["neighbours_per_atom"],  # half list: each pair once
+                    "sections": loop.get("sections", {}),
+                    "rebuild_share": loop.get("sections", {}).get("Neigh", 0.0) / loop["seconds"],
+                    "atoms_at_end": loop["atoms"], "warnings": res["warnings"], "version": res["version"],
+                    "same_scene": style == "granular"})
+    return out
+
+
+def median_rows(rounds: list[list[dict]]) -> list[dict]:
+    """One row per configuration: the median rate over the rounds, every round's beside it."""
+    out = []
+    for rows in zip(*rounds):
+        row = dict(rows[0])
+        rates = [r["particle_steps_per_s"] for r in rows]
+        row["particle_steps_per_s"] = float(np.median(rates))
+        row["seconds"] = float(np.median([r["seconds"] for r in rows]))
+        row["rounds_particle_steps_per_s"] = rates
+        out.append(row)
+    return out
+
+
 def throughput(n: int, args, device: str) -> list[dict]:
+    """Each configuration on the same relaxed body, ``args.repeats`` rounds taken in turn
+    (so that a change of the machine's load falls on all of them alike); medians."""
     body = scene_body(n, args.o_max, args.beta)
     body, relax_s = relaxed(body, args.relax)
     steps = args.steps or max(40, int(8e7 // body.n))
     warmup = max(20, steps // 10)
     v = np.linalg.norm(body.velocity, axis=1)
     print(f"  n = {body.n}: fill {body.meta['fill_seconds']:.1f} s, relaxed {args.relax} steps ({relax_s:.1f} s; "
-          f"largest speed {v.max():.3g}), {steps} steps after {warmup}", flush=True)
-    rows = []
-    for prec in ("float32", "float64"):
-        for method in ["rk2"] + (["velocity_verlet"] if C.has_method() else []):
-            rows.append(grfsim_rate(body, prec, method, steps, warmup))
-    dt = rows[0]["dt"]
+          f"largest speed {v.max():.3g}), {steps} steps after {warmup}, {args.repeats} rounds", flush=True)
     D0 = 2.0 * float(np.min(body.radius))
-    rows += lammps_rates(body, dt, SKIN * D0, steps, warmup, args.lmp, args.ranks, args.gran_hooke, args.keep)
+    rounds = []
+    with lammps_io.Workdir(args.keep) as wd:
+        data = write_scene(wd, body, SKIN * D0)
+        for _ in range(args.repeats):
+            rows = [grfsim_rate(body, prec, method, steps, warmup) for prec in ("float32", "float64")
+                    for method in ["rk2"] + (["velocity_verlet"] if C.has_method() else [])]
+            rows += lammps_rates(wd, data, body, rows[0]["dt"], SKIN * D0, steps, warmup, args.lmp, args.ranks,
+                                 args.gran_hooke)
+            rounds.append(rows)
+            print("    " + ", ".join(f"{r['code']} {r.get('pair_style', r['precision'])} x{r['ranks']} "
+                                     f"{r['particle_steps_per_s']:.3g}" for r in rows), flush=True)
+    rows = median_rows(rounds)
     for r in rows:
         r.update({"device": device, "dimension": 2, "n": body.n, "o_max": args.o_max, "beta_D0": args.beta,
                   "relax_steps": args.relax, "warmup_steps": warmup})
-        print(f"    {r['code']:>7} {r.get('pair_style', r['method']):>15} {r['precision']:>8} ranks={r['ranks']} "
-              f"{r['particle_steps_per_s']:.3e} psps ({r['seconds']:.1f} s, {r['neighbour_builds']} builds)",
-              flush=True)
     return rows
 
 
@@ -327,6 +358,7 @@ def main(argv=None):
     p.add_argument("--n", type=int, nargs="+", default=None)
     p.add_argument("--steps", type=int, default=None, help="timed steps (default 8e7 / n, at least 40)")
     p.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--repeats", type=int, default=None, help="rounds of every timing, medians (default 3; 1 quick)")
     p.add_argument("--o-max", type=float, default=0.15, help="the fill's largest overlap (bench/step.py's GRF body)")
     p.add_argument("--relax", type=int, default=200, help="untimed grfsim steps before both codes start from the state")
     p.add_argument("--beta", type=float, default=1e7, help="grfsim band sharpness beta D0 (large: a Hookean step)")
@@ -344,6 +376,7 @@ def main(argv=None):
     sizes = a.n or ([10_000] if a.quick else [10_000, 100_000, 1_000_000])
     if a.quick and a.steps is None:
         a.steps = 300
+    a.repeats = a.repeats or (1 if a.quick else 3)
     spps = a.spp or ([25, 50, 100, 200, 400] if a.quick else [25, 50, 100, 200, 400, 800, 1600, 3200, 6400])
     device = cpu_name()
     load = {"before": os.getloadavg()}
@@ -379,7 +412,7 @@ def main(argv=None):
                                      "spp": at, "ratios": ratios(results, at, label)})
     doc = {"results": results, "collision_check": check, "band_check": band, "equal_error": equal,
            "device": device, "cores": os.cpu_count(), "commit": commit(), "date": time.strftime("%Y-%m-%d"),
-           "load_average": load, "o_max": a.o_max, "relax_steps": a.relax, "beta_D0": a.beta, "steps_per_period": SPP, "skin_D0": SKIN,
+           "load_average": load, "o_max": a.o_max, "relax_steps": a.relax, "repeats": a.repeats, "beta_D0": a.beta, "steps_per_period": SPP, "skin_D0": SKIN,
            "seconds": time.perf_counter() - t_all, "command": " ".join(sys.argv),
            "grfsim_has_velocity_verlet": C.has_method()}
     report(doc)
@@ -405,10 +438,10 @@ def report(doc: dict) -> None:
     for r in doc["band_check"]["rows"]:
         print(f"  {r['steps_per_period']:>5} {r['beta_D0']:>9g} {r['trajectory']:.2e} {r['vs_sharpest']:.2e} "
               f"{r['restitution']:.2e}")
-    print(f"\n{'code':>7} {'integrator':>15} {'prec':>8} {'ranks':>5} {'n':>9} {'particle-steps/s':>16} {'builds':>6} {'pairs/particle':>14}")
+    print(f"\n{'code':>7} {'integrator':>15} {'prec':>8} {'ranks':>5} {'n':>9} {'particle-steps/s':>16} {'builds':>6} {'rebuild share':>13} {'pairs/particle':>14}")
     for r in doc["results"]:
         print(f"{r['code']:>7} {r.get('pair_style', r['method']):>15} {r['precision']:>8} {r['ranks']:>5} "
-              f"{r['n']:>9} {r['particle_steps_per_s']:>16.3e} {r['neighbour_builds']:>6} {r['pairs_per_particle']:>14.2f}")
+              f"{r['n']:>9} {r['particle_steps_per_s']:>16.3e} {r['neighbour_builds']:>6} {r['rebuild_share']:>13.2f} {r['pairs_per_particle']:>14.2f}")
     print("\nratios grfsim / LAMMPS (granular): per step | per simulated time at equal error")
     for t in doc["equal_error"]["targets"]:
         spp = {k: (v["spp"] and round(v["spp"], 1)) for k, v in t["spp"].items()}

@@ -103,13 +103,16 @@ def lammps_env(lmp: str) -> dict:
 LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 BUILDS = re.compile(r"Neighbor list builds = (\d+)")
 DANGEROUS = re.compile(r"Dangerous builds = (\d+)")
+# the avg time column of each section of the timing breakdown (s)
+SECTION = re.compile(r"^(Pair|Neigh|Comm|Output|Modify|Other)\s*\|\s*(?:[0-9.eE+-]+\s*\|\s*)?([0-9.eE+-]+)", re.M)
 NEIGHS = re.compile(r"Ave neighs/atom = ([0-9.eE+-]+)")
 
 
 def run(lmp: str, script: str, workdir: str, *, ranks: int = 1, mpirun: str | None = None,
         timeout: float = 3600) -> dict:
     """Run ``script`` in ``workdir`` (on ``ranks`` MPI ranks) and parse its log: per run the
-    loop time (s), steps, atoms, neighbour builds and dangerous builds."""
+    loop time (s), steps, atoms, neighbour builds, dangerous builds, pairs per atom and the
+    timing breakdown (``sections``: Pair, Neigh, Comm, Output, Modify, Other; avg s)."""
     path = os.path.join(workdir, "in.lammps")
     with open(path, "w") as fh:
         fh.write(script)
@@ -126,6 +129,8 @@ def run(lmp: str, script: str, workdir: str, *, ranks: int = 1, mpirun: str | No
             for a, b, c, d in LOOP.findall(log)]
     for r, b, g, a in zip(runs, BUILDS.findall(log), DANGEROUS.findall(log), NEIGHS.findall(log)):
         r["neighbour_builds"], r["dangerous_builds"], r["neighbours_per_atom"] = int(b), int(g), float(a)
+    for r, block in zip(runs, log.split("MPI task timing breakdown:")[1:]):
+        r["sections"] = {m.group(1): float(m.group(2)) for m in SECTION.finditer(block.split("Nlocal")[0])}
     warnings = sorted({ln.strip() for ln in log.splitlines() if ln.startswith("WARNING")})
     return {"runs": runs, "warnings": warnings, "version": _version(log)}
 
