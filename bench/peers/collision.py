@@ -197,20 +197,22 @@ def errors(p: Pair, run: dict) -> dict:
 def spp_at(curve: list[tuple[float, float]], target: float) -> dict:
     """Steps per period at which an error curve [(spp, error), ...] meets ``target``:
     log-log interpolation between the two measured points that bracket it; beyond the
-    measured range, extrapolated from the last two points if they still converge (local
-    order >= 0.8), else None (e.g. a float32 rounding floor above the target)."""
+    measured range, extrapolated from the nearest two points if they converge (local order
+    >= 0.8), else None (e.g. a float32 rounding floor above the target)."""
     pts = sorted((s, e) for s, e in curve if e > 0)
     for (s0, e0), (s1, e1) in zip(pts, pts[1:]):
         if e0 >= target >= e1:
             q = math.log(e0 / target) / math.log(e0 / e1)
             return {"spp": s0 * (s1 / s0) ** q, "extrapolated": False}
-    if pts and pts[0][1] < target:
-        return {"spp": pts[0][0], "extrapolated": False, "note": "already below target at the smallest spp measured"}
-    (s0, e0), (s1, e1) = pts[-2], pts[-1]
+    if len(pts) < 2:
+        return {"spp": None, "extrapolated": False, "note": "fewer than two points"}
+    below = pts[0][1] < target  # met already at the smallest spp measured: extrapolate down
+    (s0, e0), (s1, e1) = pts[:2] if below else pts[-2:]
     order = math.log(e0 / e1) / math.log(s1 / s0)
     if order < 0.8:
-        return {"spp": None, "extrapolated": False, "note": f"not reached (local order {order:.2f} at the end)"}
-    return {"spp": s1 * (e1 / target) ** (1.0 / order), "extrapolated": True, "order": order}
+        return {"spp": None, "extrapolated": False,
+                "note": f"not bracketed, local order {order:.2f} at the {'start' if below else 'end'}"}
+    return {"spp": s1 * (e1 / target) ** (1.0 / order), "extrapolated": True, "local_order": order}
 
 
 def order_of(curve: list[tuple[float, float]]) -> float | None:
