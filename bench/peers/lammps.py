@@ -332,9 +332,18 @@ def throughput(n: int, args, device: str) -> list[dict]:
 
 
 # ---- 5: ratios --------------------------------------------------------------------------------
+def round_ratio(g: dict, lr: dict) -> float:
+    """grfsim's rate over LAMMPS's: the median of the ratios within each round (the two
+    measured minutes apart, under the same load), else of the medians."""
+    a, b = g.get("rounds_particle_steps_per_s"), lr.get("rounds_particle_steps_per_s")
+    if a and b and len(a) == len(b):
+        return float(np.median(np.asarray(a) / np.asarray(b)))
+    return g["particle_steps_per_s"] / lr["particle_steps_per_s"]
+
+
 def ratios(results: list[dict], spp_at: dict, label: str) -> list[dict]:
-    """grfsim over LAMMPS (granular, same scene) per step and per simulated time at equal
-    error: psps * dt, dt = period / spp at the target."""
+    """grfsim over LAMMPS (granular, same scene) per step (round_ratio) and per simulated
+    time at equal error: psps * dt, dt = period / spp at the target."""
     out = []
     lam = {(r["n"], r["ranks"]): r for r in results if r["code"] == "lammps" and r["same_scene"]}
     lam_spp = spp_at.get(key("lammps", "velocity_verlet", "float64"), {}).get("spp")
@@ -343,12 +352,44 @@ def ratios(results: list[dict], spp_at: dict, label: str) -> list[dict]:
         for (n, ranks), lr in lam.items():
             if n != g["n"]:
                 continue
-            per_step = g["particle_steps_per_s"] / lr["particle_steps_per_s"]
+            per_step = round_ratio(g, lr)
             per_time = per_step * lam_spp / g_spp if (g_spp and lam_spp) else None
             out.append({"n": n, "grfsim": f"{g['method']} {g['precision']}", "lammps_ranks": ranks,
                         "error": label, "per_step": per_step, "grfsim_spp": g_spp, "lammps_spp": lam_spp,
                         "per_simulated_time_at_equal_error": per_time})
     return out
+
+
+def targets(curves: dict, zeta: dict, results: list[dict], a) -> list[dict]:
+    """For each case, metric and target error: each integrator's steps per period there,
+    and the ratios."""
+    out = []
+    plan = [("scene", "trajectory", a.targets), ("bounce", "trajectory", a.targets),
+            ("bounce", "restitution", a.restitution_targets), ("elastic", "trajectory", a.targets)]
+    for case, metric, tgts in plan:
+        for tgt in tgts:
+            at = spp_for(curves[case], metric, tgt)
+            label = f"{case} (zeta {zeta[case]:.2f}) {metric} {tgt:g}"
+            out.append({"case": case, "zeta": zeta[case], "metric": metric, "target": tgt, "spp": at,
+                        "ratios": ratios(results, at, label)})
+    return out
+
+
+def reanalyse(path: str, a) -> None:
+    """Redo the ratios of a run's JSON from its measured results and curves (nothing is
+    measured again); the file is rewritten."""
+    doc = json.load(open(path))
+    eq = doc["equal_error"]
+    eq["targets"] = targets(eq["curves"], eq["zeta"], doc["results"], a)
+    report(doc)
+    write_json(path, doc)
+
+
+def write_json(path: str, doc: dict) -> None:
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(doc, fh, indent=1, default=float)
+    os.replace(tmp, path)
 
 
 def main(argv=None):
@@ -369,7 +410,10 @@ def main(argv=None):
                    help="skip the gran/hooke speed reference (damping per effective mass)")
     p.add_argument("--keep", default=None, help="keep LAMMPS's files in this folder")
     p.add_argument("--json")
+    p.add_argument("--reanalyse", metavar="JSON", help="redo the ratios of an earlier run's JSON (no measuring)")
     a = p.parse_args(argv)
+    if a.reanalyse:
+        return reanalyse(a.reanalyse, a)
     if not os.path.exists(a.lmp):
         sys.exit(f"no LAMMPS at {a.lmp}: python3 -m venv /tmp/lmp && /tmp/lmp/bin/pip install lammps mpich numpy "
                  f"(or pass --lmp)")
@@ -402,25 +446,16 @@ def main(argv=None):
                           f"{n_samples} samples of contact-onset phase and step stretch",
              "zeta": {c: pairs[c].zeta for c in pairs}, "samples": C.samples(n_samples), "curves": curves,
              "targets": []}
-    plan = [("scene", "trajectory", a.targets), ("bounce", "trajectory", a.targets),
-            ("bounce", "restitution", a.restitution_targets), ("elastic", "trajectory", a.targets)]
-    for case, metric, targets in plan:
-        for tgt in targets:
-            at = spp_for(curves[case], metric, tgt)
-            label = f"{case} (zeta {pairs[case].zeta:.2f}) {metric} {tgt:g}"
-            equal["targets"].append({"case": case, "zeta": pairs[case].zeta, "metric": metric, "target": tgt,
-                                     "spp": at, "ratios": ratios(results, at, label)})
+    equal["targets"] = targets(curves, equal["zeta"], results, a)
     doc = {"results": results, "collision_check": check, "band_check": band, "equal_error": equal,
            "device": device, "cores": os.cpu_count(), "commit": commit(), "date": time.strftime("%Y-%m-%d"),
-           "load_average": load, "o_max": a.o_max, "relax_steps": a.relax, "repeats": a.repeats, "beta_D0": a.beta, "steps_per_period": SPP, "skin_D0": SKIN,
+           "load_average": load, "o_max": a.o_max, "relax_steps": a.relax, "repeats": a.repeats, "beta_D0": a.beta,
+           "steps_per_period": SPP, "skin_D0": SKIN,
            "seconds": time.perf_counter() - t_all, "command": " ".join(sys.argv),
            "grfsim_has_velocity_verlet": C.has_method()}
     report(doc)
     if a.json:
-        tmp = a.json + ".tmp"
-        with open(tmp, "w") as fh:
-            json.dump(doc, fh, indent=1, default=float)
-        os.replace(tmp, a.json)
+        write_json(a.json, doc)
 
 
 def report(doc: dict) -> None:
@@ -441,7 +476,7 @@ def report(doc: dict) -> None:
     print(f"\n{'code':>7} {'integrator':>15} {'prec':>8} {'ranks':>5} {'n':>9} {'particle-steps/s':>16} {'builds':>6} {'rebuild share':>13} {'pairs/particle':>14}")
     for r in doc["results"]:
         print(f"{r['code']:>7} {r.get('pair_style', r['method']):>15} {r['precision']:>8} {r['ranks']:>5} "
-              f"{r['n']:>9} {r['particle_steps_per_s']:>16.3e} {r['neighbour_builds']:>6} {r['rebuild_share']:>13.2f} {r['pairs_per_particle']:>14.2f}")
+              f"{r['n']:>9} {r['particle_steps_per_s']:>16.3e} {r['neighbour_builds']:>6} {r.get('rebuild_share', float('nan')):>13.2f} {r['pairs_per_particle']:>14.2f}")
     print("\nratios grfsim / LAMMPS (granular): per step | per simulated time at equal error")
     for t in doc["equal_error"]["targets"]:
         spp = {k: (v["spp"] and round(v["spp"], 1)) for k, v in t["spp"].items()}
