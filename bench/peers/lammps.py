@@ -381,6 +381,7 @@ def reanalyse(path: str, a) -> None:
     doc = json.load(open(path))
     eq = doc["equal_error"]
     eq["targets"] = targets(eq["curves"], eq["zeta"], doc["results"], a)
+    doc["ratios_commit"] = commit()
     report(doc)
     write_json(path, doc)
 
@@ -422,7 +423,7 @@ def main(argv=None):
         a.steps = 300
     a.repeats = a.repeats or (1 if a.quick else 3)
     spps = a.spp or ([25, 50, 100, 200, 400] if a.quick else [25, 50, 100, 200, 400, 800, 1600, 3200, 6400])
-    device = cpu_name()
+    device, measured_commit = cpu_name(), commit()  # the code that measures: HEAD when the run starts
     load = {"before": os.getloadavg()}
     t_all = time.perf_counter()
 
@@ -448,7 +449,7 @@ def main(argv=None):
              "targets": []}
     equal["targets"] = targets(curves, equal["zeta"], results, a)
     doc = {"results": results, "collision_check": check, "band_check": band, "equal_error": equal,
-           "device": device, "cores": os.cpu_count(), "commit": commit(), "date": time.strftime("%Y-%m-%d"),
+           "device": device, "cores": os.cpu_count(), "commit": measured_commit, "date": time.strftime("%Y-%m-%d"),
            "load_average": load, "o_max": a.o_max, "relax_steps": a.relax, "repeats": a.repeats, "beta_D0": a.beta,
            "steps_per_period": SPP, "skin_D0": SKIN,
            "seconds": time.perf_counter() - t_all, "command": " ".join(sys.argv),
