@@ -183,6 +183,9 @@ def error_curves(base: C.Pair, spps, lmp: str, beta: float, n_samples: int) -> d
                 p = C.at_phase(base, s, ph)
                 if code == "grfsim":
                     r = C.run_grfsim(p, s, prec, beta, method)
+                    if abs(r["dt"] * s * p.omega / (2 * math.pi) - 1) > 1e-9:  # the step rule shortened it
+                        raise RuntimeError(f"grfsim's step at {s:.4g} steps per period is limited by "
+                                           f"{r['dt_limited_by']}")
                 else:
                     r = C.run_lammps(p, 2 * math.pi / (s * p.omega), lmp)
                 errs.append(C.errors(p, r))
@@ -466,18 +469,20 @@ def report(doc: dict) -> None:
     for case, chk in doc["collision_check"].items():
         for r in chk["rows"]:
             print(f"collision {case} zeta={chk['zeta']:.2f} spp={r['steps_per_period']}: |grfsim - LAMMPS| "
-                  f"{r['trajectory_difference']:.2e} of delta_max; vs exact: grfsim {r['grfsim_rk2_float64']['trajectory']:.2e}"
-                  f", LAMMPS {r['lammps']['trajectory']:.2e}"
+                  f"{r['trajectory_difference']:.2e} of delta_max; vs exact: grfsim "
+                  f"{r['grfsim_rk2_float64']['trajectory']:.2e}, LAMMPS {r['lammps']['trajectory']:.2e}"
                   + (f"; restitution err grfsim {r['grfsim_rk2_float64']['restitution']:.2e} LAMMPS "
                      f"{r['lammps']['restitution']:.2e}" if "restitution" in r["lammps"] else ""))
     print("\nband check (spp, beta D0: trajectory err vs exact, distance from the sharpest, restitution err):")
     for r in doc["band_check"]["rows"]:
         print(f"  {r['steps_per_period']:>5} {r['beta_D0']:>9g} {r['trajectory']:.2e} {r['vs_sharpest']:.2e} "
               f"{r['restitution']:.2e}")
-    print(f"\n{'code':>7} {'integrator':>15} {'prec':>8} {'ranks':>5} {'n':>9} {'particle-steps/s':>16} {'builds':>6} {'rebuild share':>13} {'pairs/particle':>14}")
+    print(f"\n{'code':>7} {'integrator':>15} {'prec':>8} {'ranks':>5} {'n':>9} {'particle-steps/s':>16} "
+          f"{'builds':>6} {'rebuild share':>13} {'pairs/particle':>14}")
     for r in doc["results"]:
         print(f"{r['code']:>7} {r.get('pair_style', r['method']):>15} {r['precision']:>8} {r['ranks']:>5} "
-              f"{r['n']:>9} {r['particle_steps_per_s']:>16.3e} {r['neighbour_builds']:>6} {r.get('rebuild_share', float('nan')):>13.2f} {r['pairs_per_particle']:>14.2f}")
+              f"{r['n']:>9} {r['particle_steps_per_s']:>16.3e} {r['neighbour_builds']:>6} "
+              f"{r.get('rebuild_share', float('nan')):>13.2f} {r['pairs_per_particle']:>14.2f}")
     print("\nratios grfsim / LAMMPS (granular): per step | per simulated time at equal error")
     for t in doc["equal_error"]["targets"]:
         spp = {k: (v["spp"] and round(v["spp"], 1)) for k, v in t["spp"].items()}

@@ -121,7 +121,8 @@ def run(lmp: str, script: str, workdir: str, *, ranks: int = 1, mpirun: str | No
         mpirun = mpirun or os.path.join(os.path.dirname(lmp), "mpirun")
         cmd = [mpirun, "-np", str(ranks)] + cmd
     p = subprocess.run(cmd, cwd=workdir, env=lammps_env(lmp), capture_output=True, text=True, timeout=timeout)
-    log = open(os.path.join(workdir, "log.lammps")).read() if os.path.exists(os.path.join(workdir, "log.lammps")) else ""
+    log_path = os.path.join(workdir, "log.lammps")
+    log = open(log_path).read() if os.path.exists(log_path) else ""
     if p.returncode != 0 or "ERROR" in log:
         err = [ln for ln in log.splitlines() if "ERROR" in ln] or (p.stderr or p.stdout).splitlines()[-5:]
         raise RuntimeError(f"LAMMPS failed (rc {p.returncode}): " + " | ".join(err))
