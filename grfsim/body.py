@@ -132,6 +132,17 @@ class Body:
         no_range = self.attraction_radius is None and self.attraction_ratio == 1.0
         return not (k_t_zero or no_range)
 
+    def take(self, index) -> "Body":
+        """The particles ``index`` (indices or a boolean mask) as a body of their own."""
+        def pick(v):
+            return v if np.ndim(v) == 0 else np.asarray(v)[index]
+
+        return Body(position=self.position[index], velocity=self.velocity[index], radius=self.radius[index],
+                    mass=pick(self.mass), k_c=pick(self.k_c), k_t=pick(self.k_t), c_c=pick(self.c_c),
+                    c_t=pick(self.c_t), beta=pick(self.beta), attraction_ratio=self.attraction_ratio,
+                    attraction_radius=None if self.attraction_radius is None else self.attraction_radius[index],
+                    meta=dict(self.meta))
+
     def with_state(self, position: np.ndarray, velocity: np.ndarray) -> "Body":
         return replace(self, position=np.asarray(position), velocity=np.asarray(velocity),
                        meta=dict(self.meta))

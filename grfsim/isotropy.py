@@ -1,12 +1,13 @@
 """Isotropy measures: the isotropic deviation of the thesis (eq. 14, SPEC section 5) and
-the fabric tensor of the contacts (Satake), which needs no test."""
+the fabric tensors of the contacts and of the bonds (Satake), which need no test."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .pairs import contact_pairs  # noqa: F401  (the fabric's contacts; also importable from here)
+from .contacts import bonded_pairs, touching_pairs
+from .pairs import contact_pairs  # noqa: F401  (also importable from here)
 
 
 def common_strain_grid(curves: list[tuple[np.ndarray, np.ndarray]], samples: int,
@@ -35,11 +36,12 @@ def isotropic_deviation(stresses: np.ndarray) -> np.ndarray:
     return 100.0 * term.mean(axis=1)
 
 
-def fabric_tensor(position: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, int]:
-    """Satake's fabric F = <n (x) n> over contacts (D < r_i + r_j): (dim, dim), and the
-    number of contacts."""
+def fabric_tensor(position: np.ndarray, radius: np.ndarray = None, pairs=None) -> tuple[np.ndarray, int]:
+    """Satake's fabric F = <n (x) n> over pairs: (dim, dim), and the number of pairs.
+    ``pairs``: index arrays (i, j), e.g. ``contacts.touching_pairs(body)``; without them, the
+    pairs with D < radius_i + radius_j (a bare geometric test)."""
     x = np.asarray(position, dtype=np.float64)
-    i, j = contact_pairs(x, radius)
+    i, j = pairs if pairs is not None else contact_pairs(x, radius)
     dim = x.shape[1]
     if i.size == 0:
         return np.zeros((dim, dim)), 0
@@ -87,20 +89,28 @@ def _key(a: float) -> str:
 
 @dataclass
 class Fabric:
-    """Satake's fabric of a body's contacts: anisotropy (``fabric_anisotropy``), contacts,
-    tensor (dim x dim, as nested lists)."""
+    """Satake's fabric of a body's contacts (``contacts.touching_pairs``): anisotropy
+    (``fabric_anisotropy``), contacts, tensor (dim x dim, nested lists); and of its bonds,
+    the network that carries force (``contacts.bonded_pairs``): bond_anisotropy, bonds,
+    bond_tensor."""
 
     anisotropy: float
     contacts: int
     tensor: list
+    bond_anisotropy: float = float("nan")
+    bonds: int = 0
+    bond_tensor: list = field(default_factory=list)
 
     @classmethod
     def of(cls, body) -> "Fabric":
-        F, nc = fabric_tensor(body.position, body.radius)
-        return cls(anisotropy=fabric_anisotropy(F), contacts=nc, tensor=F.tolist())
+        F, nc = fabric_tensor(body.position, pairs=touching_pairs(body))
+        B, nb = fabric_tensor(body.position, pairs=bonded_pairs(body))
+        return cls(anisotropy=fabric_anisotropy(F), contacts=nc, tensor=F.tolist(), bond_anisotropy=fabric_anisotropy(B),
+                   bonds=nb, bond_tensor=B.tolist())
 
     def to_dict(self) -> dict:
-        return {"anisotropy": self.anisotropy, "contacts": self.contacts, "tensor": self.tensor}
+        return {"anisotropy": self.anisotropy, "contacts": self.contacts, "tensor": self.tensor,
+                "bonds": {"anisotropy": self.bond_anisotropy, "count": self.bonds, "tensor": self.bond_tensor}}
 
 
 @dataclass

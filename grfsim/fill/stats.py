@@ -20,7 +20,8 @@ class FillStats:
     acceptance_curve {rejections, accepted}: particles accepted by k rejections (thesis fig. 3);
     the parameters (seed, device, rejection_count, sampling, r1, alpha, o_max,
     max_rejections); batches, parallel_batches and rate_log [(draws, trials, n, seconds)]:
-    how the batched fill ran.  Fields that do not apply are None."""
+    how the batched fill ran; contacts_per_particle: of the body the fill gives (with its
+    material's band width: ``grfsim.contacts``).  Fields that do not apply are None."""
 
     method: str
     n: int
@@ -45,6 +46,7 @@ class FillStats:
     batches: int | None = None
     parallel_batches: int | None = None
     rate_log: list | None = None
+    contacts_per_particle: float | None = None
 
     def to_dict(self) -> dict:
         return {k: v for k, v in asdict(self).items() if v is not None}

@@ -3,7 +3,7 @@ pair, summed in float64."""
 import warp as wp
 
 from .pair import PairLaw
-from .spec import (SUM_CONTACTS, SUM_ELASTIC_PAIRS, SUM_ELASTIC_WALLS, SUM_KINETIC, KernelSpec, lists_struct,
+from .spec import (CONTACT_WIDTHS, SUM_CONTACTS, SUM_ELASTIC_PAIRS, SUM_ELASTIC_WALLS, SUM_KINETIC, KernelSpec, lists_struct,
                    material_struct, walls_struct)
 from .walls import WallLaw
 
@@ -17,12 +17,13 @@ def diagnostics_kernel(spec: KernelSpec, law: PairLaw, walls_law: WallLaw, kerne
     NWL = walls_law.per_particle
     d = wp.float64
     d4 = wp.types.vector(4, d)
+    width = s(CONTACT_WIDTHS)
 
     @wp.func
     def pair_sums(i: int, xi: vec, ri: s, X: wp.array(dtype=vec), lists: Lists, m: Material,
                   min_gap: wp.array(dtype=d)) -> wp.vec2d:
-        """(elastic energy of i's pairs, contacts D < r_i + r_j); the closest D / (r_i + r_j)
-        into min_gap."""
+        """(elastic energy of i's pairs, contacts: gap under CONTACT_WIDTHS band widths); the
+        closest D / (r_i + r_j) into min_gap."""
         e = d(0.0)
         contacts = int(0)
         q0 = lists.start[i]
@@ -33,7 +34,7 @@ def diagnostics_kernel(spec: KernelSpec, law: PairLaw, walls_law: WallLaw, kerne
             Rs = wp.static(law.attraction_sum)(m, i, j, rs)
             beta = wp.static(law.beta)(m.beta, m.beta0, i, j)
             Dc = wp.static(law.range)(rs, Rs, beta)
-            if D < rs:
+            if D < rs + width / beta:
                 contacts += 1
             wp.atomic_min(min_gap, 0, d(D / rs))
             if D < Dc:

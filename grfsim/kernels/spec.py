@@ -13,6 +13,8 @@ wp.config.log_level = 30  # warnings only: no per-module load lines
 
 # Beyond 6/beta past the last edge the band is below erfc(6) ~ 2e-17: below float64 rounding.
 BAND_TAIL = 6.0
+# a pair is in contact while its gap is under this many band widths 1 / beta (grfsim.contacts)
+CONTACT_WIDTHS = 1.0
 # Slots for the displacement/speed maxima (spread atomics to avoid one hot address).
 MAX_SLOTS = 1024
 # Rows of the motion maxima (each a squared length): since the last build, speed, acceleration

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -76,11 +77,4 @@ def _check_fits(q: np.ndarray, reach: float, spec: Cut, ang: float, p: np.ndarra
 
 def subset(body: Body, keep: np.ndarray, position: np.ndarray, velocity: np.ndarray, meta: dict) -> Body:
     """The particles ``keep`` (a mask) of ``body``, at the given positions and velocities."""
-    def pick(v):
-        return v if np.ndim(v) == 0 else np.asarray(v)[keep]
-
-    return Body(position=position, velocity=velocity, radius=body.radius[keep], mass=pick(body.mass),
-                k_c=pick(body.k_c), k_t=pick(body.k_t), c_c=pick(body.c_c), c_t=pick(body.c_t),
-                beta=pick(body.beta), attraction_ratio=body.attraction_ratio,
-                attraction_radius=None if body.attraction_radius is None else body.attraction_radius[keep],
-                meta=meta)
+    return replace(body.take(keep), position=position, velocity=velocity, meta=meta)

@@ -1,7 +1,10 @@
 """The fill stage: a scene's fill (GRF or close pack) and the body derived from it."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 from ..body import Body
+from ..contacts import contacts_per_particle
 from ..fill import Fill, close_pack, grf, make_body
 from ..regions import make_region
 from ..scene import Scene
@@ -27,4 +30,6 @@ def fill(scene: Scene, device: str | None = None, progress=None, ticker: Ticker 
     body = make_body(f, density=m.density, k_c=m.k_c, k_t=m.k_t, c_c=m.c_c, c_t=m.c_t, beta=m.beta,
                      attraction_ratio=m.attraction_ratio, stiffness_law=m.stiffness_law,
                      r_ref=getattr(spec, "r1", None))
+    f.stats = replace(f.stats, contacts_per_particle=contacts_per_particle(body))
+    body.meta["fill"] = f.stats
     return f, body
