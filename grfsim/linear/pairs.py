@@ -1,0 +1,131 @@
+"""The pair list of a body: every pair (i < j) whose distance is under the pair's reach.
+
+The reach is the engine's: the last band edge plus ``BAND_TAIL / beta_ij`` (beyond it the
+band is below float64 rounding and the engine cuts the pair).  Built on the device with a
+Warp hash grid: count each particle's partners j > i, a prefix sum, then fill, so the list is
+ordered by i and, within i, by the grid's query order (deterministic for a given device).
+Lengths are non-dimensional (D0) as in the engine.
+"""
+
+import functools
+import math
+
+import numpy as np
+import warp as wp
+
+from ..kernels import BAND_TAIL
+
+EDGE_CODES = {"zero": 0, "contact": 1, "attraction": 2}
+
+
+@wp.func
+def edge_at(base: int, scale: wp.float64, rs: wp.float64, Rs: wp.float64) -> wp.float64:
+    """An edge's distance from a pair's contact (r_i + r_j) and attraction (R_i + R_j) sums."""
+    if base == 1:
+        return scale * rs
+    if base == 2:
+        return scale * Rs
+    return wp.float64(0.0)
+
+
+@wp.func
+def series(a: wp.float64, b: wp.float64) -> wp.float64:
+    """1/k = 1/a + 1/b (eq. 12); 0 when either is 0, as the engine does."""
+    out = wp.float64(0.0)
+    if a + b > wp.float64(0.0):
+        out = a * b / (a + b)
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def _kernels(dim: int):
+    vec = wp.types.vector(dim, wp.float64)
+    d = wp.float64
+
+    @wp.func
+    def reach(radius: wp.array(dtype=d), attraction: wp.array(dtype=d), beta: wp.array(dtype=d),
+              top_base: int, top_scale: d, i: int, j: int) -> d:
+        rs = radius[i] + radius[j]
+        Rs = attraction[i] + attraction[j]
+        return edge_at(top_base, top_scale, rs, Rs) + d(BAND_TAIL) / series(beta[i], beta[j])
+
+    @wp.kernel(enable_backward=False, module="grfsim_linear_pairs")
+    def grid_points(X: wp.array(dtype=vec), out: wp.array(dtype=wp.vec3)):
+        i = wp.tid()
+        x = X[i]
+        p = wp.vec3(float(x[0]), float(x[1]), 0.0)
+        if wp.static(dim == 3):
+            p = wp.vec3(float(x[0]), float(x[1]), float(x[2]))
+        out[i] = p
+
+    @wp.kernel(enable_backward=False, module="grfsim_linear_pairs")
+    def count(grid: wp.uint64, G: wp.array(dtype=wp.vec3), X: wp.array(dtype=vec), radius: wp.array(dtype=d),
+              attraction: wp.array(dtype=d), beta: wp.array(dtype=d), top_base: int, top_scale: d,
+              query_radius: float, counts: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        c = int(0)
+        query = wp.hash_grid_query(grid, G[i], query_radius)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            if j > i:
+                if wp.length(X[j] - X[i]) < reach(radius, attraction, beta, top_base, top_scale, i, j):
+                    c += 1
+        counts[i] = c
+
+    @wp.kernel(enable_backward=False, module="grfsim_linear_pairs")
+    def fill(grid: wp.uint64, G: wp.array(dtype=wp.vec3), X: wp.array(dtype=vec), radius: wp.array(dtype=d),
+             attraction: wp.array(dtype=d), beta: wp.array(dtype=d), top_base: int, top_scale: d,
+             query_radius: float, start: wp.array(dtype=wp.int32), pi: wp.array(dtype=wp.int32),
+             pj: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        q = start[i]
+        query = wp.hash_grid_query(grid, G[i], query_radius)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            if j > i:
+                if wp.length(X[j] - X[i]) < reach(radius, attraction, beta, top_base, top_scale, i, j):
+                    pi[q] = i
+                    pj[q] = j
+                    q += 1
+
+    return grid_points, count, fill
+
+
+def pair_list(X: wp.array, radius: wp.array, attraction: wp.array, beta: wp.array, top: tuple[str, float],
+              device: str) -> tuple[wp.array, wp.array]:
+    """Pairs (i < j) closer than their reach.
+
+    ``X``: (n,) float64 vectors (D0 units); ``radius``, ``attraction`` (R_i), ``beta``: (n,)
+    float64 (D0 units, beta per D0); ``top``: the last band edge, (base, scale).
+    Returns two (n_pairs,) int32 arrays i, j on ``device``.
+    """
+    n = X.shape[0]
+    dim = X.dtype._length_
+    grid_points, count, fill = _kernels(dim)
+    r, R, b = radius.numpy(), attraction.numpy(), beta.numpy()
+    base, scale = EDGE_CODES[top[0]], float(top[1])
+    top_max = scale * (2 * r.max() if base == 1 else 2 * R.max() if base == 2 else 0.0)
+    # pair beta is a series value, >= min(beta) / 2; a float32 grid needs a margin
+    query = top_max + BAND_TAIL / (b.min() / 2.0)
+    query = query * (1 + 1e-5) + 1e-5
+    x = X.numpy()
+    extent = np.ptp(x, axis=0) if n > 1 else np.zeros(dim)
+    dims = [max(1, int(math.ceil(e / query)) + 1) for e in extent]
+    while np.prod(dims) > max(2 * n, 8):
+        dims = [max(1, (k + 1) // 2) for k in dims]
+    dims += [1] * (3 - dim)
+    G = wp.zeros(n, dtype=wp.vec3, device=device)
+    wp.launch(grid_points, n, inputs=[X, G], device=device)
+    grid = wp.HashGrid(*dims, device=device)
+    grid.build(G, float(query))
+    counts = wp.zeros(n, dtype=wp.int32, device=device)
+    args = [grid.id, G, X, radius, attraction, beta, base, wp.float64(scale), float(query)]
+    wp.launch(count, n, inputs=args + [counts], device=device)
+    start = wp.zeros(n, dtype=wp.int32, device=device)
+    wp.utils.array_scan(counts, start, inclusive=False)
+    total = int(start.numpy()[-1] + counts.numpy()[-1])
+    pi = wp.zeros(total, dtype=wp.int32, device=device)
+    pj = wp.zeros(total, dtype=wp.int32, device=device)
+    if total:
+        wp.launch(fill, n, inputs=args + [start, pi, pj], device=device)
+    return pi, pj

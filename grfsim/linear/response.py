@@ -1,0 +1,328 @@
+"""The public linear-response functions: a specimen's stiffness, the body's elastic tensor,
+and the linear isotropic deviation (docs/linear_response.md has the formulas and rules)."""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..bands import BandedForce
+from ..body import Body
+from ..errors import InputError
+from .hessian import PairSystem, banded_system
+from .solve import DirichletSolver
+from .tensor import isotropy, strain_modes, uniaxial, voigt_stress
+from .tensor import directions as tensor_directions
+
+BALANCE_TOL = 1e-4  # largest residual force on a free particle, in k_c D0
+AXIS = 1  # specimens are loaded along y (grfsim.stages.cut)
+
+
+class NotAtBalance(InputError):
+    """The body is not at force balance: names the largest residual force and the tolerance."""
+
+    def __init__(self, field: str, message: str, residual: float = float("nan"), tolerance: float = float("nan")):
+        self.residual = residual
+        self.tolerance = tolerance
+        super().__init__(field, message)
+
+    def __reduce__(self):
+        return (type(self), (self.field, self.message, self.residual, self.tolerance))
+
+
+def check_balance(system: PairSystem, free: np.ndarray, tol: float) -> tuple[float, float]:
+    """Largest residual force over free particles (``free``: (n,) booleans), in k_c D0 and in
+    user force.  Raises ``NotAtBalance`` above ``tol`` (k_c D0, k_c the largest particle's)."""
+    if not (tol > 0 and math.isfinite(tol)):
+        raise InputError("balance_tol", f"must be a finite number > 0 (k_c D0), got {tol}")
+    F = np.linalg.norm(system.force.numpy(), axis=1)
+    F = np.where(free, F, 0.0)
+    i = int(np.argmax(F))
+    user = float(F[i])
+    unit = system.stiffness_unit * system.length_unit
+    rel = user / unit
+    if rel > tol:
+        raise NotAtBalance("balance_tol", f"the body is not at force balance: the largest residual force on a free "
+                                          f"particle is {rel:.3g} k_c D0 ({user:.6g} in the body's units, particle "
+                                          f"{i}), above the tolerance balance_tol = {tol:.3g} k_c D0 (k_c = "
+                                          f"{system.stiffness_unit:.6g}, D0 = {system.length_unit:.6g}); cure the "
+                                          "body to rest first (a body off balance has no linear response)",
+                           residual=rel, tolerance=tol)
+    return rel, user
+
+
+# ---- specimens ------------------------------------------------------------------------------------
+@dataclass
+class SpecimenStiffness:
+    """A specimen's linear stiffness along its loading axis (y).
+
+    ``stiffness``: stress / strain, with stress = mean platen force / width (3D: / width x
+    depth) and strain = platen closure / height, as ``grfsim.stages.compression_test``
+    defines them: force per length in 2D, per area in 3D (user units), the slope its
+    stress - wall-strain curve has where it is linear.  ``angle``: the cut's angle (degrees,
+    from ``meta``).  ``platen``: "glued" | "wall_springs".  ``width``, ``height``: the
+    specimen's extents including radii; ``area``: width (2D), width x depth (3D) (user
+    length, length^(dim-1)).  ``layer``: glued: thickness of each platen layer; wall_springs:
+    the seat depth (user length).  ``bottom``, ``top``: particles held by each platen (or in
+    wall contact).  ``platen_force``: (bottom, top) force the platens apply along y per unit
+    strain (user force; equal and opposite to rounding).  ``poisson_ratio``: lateral over axial
+    strain from the mean x-displacements of the 20% particles at each side, as the dynamic
+    test measures it.  ``iterations``, ``residual``: CG's count and |b - A x| / |b|.
+    ``balance``: the largest residual force on a free particle (k_c D0).  ``seconds``:
+    (assembly, solve)."""
+
+    stiffness: float
+    angle: float | None
+    platen: str
+    width: float
+    height: float
+    area: float
+    layer: float
+    bottom: int
+    top: int
+    platen_force: tuple
+    poisson_ratio: float
+    iterations: int
+    residual: float
+    balance: float
+    seconds: tuple
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def _extent(body: Body, axis: int) -> tuple[float, float]:
+    x, r = body.position[:, axis], body.radius
+    return float(np.min(x - r)), float(np.max(x + r))
+
+
+def platen_sets(specimen: Body, platen: str, layer: float | None, seat_strain: float) -> tuple:
+    """The particles each platen holds: glued, those whose centre lies within ``layer``
+    (default one largest diameter) of the specimen's bottom / top extent; wall_springs,
+    those the walls reach by ``seat_strain`` (the walls start at the extents, as in the
+    dynamic test, and each has moved in by seat_strain x height / 2).  Returns (bottom mask,
+    top mask, the layer or seat depth)."""
+    y, r = specimen.position[:, AXIS], specimen.radius
+    lo, hi = _extent(specimen, AXIS)
+    if platen == "glued":
+        depth = 2.0 * float(np.max(r)) if layer is None else float(layer)
+        if not (depth > 0 and math.isfinite(depth)):
+            raise InputError("layer", f"must be a length > 0, got {layer}")
+        bottom, top = y - lo < depth, hi - y < depth
+    elif platen == "wall_springs":
+        if not (0 < seat_strain < 0.5):
+            raise InputError("seat_strain", f"must lie in (0, 0.5), got {seat_strain}")
+        depth = 0.5 * seat_strain * (hi - lo)
+        bottom, top = (y - r) - lo < depth, hi - (y + r) < depth
+    else:
+        raise InputError("platen", f"must be 'glued' or 'wall_springs', got {platen!r}")
+    if not bottom.any() or not top.any() or (bottom & top).any() or (bottom | top).all():
+        raise InputError("layer", f"the platen layers ({int(bottom.sum())} and {int(top.sum())} particles, "
+                                  f"{depth:.4g} deep) must be non-empty, apart, and leave particles free")
+    return bottom, top, depth
+
+
+def specimen_stiffness(specimen: Body, *, platen: str = "glued", layer: float | None = None,
+                       seat_strain: float = 0.005, balance_tol: float = BALANCE_TOL, check: bool = True,
+                       force: BandedForce | None = None, tol: float = 1e-10, maxiter: int | None = None,
+                       device: str = "cpu", method: str = "auto", system: PairSystem | None = None
+                       ) -> SpecimenStiffness:
+    """A specimen's linear stiffness under its platens (load along y), about its current state.
+
+    ``platen="glued"``: the particles within ``layer`` of each end (default one largest
+    diameter) move with their platen in every direction.  ``platen="wall_springs"``: the
+    dynamic test's frictionless walls, linearised: each particle that the walls reach by
+    ``seat_strain`` gets a spring of its own k_c (a rigid wall in series) along y; one
+    particle's lateral motion is pinned (the walls do not hold it).  The free particles must
+    be at force balance (``balance_tol``, k_c D0; ``check=False`` skips it, for timing only).
+    ``tol``, ``maxiter``: CG's; ``method``: "warp" (any device) or "scipy" (host)."""
+    t0 = time.perf_counter()
+    n, dim = specimen.n, specimen.dim
+    bottom, top, depth = platen_sets(specimen, platen, layer, seat_strain)
+    system = system or banded_system(specimen, force=force, device=device)
+    lo, hi = _extent(specimen, AXIS)
+    height = hi - lo
+    free = np.ones((n, dim), dtype=bool)
+    springs = anchors = None
+    up = np.zeros(dim)
+    up[AXIS] = 1.0
+    u = np.zeros((n, dim))
+    delta = height  # closure at unit strain (the response is linear)
+    if platen == "glued":
+        free[bottom | top] = False
+        u[bottom] = +0.5 * delta * up
+        u[top] = -0.5 * delta * up
+        balance_set = ~(bottom | top)
+    else:
+        kc = np.broadcast_to(np.asarray(specimen.k_c, np.float64), (n,))
+        springs = np.zeros((n, dim))
+        springs[bottom | top, AXIS] = kc[bottom | top]
+        anchors = np.zeros((n, dim))
+        anchors[bottom, AXIS] = 0.5 * delta
+        anchors[top, AXIS] = -0.5 * delta
+        _pin_lateral(specimen, free)
+        balance_set = np.ones(n, dtype=bool)
+    balance = check_balance(system, balance_set, balance_tol)[0] if check else float("nan")
+    solver = DirichletSolver(system, free, springs, tol=tol, maxiter=maxiter, method=method)
+    t1 = time.perf_counter()
+    sol = solver.solve(u, anchors)
+    if platen == "glued":
+        fb, ft = sol.reaction[bottom, AXIS].sum(), sol.reaction[top, AXIS].sum()
+    else:  # the walls' springs push the particles: W (a - u)
+        push = springs[:, AXIS] * (anchors[:, AXIS] - sol.u[:, AXIS])
+        fb, ft = push[bottom].sum(), push[top].sum()
+    width = _extent(specimen, 0)[1] - _extent(specimen, 0)[0]
+    area = width if dim == 2 else width * (_extent(specimen, 2)[1] - _extent(specimen, 2)[0])
+    stress = 0.5 * (fb - ft) / area
+    return SpecimenStiffness(stiffness=float(stress), angle=specimen.meta.get("angle"), platen=platen,
+                             width=width, height=height, area=area, layer=depth, bottom=int(bottom.sum()),
+                             top=int(top.sum()), platen_force=(float(fb), float(ft)),
+                             poisson_ratio=_poisson(specimen, sol.u), iterations=sol.iterations,
+                             residual=sol.residual, balance=balance,
+                             seconds=(t1 - t0, sol.seconds))
+
+
+def _pin_lateral(specimen: Body, free: np.ndarray):
+    """Frictionless walls leave the lateral translation (3D: and the spin about y) free:
+    pin the lateral motion of the particle nearest the centroid (3D: and z of the particle
+    farthest from it along x); their reactions vanish to the solve's tolerance."""
+    x = specimen.position
+    c = np.argmin(np.linalg.norm(x - x.mean(axis=0), axis=1))
+    lateral = [a for a in range(specimen.dim) if a != AXIS]
+    free[c, lateral] = False
+    if specimen.dim == 3:
+        far = int(np.argmax(np.abs(x[:, 0] - x[c, 0])))
+        free[far, 2] = False
+
+
+def _poisson(specimen: Body, u: np.ndarray) -> float:
+    """Lateral over axial strain from the 20% particles at each side (stages.compression_test)."""
+    x = specimen.position
+    q = max(1, int(round(0.2 * specimen.n)))
+    ox, oy = np.argsort(x[:, 0]), np.argsort(x[:, AXIS])
+    ref_y = x[oy[-q:], AXIS].mean() - x[oy[:q], AXIS].mean()
+    ref_x = x[ox[-q:], 0].mean() - x[ox[:q], 0].mean()
+    eps = -(u[oy[-q:], AXIS].mean() - u[oy[:q], AXIS].mean()) / ref_y
+    lat = (u[ox[-q:], 0].mean() - u[ox[:q], 0].mean()) / ref_x
+    return float(lat / eps)
+
+
+def linear_isotropic_deviation(stiffnesses: dict) -> dict:
+    """Eq. 14 applied to linear curves sigma_r = S_r eps: ``2 |S_r - S_av| / (S_r + S_av)``
+    in percent, S_av the mean over the specimens.  ``stiffnesses``: {angle: S or
+    SpecimenStiffness}; returns {angle: percent}."""
+    if not stiffnesses:
+        raise InputError("stiffnesses", "needs at least one specimen")
+    S = {a: float(getattr(s, "stiffness", s)) for a, s in stiffnesses.items()}
+    if not all(math.isfinite(v) and v > 0 for v in S.values()):
+        raise InputError("stiffnesses", f"must be finite and > 0, got {S}")
+    av = sum(S.values()) / len(S)
+    return {a: 200.0 * abs(v - av) / (v + av) for a, v in S.items()}
+
+
+# ---- the body's elastic tensor --------------------------------------------------------------------
+@dataclass
+class ElasticTensor:
+    """The body's linear elastic tensor under affine displacements of its outer layer.
+
+    ``C``: Voigt stiffness (2D (3, 3): xx, yy, xy; 3D (6, 6): xx, yy, zz, yz, xz, xy;
+    engineering shear strain), symmetrised; force per length (2D) or per area (3D), user
+    units.  ``asymmetry``: |C_raw - C_raw^T| / |C_raw| before that.  ``volume``: V, the
+    area (volume) of the convex hull of the particle centres.  ``layer``: the outer layer's
+    depth (user length); ``boundary``: particles in it.  ``directions``: (m, dim) unit
+    vectors (2D: every degree from 0 to 179; 3D: a hemisphere); ``angles``: their angles in
+    degrees (2D; 3D: None); ``E``: Young's modulus along each (C's unit); ``nu``: Poisson's
+    ratio (2D; 3D: nan).  ``isotropy_index``: (max E - min E) / mean E.
+    ``distance_to_isotropic``: |C - C_iso| / |C| (Mandel); ``bulk``, ``shear``: the nearest
+    isotropic tensor's moduli.  ``iterations``, ``residuals``: CG per strain mode.
+    ``balance``: the largest residual force on a free particle (k_c D0).  ``seconds``:
+    (assembly, solves)."""
+
+    C: np.ndarray
+    asymmetry: float
+    volume: float
+    layer: float
+    boundary: int
+    directions: np.ndarray
+    angles: np.ndarray | None
+    E: np.ndarray
+    nu: np.ndarray
+    isotropy_index: float
+    distance_to_isotropic: float
+    bulk: float
+    shear: float
+    iterations: list = field(default_factory=list)
+    residuals: list = field(default_factory=list)
+    balance: float = float("nan")
+    seconds: tuple = ()
+
+
+def outer_layer(position: np.ndarray, depth: float) -> tuple[np.ndarray, float]:
+    """Particles whose centre lies within ``depth`` of the convex hull of the centres, and
+    the hull's area (volume).  Returns ((n,) mask, V)."""
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(position)
+    eq = hull.equations  # n . x + c <= 0 inside, |n| = 1
+    dist = np.empty(len(position))
+    step = max(1, 2_000_000 // max(1, len(eq)))
+    for s in range(0, len(position), step):
+        dist[s:s + step] = np.min(-(position[s:s + step] @ eq[:, :-1].T + eq[:, -1]), axis=1)
+    return dist < depth, float(hull.volume)
+
+
+def elastic_tensor(system: PairSystem, boundary: np.ndarray, volume: float, *, tol: float = 1e-10,
+                   maxiter: int | None = None, method: str = "auto") -> tuple[np.ndarray, list, list, float]:
+    """Voigt C of any pair system: ``u_B = eps (x_B - x_c)`` for each unit strain mode, the rest
+    relaxed, ``sigma = sym(sum_B f_b (x) (x_b - x_c)) / V``.  Returns (raw C, iterations,
+    residuals, assembly seconds)."""
+    dim, n = system.dim, system.n
+    x = system.position - system.position.mean(axis=0)
+    free = np.repeat(~boundary[:, None], dim, axis=1)
+    solver = DirichletSolver(system, free, tol=tol, maxiter=maxiter, method=method)
+    modes = strain_modes(dim)
+    C = np.zeros((len(modes), len(modes)))
+    its, res = [], []
+    for J, eps in enumerate(modes):
+        sol = solver.solve(x @ eps.T)
+        f = sol.reaction[boundary]
+        sigma = f.T @ x[boundary] / volume
+        C[:, J] = voigt_stress(0.5 * (sigma + sigma.T))
+        its.append(sol.iterations)
+        res.append(sol.residual)
+    return C, its, res, solver.seconds_assembly
+
+
+def linear_response(body: Body, *, layer: float | None = None, balance_tol: float = BALANCE_TOL,
+                    check: bool = True, force: BandedForce | None = None, tol: float = 1e-10,
+                    maxiter: int | None = None, device: str = "cpu", method: str = "auto") -> ElasticTensor:
+    """The body's elastic tensor about its current state: the particles within ``layer``
+    (default one largest diameter) of the convex hull of the centres move affinely with each
+    unit strain, the rest relax; the stress is the boundary reactions' virial over the hull's
+    area (volume).  The free particles must be at force balance (``balance_tol``, k_c D0;
+    ``check=False`` skips it, for timing only)."""
+    t0 = time.perf_counter()
+    depth = 2.0 * float(np.max(body.radius)) if layer is None else float(layer)
+    if not (depth > 0 and math.isfinite(depth)):
+        raise InputError("layer", f"must be a length > 0, got {layer}")
+    if body.n < body.dim + 2:
+        raise InputError("position", f"a body needs at least {body.dim + 2} particles, got {body.n}")
+    boundary, volume = outer_layer(body.position, depth)
+    if boundary.all():
+        raise InputError("layer", f"the outer layer ({depth:.4g} deep) holds every particle: make it thinner")
+    system = banded_system(body, force=force, device=device)
+    balance = check_balance(system, ~boundary, balance_tol)[0] if check else float("nan")
+    t1 = time.perf_counter()
+    Craw, its, res, t_asm = elastic_tensor(system, boundary, volume, tol=tol, maxiter=maxiter, method=method)
+    C = 0.5 * (Craw + Craw.T)
+    n = tensor_directions(body.dim)
+    E, nu = uniaxial(C, n)
+    iso = isotropy(C)
+    return ElasticTensor(C=C, asymmetry=float(np.linalg.norm(Craw - Craw.T) / np.linalg.norm(Craw)),
+                         volume=volume, layer=depth, boundary=int(boundary.sum()), directions=n,
+                         angles=np.degrees(np.arctan2(n[:, 1], n[:, 0])) if body.dim == 2 else None,
+                         E=E, nu=nu, isotropy_index=iso["spread"], distance_to_isotropic=iso["distance"],
+                         bulk=iso["bulk"], shear=iso["shear"], iterations=its, residuals=res, balance=balance,
+                         seconds=(t1 - t0 + t_asm, time.perf_counter() - t1 - t_asm))

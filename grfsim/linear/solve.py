@@ -1,0 +1,157 @@
+"""Prescribed displacements on a set B, the rest F relaxed: ``H_FF u_F = -H_FB u_B`` (SPEC 8).
+
+The system keeps all n particles: a prescribed degree of freedom's row and column leave H
+and an identity takes its diagonal, and its value moves to the right-hand side, so that
+
+    A x = b,  A = P H P + (I - P) + P W,  b = P (W a - H u_B) + (I - P) u_B
+
+(P the 0/1 diagonal of free degrees of freedom, W springs to prescribed anchor points a, e.g.
+wall contacts) and x is the whole displacement.  A is assembled as a Warp BSR matrix of
+dim x dim blocks and solved by conjugate gradients with a block-Jacobi preconditioner (each
+particle's diagonal block inverted): ``warp.optim.linear.cg`` on any device, or SciPy's CG on
+the host (``method="scipy"``; bench/linear.py times both).  The reactions are H x.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+import warp.optim.linear as wla
+import warp.sparse as wsp
+
+from ..errors import GrfsimError, InputError
+from .hessian import PairSystem, assemble, assemble_triplets, hessian_apply, vec_type
+
+
+class NotConverged(GrfsimError, RuntimeError):
+    """CG stopped at its iteration limit above its tolerance: names both."""
+
+
+@dataclass
+class Solution:
+    """One solve.  ``u``: (n, dim) displacements (user length); ``reaction``: (n, dim) H u,
+    the force the surroundings apply to each particle (user force; zero on a free particle
+    to the solve's tolerance, the wall springs' force where there are springs);
+    ``iterations``: CG iterations; ``residual``: |b - A x| / |b| recomputed after the solve."""
+
+    u: np.ndarray
+    reaction: np.ndarray
+    iterations: int
+    residual: float
+    seconds: float
+
+
+def default_maxiter(n_dof: int) -> int:
+    """CG needs ~ sqrt(condition) ~ the body's size in particles; 20 sqrt(n_dof) bounds it
+    with a wide margin for a connected body (bench/linear.py: iterations against size)."""
+    return max(1000, int(20 * math.sqrt(n_dof)))
+
+
+class DirichletSolver:
+    """Assemble once, solve for several prescribed displacements.
+
+    ``free``: (n, dim) booleans (True: relaxed); ``springs``: (n, dim) extra diagonal
+    stiffness on free degrees of freedom (user stiffness), or None; ``tol``: CG's relative
+    residual; ``method``: "warp", "scipy" (host), or "auto" (SciPy on the CPU, Warp on CUDA)."""
+
+    def __init__(self, system: PairSystem, free: np.ndarray, springs: np.ndarray | None = None, *,
+                 tol: float = 1e-10, maxiter: int | None = None, method: str = "auto"):
+        if method not in ("auto", "warp", "scipy"):
+            raise InputError("method", f"must be 'auto', 'warp' or 'scipy', got {method!r}")
+        if method == "auto":  # SciPy on the host (bench/linear.py: ~50-100x faster there), Warp on a GPU
+            method = "scipy" if str(system.device) == "cpu" else "warp"
+        self.system, self.method, self.tol = system, method, float(tol)
+        self.free = np.asarray(free, dtype=bool)
+        self.springs = np.zeros(self.free.shape) if springs is None else np.asarray(springs, dtype=np.float64)
+        self.maxiter = maxiter or default_maxiter(int(self.free.sum()))
+        t0 = time.perf_counter()
+        if method == "warp":
+            self.A = assemble(system, self.free, self.springs)
+            self.M = wla.preconditioner(self.A, "block_jacobi_direct")
+        else:
+            self._scipy_setup(*assemble_triplets(system, self.free, self.springs))
+        wp.synchronize_device(system.device)
+        self.seconds_assembly = time.perf_counter() - t0
+
+    def _scipy_setup(self, rows, cols, vals):
+        """CSR on the host from the same triplets, and the inverted diagonal blocks."""
+        import scipy.sparse as sp
+        import scipy.sparse.linalg as spl
+
+        d, n = self.system.dim, self.system.n
+        r, c, v = rows.numpy(), cols.numpy(), vals.numpy()
+        a = np.arange(d)
+        R = (r[:, None, None] * d + a[None, :, None]) + 0 * a[None, None, :]
+        Cc = (c[:, None, None] * d + a[None, None, :]) + 0 * a[None, :, None]
+        self.A_host = sp.csr_matrix((v.ravel(), (R.ravel(), Cc.ravel())), shape=(n * d, n * d))
+        self.A_host.sum_duplicates()
+        blocks = np.zeros((n, d, d))
+        on = r == c
+        np.add.at(blocks, r[on], v[on])
+        inv = np.linalg.pinv(blocks)  # zero-safe: a rattler's empty block inverts to zero
+        self.M_host = spl.LinearOperator((n * d, n * d), dtype=np.float64,
+                                         matvec=lambda x: np.einsum("nij,nj->ni", inv, x.reshape(-1, d)).ravel())
+
+    def solve(self, prescribed: np.ndarray, anchors: np.ndarray | None = None) -> Solution:
+        """``prescribed``: (n, dim) displacements, read on prescribed degrees of freedom;
+        ``anchors``: (n, dim) displacements of the springs' anchor points (user length)."""
+        s, dev, dim = self.system, self.system.device, self.system.dim
+        vec = vec_type(dim)
+        t0 = time.perf_counter()
+        P = self.free.astype(np.float64)
+        uB = np.where(self.free, 0.0, np.asarray(prescribed, dtype=np.float64))
+        HuB = hessian_apply(s, wp.array(uB, dtype=vec, device=dev)).numpy()
+        a = np.zeros_like(uB) if anchors is None else np.asarray(anchors, dtype=np.float64)
+        b = P * (self.springs * a - HuB) + (1 - P) * uB
+        if self.method == "warp":
+            x, iters = self._cg_warp(b)
+        else:
+            x, iters = self._cg_scipy(b)
+        xw = wp.array(x, dtype=vec, device=dev)
+        if self.method == "warp":
+            Ax = wp.zeros_like(xw)
+            wsp.bsr_mv(self.A, xw, Ax)
+            Ax = Ax.numpy()
+        else:
+            Ax = (self.A_host @ x.ravel()).reshape(x.shape)
+        res = np.linalg.norm(Ax - b) / max(np.linalg.norm(b), np.finfo(float).tiny)
+        reaction = hessian_apply(s, xw).numpy()
+        return Solution(u=x, reaction=reaction, iterations=iters, residual=float(res),
+                        seconds=time.perf_counter() - t0)
+
+    def _check(self, iters: int, rel: float):
+        if not rel <= self.tol * 10:  # the recursive residual drifts from the true one by rounding
+            raise NotConverged(f"CG stopped after {iters} iterations (maxiter = {self.maxiter}) at a relative "
+                               f"residual {rel:.3g} above tol = {self.tol:.3g}: raise maxiter, or check that the "
+                               "body is connected and at a stable balance")
+
+    def _cg_warp(self, b: np.ndarray):
+        dev, vec = self.system.device, vec_type(self.system.dim)
+        bw = wp.array(b, dtype=vec, device=dev)
+        xw = wp.zeros_like(bw)
+        nb = float(np.linalg.norm(b))
+        if nb == 0:
+            return np.zeros_like(b), 0
+        iters, rnorm, _ = wla.cg(self.A, bw, xw, tol=self.tol, maxiter=self.maxiter, M=self.M, check_every=10)
+        self._check(int(iters), float(rnorm) / nb)
+        return xw.numpy().reshape(b.shape), int(iters)
+
+    def _cg_scipy(self, b: np.ndarray):
+        import scipy.sparse.linalg as spl
+
+        count = [0]
+
+        def cb(_):
+            count[0] += 1
+
+        rhs = b.ravel()
+        if not np.any(rhs):
+            return np.zeros_like(b), 0
+        x, info = spl.cg(self.A_host, rhs, rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=self.M_host,
+                         callback=cb)
+        rel = np.linalg.norm(self.A_host @ x - rhs) / np.linalg.norm(rhs)
+        self._check(count[0], float(rel))
+        return x.reshape(b.shape), count[0]

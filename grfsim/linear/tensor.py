@@ -1,0 +1,114 @@
+"""Elastic tensors in Voigt notation: directional Young's modulus and Poisson's ratio, and
+how far a tensor is from isotropy.
+
+Voigt order: 2D (xx, yy, xy), 3D (xx, yy, zz, yz, xz, xy); stresses as they are, strains
+engineering (gamma_xy = 2 eps_xy), so ``sigma = C e``.  In 2D the moduli are force per
+length, in 3D force per area.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+VOIGT = {2: ((0, 0), (1, 1), (0, 1)), 3: ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))}
+
+
+def voigt_strain(eps: np.ndarray) -> np.ndarray:
+    """Engineering Voigt vector of a symmetric strain tensor."""
+    d = eps.shape[0]
+    return np.array([eps[i, j] * (1.0 if i == j else 2.0) for i, j in VOIGT[d]])
+
+
+def strain_modes(dim: int) -> list[np.ndarray]:
+    """The unit strain tensor of each Voigt component (e_J = 1, the others 0)."""
+    out = []
+    for i, j in VOIGT[dim]:
+        e = np.zeros((dim, dim))
+        if i == j:
+            e[i, i] = 1.0
+        else:
+            e[i, j] = e[j, i] = 0.5
+        out.append(e)
+    return out
+
+
+def voigt_stress(sigma: np.ndarray) -> np.ndarray:
+    return np.array([sigma[i, j] for i, j in VOIGT[sigma.shape[0]]])
+
+
+def directions(dim: int, count: int | None = None) -> np.ndarray:
+    """Unit vectors: 2D every degree over 0..179 (E is pi-periodic); 3D a Fibonacci sphere
+    (half of it: E(n) = E(-n))."""
+    if dim == 2:
+        th = np.radians(np.arange(count or 180) * 180.0 / (count or 180))
+        return np.column_stack([np.cos(th), np.sin(th)])
+    m = count or 2000
+    k = np.arange(m) + 0.5
+    z = k / m  # upper hemisphere
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    s = np.sqrt(1 - z * z)
+    return np.column_stack([s * np.cos(phi), s * np.sin(phi), z])
+
+
+def uniaxial(C: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Young's modulus E(n) = 1 / (n.eps.n) under the uniaxial stress n (x) n, and (2D) the
+    Poisson ratio nu(n) = -(t.eps.t) / (n.eps.n), t the in-plane normal (3D: nan).
+    ``n``: (m, dim) unit vectors.  Returns two (m,) arrays."""
+    dim = n.shape[1]
+    S = np.linalg.inv(C)
+    sig = np.stack([voigt_stress(np.outer(v, v)) for v in n])  # (m, nv)
+    e = sig @ S.T  # engineering strains
+    pairs = VOIGT[dim]
+
+    def along(v, w):  # v . eps . w from the engineering Voigt strain
+        out = np.zeros(len(e))
+        for J, (i, j) in enumerate(pairs):
+            f = 1.0 if i == j else 0.5
+            out += e[:, J] * f * (v[:, i] * w[:, j] + (v[:, j] * w[:, i] if i != j else 0.0))
+        return out
+
+    enn = along(n, n)
+    E = 1.0 / enn
+    if dim == 2:
+        t = np.column_stack([-n[:, 1], n[:, 0]])
+        nu = -along(t, t) / enn
+    else:
+        nu = np.full(len(n), np.nan)
+    return E, nu
+
+
+def mandel(C: np.ndarray) -> np.ndarray:
+    """The Voigt stiffness (engineering strain) as a Mandel matrix (an orthonormal basis of
+    symmetric tensors: its Frobenius norm is the tensor's)."""
+    d = 2 if C.shape[0] == 3 else 3
+    w = np.array([1.0 if i == j else math.sqrt(2.0) for i, j in VOIGT[d]])
+    return C * np.outer(w, w)
+
+
+def nearest_isotropic(C: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """The orthogonal projection of C on the isotropic tensors (Mandel, Frobenius):
+    C_iso = d K J + 2 G (I - J), J the projector on spherical tensors.  Returns (C_iso in
+    Voigt, bulk modulus K, shear modulus G)."""
+    M = mandel(C)
+    nv = M.shape[0]
+    d = 2 if nv == 3 else 3
+    one = np.array([1.0 if i == j else 0.0 for i, j in VOIGT[d]])
+    J = np.outer(one, one) / d
+    Kdev = np.eye(nv) - J
+    a = float(np.sum(J * M))  # J : M / (J : J), J : J = 1
+    b = float(np.sum(Kdev * M)) / (nv - 1)
+    Miso = a * J + b * Kdev
+    w = np.array([1.0 if i == j else math.sqrt(2.0) for i, j in VOIGT[d]])
+    return Miso / np.outer(w, w), a / d, b / 2.0
+
+
+def isotropy(C: np.ndarray) -> dict:
+    """Isotropy measures of C: ``spread`` = (max E - min E) / mean E over directions (the
+    index reported; 0 exactly when C is isotropic in 2D), ``distance`` = |C - C_iso| / |C|
+    (Mandel, Frobenius; 0 exactly when C is isotropic, in 2D and 3D)."""
+    dim = 2 if C.shape[0] == 3 else 3
+    E, _ = uniaxial(C, directions(dim))
+    Ciso, K, G = nearest_isotropic(C)
+    dist = float(np.linalg.norm(mandel(C) - mandel(Ciso)) / np.linalg.norm(mandel(C)))
+    return {"spread": float((E.max() - E.min()) / E.mean()), "distance": dist, "bulk": K, "shear": G}
