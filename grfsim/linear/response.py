@@ -99,8 +99,8 @@ def _extent(body: Body, axis: int) -> tuple[float, float]:
 
 
 def platen_sets(specimen: Body, platen: str, layer: float | None, seat_strain: float) -> tuple:
-    """The particles each platen holds: glued, those whose centre lies within ``layer``
-    (default one largest diameter) of the specimen's bottom / top extent; wall_springs,
+    """The particles each platen holds: glued, those whose surface (y_i -+ r_i) lies within
+    ``layer`` (default one largest diameter) of the specimen's bottom / top extent; wall_springs,
     those the walls reach by ``seat_strain`` (the walls start at the extents, as in the
     dynamic test, and each has moved in by seat_strain x height / 2).  Returns (bottom mask,
     top mask, the layer or seat depth)."""
@@ -110,7 +110,7 @@ def platen_sets(specimen: Body, platen: str, layer: float | None, seat_strain: f
         depth = 2.0 * float(np.max(r)) if layer is None else float(layer)
         if not (depth > 0 and math.isfinite(depth)):
             raise InputError("layer", f"must be a length > 0, got {layer}")
-        bottom, top = y - lo < depth, hi - y < depth
+        bottom, top = (y - r) - lo < depth, hi - (y + r) < depth
     elif platen == "wall_springs":
         if not (0 < seat_strain < 0.5):
             raise InputError("seat_strain", f"must lie in (0, 0.5), got {seat_strain}")
@@ -131,8 +131,8 @@ def specimen_stiffness(specimen: Body, *, platen: str = "glued", layer: float | 
                        ) -> SpecimenStiffness:
     """A specimen's linear stiffness under its platens (load along y), about its current state.
 
-    ``platen="glued"``: the particles within ``layer`` of each end (default one largest
-    diameter) move with their platen in every direction.  ``platen="wall_springs"``: the
+    ``platen="glued"``: the particles whose surface lies within ``layer`` of each end
+    (default one largest diameter) move with their platen in every direction.  ``platen="wall_springs"``: the
     dynamic test's frictionless walls, linearised: each particle that the walls reach by
     ``seat_strain`` gets a spring of its own k_c (a rigid wall in series) along y; one
     particle's lateral motion is pinned (the walls do not hold it).  The free particles must
@@ -205,6 +205,8 @@ def _poisson(specimen: Body, u: np.ndarray) -> float:
     ref_y = x[oy[-q:], AXIS].mean() - x[oy[:q], AXIS].mean()
     ref_x = x[ox[-q:], 0].mean() - x[ox[:q], 0].mean()
     eps = -(u[oy[-q:], AXIS].mean() - u[oy[:q], AXIS].mean()) / ref_y
+    if not (ref_x > 0 and eps != 0):  # a single column has no width to measure
+        return float("nan")
     lat = (u[ox[-q:], 0].mean() - u[ox[:q], 0].mean()) / ref_x
     return float(lat / eps)
 
