@@ -66,6 +66,28 @@ def test_hessian_is_the_derivative_of_the_engines_force(state, fill_body, cured_
         assert np.abs(Hv).max() > 0
 
 
+def test_hessian_3d():
+    """The same in 3D, on overlapping random spheres (the material of test_engine's 3D
+    float64 body, so the engine's kernels are shared): pair forces to rounding, H v to the
+    central differences' 2e-8."""
+    import warp as wp
+    import warp.sparse as wsp
+
+    from conftest import random_body_arrays
+
+    x, r = random_body_arrays(150, dim=3, seed=4, packing=0.6)
+    body = grfsim.Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)
+    s = banded_system(body)
+    F = engine_forces(body, x)
+    assert np.abs(s.force.numpy() - F).max() <= 1e-12 * np.abs(F).max()
+    v = np.random.default_rng(5).standard_normal(x.shape)
+    y = wp.zeros(body.n, dtype=vec_type(3))
+    wsp.bsr_mv(assemble(s), wp.array(v, dtype=vec_type(3)), y)
+    h = 1e-6 * 2 * float(np.min(r))
+    fd = -(engine_forces(body, x + h * v) - engine_forces(body, x - h * v)) / (2 * h)
+    assert np.abs(fd - y.numpy()).max() < 2e-8 * np.abs(y.numpy()).max()
+
+
 def test_a_body_off_balance_is_refused(fill_body, cured_body):
     """Straight from the fill the overlaps push at ~0.1 k_c D0: refused, with the residual
     and the tolerance named; the cured body passes."""
@@ -196,13 +218,13 @@ def test_linear_isotropic_deviation():
         linear_isotropic_deviation({0: 1.0, 30: -1.0})
 
 
-def test_warp_and_scipy_solvers_agree():
-    """The Warp CG (the GPU path) and SciPy's give the same stiffness on a small lattice."""
+def test_the_three_solvers_agree():
+    """The Warp CG (the GPU path), SciPy's and the host one give the same stiffness."""
     body = L.hex_body(4.2, 0.5)
     spec = grfsim.cut(body, Cut(angles=[5.0], width=3.3, height=6.6))[0]
-    a = specimen_stiffness(spec, method="warp")
-    b = specimen_stiffness(spec, method="scipy")
-    assert abs(a.stiffness / b.stiffness - 1) < 1e-8 and a.residual < 1e-9 and b.residual < 1e-9
+    a, b, c = (specimen_stiffness(spec, method=m) for m in ("warp", "scipy", "host"))
+    assert abs(a.stiffness / c.stiffness - 1) < 1e-8 and abs(b.stiffness / c.stiffness - 1) < 1e-8
+    assert max(a.residual, b.residual, c.residual) < 1e-9 and c.iterations > 5
 
 
 def test_inputs_are_checked():

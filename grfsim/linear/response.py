@@ -137,8 +137,12 @@ def specimen_stiffness(specimen: Body, *, platen: str = "glued", layer: float | 
     ``seat_strain`` gets a spring of its own k_c (a rigid wall in series) along y; one
     particle's lateral motion is pinned (the walls do not hold it).  The free particles must
     be at force balance (``balance_tol``, k_c D0; ``check=False`` skips it, for timing only).
-    ``tol``, ``maxiter``: CG's; ``method``: "warp" (any device) or "scipy" (host)."""
+    ``tol``, ``maxiter``: CG's; ``method``: "auto", "warp" (any device), "scipy" or "host"
+    (the CPU; grfsim.linear.solve)."""
+    from ..simulation import resolve_device
+
     t0 = time.perf_counter()
+    device = resolve_device(device)
     n, dim = specimen.n, specimen.dim
     bottom, top, depth = platen_sets(specimen, platen, layer, seat_strain)
     system = system or banded_system(specimen, force=force, device=device)
@@ -305,7 +309,10 @@ def linear_response(body: Body, *, layer: float | None = None, balance_tol: floa
     unit strain, the rest relax; the stress is the boundary reactions' virial over the hull's
     area (volume).  The free particles must be at force balance (``balance_tol``, k_c D0;
     ``check=False`` skips it, for timing only)."""
+    from ..simulation import resolve_device
+
     t0 = time.perf_counter()
+    device = resolve_device(device)
     depth = 2.0 * float(np.max(body.radius)) if layer is None else float(layer)
     if not (depth > 0 and math.isfinite(depth)):
         raise InputError("layer", f"must be a length > 0, got {layer}")

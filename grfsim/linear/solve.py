@@ -8,8 +8,10 @@ and an identity takes its diagonal, and its value moves to the right-hand side, 
 (P the 0/1 diagonal of free degrees of freedom, W springs to prescribed anchor points a, e.g.
 wall contacts) and x is the whole displacement.  A is assembled as a Warp BSR matrix of
 dim x dim blocks and solved by conjugate gradients with a block-Jacobi preconditioner (each
-particle's diagonal block inverted): ``warp.optim.linear.cg`` on any device, or SciPy's CG on
-the host (``method="scipy"``; bench/linear.py times both).  The reactions are H x.
+particle's diagonal block inverted): ``warp.optim.linear.cg`` on any device ("warp"), or on
+the host over the same triplets as a SciPy CSR matrix, by SciPy's CG ("scipy") or by
+``host_pcg`` here ("host", the CPU's default: bench/linear.py times all three).  The
+reactions are H x.
 """
 from __future__ import annotations
 
@@ -55,14 +57,14 @@ class DirichletSolver:
 
     ``free``: (n, dim) booleans (True: relaxed); ``springs``: (n, dim) extra diagonal
     stiffness on free degrees of freedom (user stiffness), or None; ``tol``: CG's relative
-    residual; ``method``: "warp", "scipy" (host), or "auto" (SciPy on the CPU, Warp on CUDA)."""
+    residual; ``method``: "warp", "scipy", "host", or "auto" ("host" on the CPU, "warp" on CUDA)."""
 
     def __init__(self, system: PairSystem, free: np.ndarray, springs: np.ndarray | None = None, *,
                  tol: float = 1e-10, maxiter: int | None = None, method: str = "auto"):
-        if method not in ("auto", "warp", "scipy"):
-            raise InputError("method", f"must be 'auto', 'warp' or 'scipy', got {method!r}")
-        if method == "auto":  # SciPy on the host (bench/linear.py: ~50-100x faster there), Warp on a GPU
-            method = "scipy" if str(system.device) == "cpu" else "warp"
+        if method not in ("auto", "warp", "scipy", "host"):
+            raise InputError("method", f"must be 'auto', 'warp', 'scipy' or 'host', got {method!r}")
+        if method == "auto":  # the host CG on the CPU (bench/linear.py: ~100x Warp's there), Warp on a GPU
+            method = "host" if str(system.device) == "cpu" else "warp"
         self.system, self.method, self.tol = system, method, float(tol)
         self.free = np.asarray(free, dtype=bool)
         self.springs = np.zeros(self.free.shape) if springs is None else np.asarray(springs, dtype=np.float64)
@@ -108,8 +110,10 @@ class DirichletSolver:
         b = P * (self.springs * a - HuB) + (1 - P) * uB
         if self.method == "warp":
             x, iters = self._cg_warp(b)
-        else:
+        elif self.method == "scipy":
             x, iters = self._cg_scipy(b)
+        else:
+            x, iters = self._cg_host(b)
         xw = wp.array(x, dtype=vec, device=dev)
         if self.method == "warp":
             Ax = wp.zeros_like(xw)
@@ -139,6 +143,11 @@ class DirichletSolver:
         self._check(int(iters), float(rnorm) / nb)
         return xw.numpy().reshape(b.shape), int(iters)
 
+    def _cg_host(self, b: np.ndarray):
+        x, iters, rel = host_pcg(self.A_host, self.M_host.matvec, b.ravel(), self.tol, self.maxiter)
+        self._check(iters, rel)
+        return x.reshape(b.shape), iters
+
     def _cg_scipy(self, b: np.ndarray):
         import scipy.sparse.linalg as spl
 
@@ -150,8 +159,40 @@ class DirichletSolver:
         rhs = b.ravel()
         if not np.any(rhs):
             return np.zeros_like(b), 0
-        x, info = spl.cg(self.A_host, rhs, rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=self.M_host,
-                         callback=cb)
-        rel = np.linalg.norm(self.A_host @ x - rhs) / np.linalg.norm(rhs)
-        self._check(count[0], float(rel))
+        x, _ = spl.cg(self.A_host, rhs, rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=self.M_host, callback=cb)
+        self._check(count[0], float(np.linalg.norm(self.A_host @ x - rhs) / np.linalg.norm(rhs)))
         return x.reshape(b.shape), count[0]
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    # einsum, not np.dot: OpenBLAS threads its dot above ~1e4 entries, and on a loaded
+    # 2-core machine that made a 21,000-unknown solve take 41 s instead of 1.9 s
+    return float(np.einsum("i,i->", a, b))
+
+
+def host_pcg(A, M, b: np.ndarray, tol: float, maxiter: int) -> tuple[np.ndarray, int, float]:
+    """Preconditioned CG on the host: ``A`` a SciPy sparse matrix, ``M(r)`` the
+    preconditioner.  Stops when |r| <= tol |b|.  Returns (x, iterations, |b - A x| / |b|)."""
+    x = np.zeros_like(b)
+    nb = math.sqrt(_dot(b, b))
+    if nb == 0:
+        return x, 0, 0.0
+    r = b.copy()
+    z = M(r)
+    p = z.copy()
+    rz = _dot(r, z)
+    k = 0
+    while k < maxiter and math.sqrt(_dot(r, r)) > tol * nb:
+        Ap = A @ p
+        pAp = _dot(p, Ap)
+        if not pAp > 0:  # not positive definite along p: an unstable or floppy state
+            break
+        alpha = rz / pAp
+        x += alpha * p
+        r -= alpha * Ap
+        z = M(r)
+        rz, rz_old = _dot(r, z), rz
+        p = z + (rz / rz_old) * p
+        k += 1
+    res = b - A @ x
+    return x, k, math.sqrt(_dot(res, res)) / nb
