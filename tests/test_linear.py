@@ -235,3 +235,7 @@ def test_inputs_are_checked():
         specimen_stiffness(body, layer=10.0)
     with pytest.raises(grfsim.InputError, match="balance_tol"):
         specimen_stiffness(body, balance_tol=-1.0)
+    with pytest.raises(grfsim.InputError, match="position"):
+        linear_response(body)  # a line of particles has no area
+    with pytest.raises(grfsim.InputError, match="method"):
+        specimen_stiffness(body, method="lu")

@@ -76,7 +76,7 @@ class PairSystem:
 @functools.lru_cache(maxsize=None)
 def _kernels(dim: int):
     vec, mat, d = vec_type(dim), block_type(dim), wp.float64
-    module = "grfsim_linear_hessian"
+    module = f"grfsim_linear_hessian_{dim}d"
 
     @wp.func
     def block(n: vec, D: d, f: d, dfdD: d) -> mat:

@@ -16,6 +16,7 @@ import warp as wp
 from ..kernels import BAND_TAIL
 
 EDGE_CODES = {"zero": 0, "contact": 1, "attraction": 2}
+QUERY_MARGIN = 0.05  # D0, far above float32 rounding of positions up to ~1e5 D0
 
 
 @wp.func
@@ -41,6 +42,7 @@ def series(a: wp.float64, b: wp.float64) -> wp.float64:
 def _kernels(dim: int):
     vec = wp.types.vector(dim, wp.float64)
     d = wp.float64
+    module = f"grfsim_linear_pairs_{dim}d"
 
     @wp.func
     def reach(radius: wp.array(dtype=d), attraction: wp.array(dtype=d), beta: wp.array(dtype=d),
@@ -49,7 +51,7 @@ def _kernels(dim: int):
         Rs = attraction[i] + attraction[j]
         return edge_at(top_base, top_scale, rs, Rs) + d(BAND_TAIL) / series(beta[i], beta[j])
 
-    @wp.kernel(enable_backward=False, module="grfsim_linear_pairs")
+    @wp.kernel(enable_backward=False, module=module)
     def grid_points(X: wp.array(dtype=vec), out: wp.array(dtype=wp.vec3)):
         i = wp.tid()
         x = X[i]
@@ -58,7 +60,7 @@ def _kernels(dim: int):
             p = wp.vec3(float(x[0]), float(x[1]), float(x[2]))
         out[i] = p
 
-    @wp.kernel(enable_backward=False, module="grfsim_linear_pairs")
+    @wp.kernel(enable_backward=False, module=module)
     def count(grid: wp.uint64, G: wp.array(dtype=wp.vec3), X: wp.array(dtype=vec), radius: wp.array(dtype=d),
               attraction: wp.array(dtype=d), beta: wp.array(dtype=d), top_base: int, top_scale: d,
               query_radius: float, counts: wp.array(dtype=wp.int32)):
@@ -72,7 +74,7 @@ def _kernels(dim: int):
                     c += 1
         counts[i] = c
 
-    @wp.kernel(enable_backward=False, module="grfsim_linear_pairs")
+    @wp.kernel(enable_backward=False, module=module)
     def fill(grid: wp.uint64, G: wp.array(dtype=wp.vec3), X: wp.array(dtype=vec), radius: wp.array(dtype=d),
              attraction: wp.array(dtype=d), beta: wp.array(dtype=d), top_base: int, top_scale: d,
              query_radius: float, start: wp.array(dtype=wp.int32), pi: wp.array(dtype=wp.int32),
@@ -105,9 +107,9 @@ def pair_list(X: wp.array, radius: wp.array, attraction: wp.array, beta: wp.arra
     r, R, b = radius.numpy(), attraction.numpy(), beta.numpy()
     base, scale = EDGE_CODES[top[0]], float(top[1])
     top_max = scale * (2 * r.max() if base == 1 else 2 * R.max() if base == 2 else 0.0)
-    # pair beta is a series value, >= min(beta) / 2; a float32 grid needs a margin
-    query = top_max + BAND_TAIL / (b.min() / 2.0)
-    query = query * (1 + 1e-5) + 1e-5
+    # pair beta is a series value, >= min(beta) / 2; the grid holds float32 points: a margin
+    # (the exact test is in float64, so the margin changes no pair, only the candidates)
+    query = top_max + BAND_TAIL / (b.min() / 2.0) + QUERY_MARGIN
     x = X.numpy()
     extent = np.ptp(x, axis=0) if n > 1 else np.zeros(dim)
     dims = [max(1, int(math.ceil(e / query)) + 1) for e in extent]

@@ -143,31 +143,13 @@ def specimen_stiffness(specimen: Body, *, platen: str = "glued", layer: float | 
 
     t0 = time.perf_counter()
     device = resolve_device(device)
-    n, dim = specimen.n, specimen.dim
+    dim = specimen.dim
     bottom, top, depth = platen_sets(specimen, platen, layer, seat_strain)
     system = system or banded_system(specimen, force=force, device=device)
     lo, hi = _extent(specimen, AXIS)
     height = hi - lo
-    free = np.ones((n, dim), dtype=bool)
-    springs = anchors = None
-    up = np.zeros(dim)
-    up[AXIS] = 1.0
-    u = np.zeros((n, dim))
     delta = height  # closure at unit strain (the response is linear)
-    if platen == "glued":
-        free[bottom | top] = False
-        u[bottom] = +0.5 * delta * up
-        u[top] = -0.5 * delta * up
-        balance_set = ~(bottom | top)
-    else:
-        kc = np.broadcast_to(np.asarray(specimen.k_c, np.float64), (n,))
-        springs = np.zeros((n, dim))
-        springs[bottom | top, AXIS] = kc[bottom | top]
-        anchors = np.zeros((n, dim))
-        anchors[bottom, AXIS] = 0.5 * delta
-        anchors[top, AXIS] = -0.5 * delta
-        _pin_lateral(specimen, free)
-        balance_set = np.ones(n, dtype=bool)
+    free, u, springs, anchors, balance_set = _platen_problem(specimen, platen, bottom, top, delta)
     balance = check_balance(system, balance_set, balance_tol)[0] if check else float("nan")
     solver = DirichletSolver(system, free, springs, tol=tol, maxiter=maxiter, method=method)
     t1 = time.perf_counter()
@@ -186,6 +168,28 @@ def specimen_stiffness(specimen: Body, *, platen: str = "glued", layer: float | 
                              poisson_ratio=_poisson(specimen, sol.u), iterations=sol.iterations,
                              residual=sol.residual, balance=balance,
                              seconds=(t1 - t0, sol.seconds))
+
+
+def _platen_problem(specimen: Body, platen: str, bottom: np.ndarray, top: np.ndarray, delta: float):
+    """The prescribed system of a platen closure ``delta``: (free (n, dim), prescribed
+    displacements (n, dim), wall springs (n, dim) or None, their anchors' displacements or
+    None, the particles that must be at balance (n,))."""
+    n, dim = specimen.n, specimen.dim
+    free = np.ones((n, dim), dtype=bool)
+    u = np.zeros((n, dim))
+    if platen == "glued":
+        free[bottom | top] = False
+        u[bottom, AXIS] = +0.5 * delta
+        u[top, AXIS] = -0.5 * delta
+        return free, u, None, None, ~(bottom | top)
+    kc = np.broadcast_to(np.asarray(specimen.k_c, np.float64), (n,))
+    springs = np.zeros((n, dim))
+    springs[bottom | top, AXIS] = kc[bottom | top]  # a rigid wall in series with the particle's k_c
+    anchors = np.zeros((n, dim))
+    anchors[bottom, AXIS] = 0.5 * delta
+    anchors[top, AXIS] = -0.5 * delta
+    _pin_lateral(specimen, free)
+    return free, u, springs, anchors, np.ones(n, dtype=bool)
 
 
 def _pin_lateral(specimen: Body, free: np.ndarray):
@@ -268,9 +272,13 @@ class ElasticTensor:
 def outer_layer(position: np.ndarray, depth: float) -> tuple[np.ndarray, float]:
     """Particles whose centre lies within ``depth`` of the convex hull of the centres, and
     the hull's area (volume).  Returns ((n,) mask, V)."""
-    from scipy.spatial import ConvexHull
+    from scipy.spatial import ConvexHull, QhullError
 
-    hull = ConvexHull(position)
+    try:
+        hull = ConvexHull(position)
+    except QhullError:
+        raise InputError("position", f"the particle centres span no {'area' if position.shape[1] == 2 else 'volume'}"
+                                     ": a body's tensor needs a body, not a line or a plane of particles") from None
     eq = hull.equations  # n . x + c <= 0 inside, |n| = 1
     dist = np.empty(len(position))
     step = max(1, 2_000_000 // max(1, len(eq)))
