@@ -7,8 +7,8 @@
 from .hessian import PairSystem, assemble, banded_system, hessian_apply, spring_system
 from .response import (BALANCE_TOL, ElasticTensor, NotAtBalance, SpecimenStiffness, elastic_tensor,
                        linear_isotropic_deviation, linear_response, outer_layer, specimen_stiffness)
-from .solve import DirichletSolver, NotConverged
+from .solve import DirichletSolver, NotConverged, NotPositiveDefinite
 
-__all__ = ["BALANCE_TOL", "DirichletSolver", "ElasticTensor", "NotAtBalance", "NotConverged", "PairSystem",
+__all__ = ["BALANCE_TOL", "DirichletSolver", "ElasticTensor", "NotAtBalance", "NotConverged", "NotPositiveDefinite", "PairSystem",
            "SpecimenStiffness", "assemble", "banded_system", "elastic_tensor", "hessian_apply",
            "linear_isotropic_deviation", "linear_response", "outer_layer", "specimen_stiffness", "spring_system"]

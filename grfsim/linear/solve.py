@@ -32,6 +32,11 @@ class NotConverged(GrfsimError, RuntimeError):
     """CG stopped at its iteration limit above its tolerance: names both."""
 
 
+class NotPositiveDefinite(NotConverged):
+    """CG met a direction of non-positive curvature: the state is not a stable equilibrium
+    (or the constrained body has a floppy mode the load excites)."""
+
+
 @dataclass
 class Solution:
     """One solve.  ``u``: (n, dim) displacements (user length); ``reaction``: (n, dim) H u,
@@ -186,7 +191,9 @@ def host_pcg(A, M, b: np.ndarray, tol: float, maxiter: int) -> tuple[np.ndarray,
         Ap = A @ p
         pAp = _dot(p, Ap)
         if not pAp > 0:  # not positive definite along p: an unstable or floppy state
-            break
+            raise NotPositiveDefinite(f"CG met non-positive curvature p.Ap = {pAp:.3g} at iteration {k} "
+                                      f"(relative residual {math.sqrt(_dot(r, r)) / nb:.3g}): the body is not "
+                                      "at a stable balance under these constraints")
         alpha = rz / pAp
         x += alpha * p
         r -= alpha * Ap
