@@ -210,6 +210,19 @@ def test_hexagonal_specimens_at_every_angle():
     assert max(dev.values()) < 100 * 1.5 / 24.3
 
 
+def test_close_pack_pairs_agree_to_rounding():
+    """The CP body (grfsim.fill.close_pack, make_body's material): its specimens at 0 and 60
+    degrees, and at 30 and 90, are images of each other under the lattice's rotation by 60
+    degrees, so their linear stiffnesses agree to rounding (measured: 7e-15, 2e-14)."""
+    from grfsim.fill import close_pack
+
+    body = make_body(close_pack({"shape": "disk", "center": [0.0, 0.0], "radius": 20.0}, radius=0.5))
+    specs = grfsim.cut(body, Cut(angles=[0.0, 30.0, 60.0, 90.0], width=12.3, height=24.6))
+    S = {s.meta["angle"]: specimen_stiffness(s).stiffness for s in specs}
+    assert abs(S[0.0] / S[60.0] - 1) < 1e-11 and abs(S[30.0] / S[90.0] - 1) < 1e-11
+    assert abs(S[0.0] / S[30.0] - 1) > 1e-3  # the two families differ (the cut's boundary)
+
+
 def test_linear_isotropic_deviation():
     """Eq. 14 on lines sigma = S eps: each sample gives the same 2|S_r - S_av| / (S_r + S_av)."""
     d = linear_isotropic_deviation({0: 1.0, 30: 2.0, 60: 3.0})
