@@ -54,6 +54,19 @@ def body_of_size(n: float, dim: int, cure: bool, cache: str, device: str = "cpu"
     return cured.with_state(cured.position, np.zeros_like(cured.position)), meta
 
 
+def lattice_of_size(n: float, dim: int):
+    """The hexagonal banded body (touching equal disks, at balance by construction) of about
+    n particles: a stand-in where a GRF body of that size cannot be cured in the time at hand
+    (2D only)."""
+    import math
+
+    from grfsim.linear.lattices import hex_body
+
+    if dim != 2:
+        raise SystemExit("--lattice is 2D only")
+    return hex_body(math.sqrt(n / (2 * math.pi / math.sqrt(3))), 0.5), {"body": "hexagonal lattice"}
+
+
 def measure(body, device: str, method: str, check: bool) -> dict:
     from grfsim.linear import linear_response
 
@@ -74,6 +87,8 @@ def main(argv=None):
     ap.add_argument("--dim", type=int, default=2, choices=[2, 3])
     ap.add_argument("--no-cure", action="store_true", help="bodies straight from the fill (CG will not converge)")
     ap.add_argument("--check", action="store_true", help="apply the balance check (default off: timing)")
+    ap.add_argument("--lattice", nargs="*", type=float, default=[],
+                    help="sizes measured on the hexagonal banded body instead of a cured GRF body")
     ap.add_argument("--cache", default=os.path.expanduser("~/.cache/grfsim/bench_linear"))
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
@@ -83,7 +98,11 @@ def main(argv=None):
     methods = a.methods or (["host", "scipy", "warp"] if device == "cpu" else ["warp"])
     rows, warmed = [], set()
     for n in a.sizes:
-        body, meta = body_of_size(n, a.dim, not a.no_cure, a.cache, device)
+        if n in a.lattice:
+            body, meta = lattice_of_size(n, a.dim)
+        else:
+            body, meta = body_of_size(n, a.dim, not a.no_cure, a.cache, device)
+            meta = {"body": "GRF, cured" if not a.no_cure else "GRF fill", **meta}
         for m in methods:
             if device == "cpu" and m == "warp" and body.n > a.warp_max:
                 continue
