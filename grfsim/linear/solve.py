@@ -79,21 +79,21 @@ class DirichletSolver:
             self.A = assemble(system, self.free, self.springs)
             self.M = wla.preconditioner(self.A, "block_jacobi_direct")
         else:
-            self._scipy_setup(*assemble_triplets(system, self.free, self.springs))
+            self._host_setup(*assemble_triplets(system, self.free, self.springs))
         wp.synchronize_device(system.device)
         self.seconds_assembly = time.perf_counter() - t0
 
-    def _scipy_setup(self, rows, cols, vals):
+    def _host_setup(self, rows, cols, vals):
         """CSR on the host from the same triplets, and the inverted diagonal blocks."""
         import scipy.sparse as sp
         import scipy.sparse.linalg as spl
 
         d, n = self.system.dim, self.system.n
         r, c, v = rows.numpy(), cols.numpy(), vals.numpy()
-        a = np.arange(d)
-        R = (r[:, None, None] * d + a[None, :, None]) + 0 * a[None, None, :]
-        Cc = (c[:, None, None] * d + a[None, None, :]) + 0 * a[None, :, None]
-        self.A_host = sp.csr_matrix((v.ravel(), (R.ravel(), Cc.ravel())), shape=(n * d, n * d))
+        a, shape = np.arange(d), (len(r), d, d)
+        R = np.broadcast_to(r[:, None, None] * d + a[None, :, None], shape)  # block row -> scalar rows
+        C = np.broadcast_to(c[:, None, None] * d + a[None, None, :], shape)
+        self.A_host = sp.csr_matrix((v.ravel(), (R.ravel(), C.ravel())), shape=(n * d, n * d))
         self.A_host.sum_duplicates()
         blocks = np.zeros((n, d, d))
         on = r == c
