@@ -46,7 +46,7 @@ def body_of_size(n: float, dim: int, cure: bool, cache: str, device: str = "cpu"
         return body.with_state(z["position"], np.zeros_like(z["position"])), json.loads(str(z["info"]))
     t0 = time.perf_counter()
     cured, info = grfsim.cure(body, Cure(), device=device, precision="float32")
-    meta = {"cure_steps": info["steps"], "cured": info["cured"], "cure_seconds": time.perf_counter() - t0}
+    meta = {"cure_steps": info.steps, "cured": info.cured, "cure_seconds": time.perf_counter() - t0}
     os.makedirs(cache, exist_ok=True)
     tmp = path + ".tmp.npz"
     np.savez(tmp, position=cured.position, info=json.dumps(meta))

@@ -69,7 +69,7 @@ def prepared(scene, scene_path: str, device: str, cache: str):
         cinfo = json.loads(str(z["info"]))
     else:
         cured, info = stages.cure(body, scene.cure, device=device, precision="float64")
-        cinfo = {k: info[k] for k in ("cured", "steps", "reason")}
+        cinfo = {k: getattr(info, k) for k in ("cured", "steps", "reason")}
     specimens = stages.cut(cured, scene.cut)
     if os.path.exists(path):
         settled = [s.with_state(z[f"settled{k}"], np.zeros_like(s.position)) for k, s in enumerate(specimens)]
@@ -222,16 +222,16 @@ def main(argv=None):
                       "nu_mean": float(np.nanmean(tensor.nu)), "balance": tensor.balance}}
     if not a.no_dynamic:
         test = stages.compression_test(specimens, scene.test, device=a.device, precision=scene.precision)
-        for c in test["specimens"]:
-            r = rows[c["angle"]]
+        for c in test.specimens:
+            r = rows[c.angle]
             for lo, hi in WINDOWS:
-                r[f"dynamic_wall_{lo:g}_{hi:g}"] = slope(c["strain_wall"], c["stress"], lo, hi)
-                r[f"dynamic_20pct_{lo:g}_{hi:g}"] = slope(c["strain"], c["stress"], lo, hi)
+                r[f"dynamic_wall_{lo:g}_{hi:g}"] = slope(c.strain_wall, c.stress, lo, hi)
+                r[f"dynamic_20pct_{lo:g}_{hi:g}"] = slope(c.strain, c.stress, lo, hi)
             r["glued_over_dynamic_wall"] = r["linear_glued"] / r["dynamic_wall_0.005_0.02"]
             r["glued_over_dynamic_20pct"] = r["linear_glued"] / r["dynamic_20pct_0.005_0.02"]
-            k = max(1, len(c["stress"]) // 200)
-            r["curve"] = {q: np.asarray(c[q])[::k].tolist() for q in ("strain", "strain_wall", "stress")}
-        out["kinetic_to_work_max"] = test["kinetic_to_work_max"]
+            k = max(1, len(c.stress) // 200)
+            r["curve"] = {q: np.asarray(getattr(c, q))[::k].tolist() for q in ("strain", "strain_wall", "stress")}
+        out["kinetic_to_work_max"] = test.kinetic_to_work_max
     keys = [k for k in next(iter(rows.values())) if k.startswith(("linear_", "engine_", "dynamic_", "stable_"))
             and isinstance(next(iter(rows.values()))[k], float)]
     out["deviation_percent"] = {k: linear_isotropic_deviation({a_: r[k] for a_, r in rows.items()})

@@ -24,7 +24,7 @@ def fill_body():
 @pytest.fixture(scope="module")
 def cured_body(fill_body):
     body, info = grfsim.cure(fill_body, Cure(), device="cpu", precision="float64")
-    assert info["cured"]
+    assert info.cured
     return body
 
 

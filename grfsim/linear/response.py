@@ -10,6 +10,7 @@ import numpy as np
 
 from ..bands import BandedForce
 from ..body import Body
+from ..device import resolve_device
 from ..errors import InputError
 from .hessian import PairSystem, banded_system
 from .solve import DirichletSolver
@@ -139,8 +140,6 @@ def specimen_stiffness(specimen: Body, *, platen: str = "glued", layer: float | 
     be at force balance (``balance_tol``, k_c D0; ``check=False`` skips it, for timing only).
     ``tol``, ``maxiter``: CG's; ``method``: "auto", "warp" (any device), "scipy" or "host"
     (the CPU; grfsim.linear.solve)."""
-    from ..simulation import resolve_device
-
     t0 = time.perf_counter()
     device = resolve_device(device)
     dim = specimen.dim
@@ -317,8 +316,6 @@ def linear_response(body: Body, *, layer: float | None = None, balance_tol: floa
     unit strain, the rest relax; the stress is the boundary reactions' virial over the hull's
     area (volume).  The free particles must be at force balance (``balance_tol``, k_c D0;
     ``check=False`` skips it, for timing only)."""
-    from ..simulation import resolve_device
-
     t0 = time.perf_counter()
     device = resolve_device(device)
     depth = 2.0 * float(np.max(body.radius)) if layer is None else float(layer)
