@@ -19,7 +19,8 @@ from .pipeline import Result, run  # noqa: E402
 from .stages import cure, cut  # noqa: E402
 from .stages import compression_test as test  # noqa: E402
 from .stages import fill  # noqa: E402  (the stage; the module stays importable as grfsim.fill)
+from .linear import linear_isotropic_deviation, linear_response, specimen_stiffness  # noqa: E402
 
 __all__ = ["Band", "BandedForce", "Body", "CollapseError", "Diagnostics", "Edge", "GrfsimError", "InputError", "InstabilityError",
            "Result", "Scene", "Simulation", "Units", "Wall", "cure", "cut", "fill", "resolve_device", "run", "test",
-           "units_for", "__version__"]
+           "units_for", "linear_isotropic_deviation", "linear_response", "specimen_stiffness", "__version__"]

@@ -79,19 +79,20 @@ def _run_body(job: dict) -> dict:
     a plain summary (picklable, JSON-able)."""
 
     doc, protocols, out, name = job["scene"], job["protocols"], Path(job["out"]), job["name"]
-    base_doc = {k: v for k, v in doc.items() if k != "test"}
+    base_doc = {**{k: v for k, v in doc.items() if k != "test"}, "linear": {}}
     t0 = time.perf_counter()
     base = run(Scene.from_dict(base_doc), device=job.get("device"))
     summary = {"name": name, "seed": doc["seed"], "n": base.body.n,
                "fill": _plain(base.fill.to_dict() if base.fill else None),
                "cure": _plain({k: v for k, v in base.cure.to_dict().items() if k != "history"}),
                "specimen_n": [s.n for s in base.specimens], "seconds": dict(base.seconds), "protocols": {},
-               "device": base.device, "fabric_anisotropy_body": base.isotropy.body_fabric.anisotropy}
+               "device": base.device, "fabric_anisotropy_body": base.isotropy.body_fabric.anisotropy,
+               "linear": _linear_summary(base.linear)}
     for p in protocols:
         scene = Scene.from_dict({**doc, "test": {**doc["test"], "protocol": p}})
         t = time.perf_counter()
         test = stages.compression_test(base.specimens, scene.test, integrator=scene.integrator,
-                                       device=base.device, precision=scene.precision)
+                                       device=base.device, precision=scene.precision, settled=base.settled)
         iso = isotropy.report(test, base.body, base.specimens, target_strain=scene.test.strain)
         res = replace(base, scene=scene, test=test, isotropy=iso,
                       seconds={**base.seconds, "test": time.perf_counter() - t})
@@ -108,6 +109,17 @@ def _run_body(job: dict) -> dict:
     summary["seconds"]["total"] = time.perf_counter() - t0
     write_json(out / f"{name}_summary.json", summary)  # each body as it ends: a long run's part survives
     return summary
+
+
+def _linear_summary(lin) -> dict:
+    """The body's linear response: each specimen's stiffness, the linear isotropic deviation,
+    the tensor's C, isotropy index and E by direction."""
+    d = lin.to_dict()
+    t = d["tensor"]
+    return {"stiffness": d["stiffness"], "isotropic_deviation": d["isotropic_deviation"],
+            "mean": float(np.mean(list(d["isotropic_deviation"].values()))),
+            "tensor": {k: t[k] for k in ("C", "isotropy_index", "distance_to_isotropic", "bulk", "shear", "E_mean",
+                                         "E_min", "E_max", "nu_mean", "angles", "E")}}
 
 
 def _protocol_summary(test, iso, h5) -> dict:
@@ -163,6 +175,14 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
                   (f"CP, {cp['n']} particles ({p})", cp["protocols"][p]["curves"])]
         for ext in ("png", "svg"):
             plot_paper(out / f"stress_strain_{p}.{ext}", panels)
+    if files:
+        from .plots import plot_polar_modulus
+
+        curves = [(s["name"].replace("_", " "), s["linear"]["tensor"]["angles"], s["linear"]["tensor"]["E"])
+                  for s in summaries]
+        for ext in ("png", "svg"):
+            plot_polar_modulus(out / f"young_modulus_polar.{ext}", curves,
+                               title=f"Young's modulus E(theta), scale {docs['scale']:g}")
     write_json(out / "paper.json", report)
     for line in format_report(report):
         log(line)
@@ -232,8 +252,27 @@ def summarise(summaries: list[dict], protocols, scale: float) -> dict:
     rep["grf"]["isotropic_deviation"] = rep["grf"][p0]["isotropic_deviation"]
     rep["grf"]["seeds"] = rep["grf"][p0]["seeds"]
     rep["cp"]["isotropic_deviation"] = rep["cp"][p0]["isotropic_deviation"]
+    rep["grf"]["linear"] = _linear_block(grf, keys)
+    rep["cp"]["linear"] = _linear_block([cp], keys)
     rep["bodies"] = [{k: v for k, v in s.items() if k != "protocols"} for s in summaries]
     return rep
+
+
+def _linear_block(bodies: list[dict], keys) -> dict:
+    """The linear response over bodies: stiffness and linear delta by angle (mean, sd),
+    their mean over angles, the tensor's isotropy index and E."""
+    lin = [b["linear"] for b in bodies]
+    out = {"isotropic_deviation": {k: _stats([x["isotropic_deviation"][k] for x in lin]) for k in keys},
+           "stiffness": {k: _stats([x["stiffness"][k] for x in lin]) for k in keys},
+           "mean_over_angles": _stats([x["mean"] for x in lin]),
+           "isotropy_index": _stats([x["tensor"]["isotropy_index"] for x in lin]),
+           "distance_to_isotropic": _stats([x["tensor"]["distance_to_isotropic"] for x in lin]),
+           "E_mean": _stats([x["tensor"]["E_mean"] for x in lin]),
+           "nu_mean": _stats([x["tensor"]["nu_mean"] for x in lin])}
+    if len(lin) == 1:
+        d = lin[0]["isotropic_deviation"]
+        out["pairs"] = {"0-60": abs(d["0"] - d["60"]), "30-90": abs(d["30"] - d["90"])}
+    return out
 
 
 def format_report(rep: dict) -> list[str]:
@@ -268,12 +307,28 @@ def format_report(rep: dict) -> list[str]:
                      f"(second half of the test)")
         lines.append(f"fabric anisotropy of the cured body: GRF {g['fabric_anisotropy_body']['mean']:.4f}, "
                      f"CP {c['fabric_anisotropy_body']:.4f}")
+        lines += _linear_lines(rep, keys)
         ratio = mc / mg["mean"] if mg["mean"] else float("nan")
         lines.append(f"finding: CP/GRF mean delta = {ratio:.2f} (thesis: "
                      f"{np.mean(list(THESIS['cp'].values())) / np.mean(list(THESIS['grf'].values())):.2f})")
     lines += cure_warnings(rep)
     lines.append(f"total {rep.get('seconds', float('nan')):.1f} s on {rep.get('device', '?')}")
     return lines
+
+
+def _linear_lines(rep: dict, keys) -> list[str]:
+    g, c = rep["grf"]["linear"], rep["cp"]["linear"]
+    out = ["linear response (stiffness matrix, settled specimens, glued platens):",
+           "  linear delta (%)  " + "  ".join(f"{k:>13}" for k in keys) + "     mean",
+           "  GRF (mean ± sd)   " + "  ".join(f"{g['isotropic_deviation'][k]['mean']:6.2f} ± {g['isotropic_deviation'][k]['std']:<4.2f}"
+                                           for k in keys) + f"  {g['mean_over_angles']['mean']:7.2f}",
+           "  CP                " + "  ".join(f"{c['isotropic_deviation'][k]['mean']:13.2f}" for k in keys)
+           + f"  {c['mean_over_angles']['mean']:7.2f}",
+           f"  body tensor: isotropy index (max E - min E) / mean E: GRF {g['isotropy_index']['mean']:.4f} ± "
+           f"{g['isotropy_index']['std']:.4f}, CP {c['isotropy_index']['mean']:.2e}; E: GRF {g['E_mean']['mean']:.4g}, "
+           f"CP {c['E_mean']['mean']:.4g}; nu: GRF {g['nu_mean']['mean']:.3f}, CP {c['nu_mean']['mean']:.3f}",
+           f"  CP pairs: |d0 - d60| = {c['pairs']['0-60']:.2g}, |d30 - d90| = {c['pairs']['30-90']:.2g} (percentage points)"]
+    return out
 
 
 def cure_warnings(rep: dict) -> list[str]:

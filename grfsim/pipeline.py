@@ -10,7 +10,7 @@ Stages the scene leaves out are not run and build no kernels.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -22,7 +22,7 @@ from .fill import FillStats
 from .isotropy import IsotropyReport
 from .limits import Limits
 from .scene import Scene
-from .stages import CURVE_FIELDS, CompressionResult, CureResult, Ticker
+from .stages import CURVE_FIELDS, CompressionResult, CureResult, LinearReport, Settled, Ticker
 
 
 @dataclass
@@ -40,6 +40,8 @@ class Result:
     specimens: list[Body] = field(default_factory=list)
     test: CompressionResult | None = None
     isotropy: IsotropyReport | None = None
+    linear: LinearReport | None = None
+    settled: Settled | None = None  # the specimens settled (shared by the linear stage and a quasi-static test)
     seconds: dict[str, float] = field(default_factory=dict)  # wall time of each stage
 
     @property
@@ -56,6 +58,8 @@ class Result:
         out = {"specimens": [], "isotropic_deviation": self.isotropic_deviation,
                "units": None, "protocol": None}
         if self.test is None:
+            if self.linear is not None:
+                out["linear"] = self.linear.to_dict()
             return out
         out["protocol"] = self.test.protocol
         out["units"] = self.test.units
@@ -65,6 +69,8 @@ class Result:
         out["windows"] = self.isotropy.to_dict().get("windows") if self.isotropy else None
         out["kinetic_to_work_final"] = self.test.kinetic_to_work_final
         out["kinetic_to_elastic_max"] = self.test.kinetic_to_elastic_max
+        if self.linear is not None:
+            out["linear"] = self.linear.to_dict()
         return out
 
     def write(self, path, xdmf: bool = True) -> None:
@@ -128,10 +134,14 @@ def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | No
         t = time.perf_counter()
         res.specimens = stages.cut(body, scene.cut)
         res.seconds["cut"] = time.perf_counter() - t
+    if scene.linear is not None:
+        t = time.perf_counter()
+        _linear_stage(scene, res, device, ticker("settle"), kw)
+        res.seconds["linear"] = time.perf_counter() - t
     if scene.test is not None:
         t = time.perf_counter()
         res.test = stages.compression_test(res.specimens, scene.test, ticker=ticker("test"),
-                                           settle_ticker=ticker("settle"), **kw)
+                                           settle_ticker=ticker("settle"), settled=res.settled, **kw)
         res.seconds["test"] = time.perf_counter() - t
     if res.specimens:
         t = time.perf_counter()
@@ -139,6 +149,21 @@ def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | No
                                        target_strain=scene.test.strain if scene.test else None)
         res.seconds["isotropy"] = time.perf_counter() - t
     return res
+
+
+def _linear_stage(scene: Scene, res: Result, device: str, settle_ticker: Ticker, kw: dict) -> None:
+    """Settle the specimens (as a quasi-static test would: the test then uses them too),
+    bring them and the body to force balance (FIRE, from where the cures left them) and take
+    the linear response of both."""
+    spec = scene.linear
+    specimens = []
+    at = {"integrator": kw["integrator"], "device": device}
+    if spec.specimens and res.specimens:
+        res.settled = stages.settle(res.specimens, ticker=settle_ticker, **kw)
+        balanced = stages.balance(res.settled.body, spec.balance_tolerance, ticker=settle_ticker, **at)
+        specimens = replace(res.settled, body=balanced).split()
+    body = stages.balance(res.body, spec.balance_tolerance, ticker=settle_ticker, **at) if spec.tensor else None
+    res.linear = stages.linear(body, specimens, spec, device=device)
 
 
 def _fill_stage(scene: Scene, res: Result, body: Body | None, device: str, ticker: Ticker) -> Body:

@@ -90,3 +90,19 @@ def _save(fig, path) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=130, format=suffix)
     plt.close(fig)
+
+
+def plot_polar_modulus(path, curves: list[tuple[str, list, list]], title: str = "") -> None:
+    """Young's modulus against direction, one line per body: ``curves`` of (label, angles in
+    degrees over 0-180, E); drawn over the full circle (E(theta + 180) = E(theta))."""
+    fig = plt.figure(figsize=(6.5, 6.5))
+    ax = fig.add_subplot(projection="polar")
+    for i, (label, ang, E) in enumerate(curves):
+        a = np.radians(np.r_[ang, np.asarray(ang) + 180.0, ang[0]])
+        e = np.r_[E, E, E[0]]
+        ax.plot(a, e, lw=1.2 if label.startswith("cp") else 0.9, color="k" if label.startswith("cp") else None,
+                label=label)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8, loc="lower left", bbox_to_anchor=(0.85, -0.05))
+    fig.tight_layout()
+    _save(fig, path)

@@ -142,6 +142,8 @@ def write_job_result(path, result, xdmf: bool = True) -> None:
                 _write_test(f.create_group("test"), result.test)
             if result.isotropy is not None:
                 _write_isotropy(f.create_group("isotropy"), result.isotropy)
+            if getattr(result, "linear", None) is not None:
+                _write_linear(f.create_group("linear"), result.linear)
     if xdmf:
         write_xdmf(path.with_suffix(path.suffix + ".xdmf"), path)
 
@@ -165,6 +167,28 @@ def _write_isotropy(ig: h5py.Group, iso) -> None:
                       data=np.asarray([iso.specimen_fabric[_key(a)].anisotropy for a in iso.angles]))
     ig.attrs["body_fabric_anisotropy"] = iso.body_fabric.anisotropy
     ig.attrs["report"] = json.dumps(iso.to_dict())
+
+
+def _write_linear(lg: h5py.Group, lin) -> None:
+    """/linear: per specimen (angle, stiffness, poisson_ratio, isotropic_deviation), the
+    tensor (C, and E, nu by direction) and the whole report as JSON."""
+    lg.attrs["platen"] = lin.platen
+    if lin.specimens:
+        lg.create_dataset("angle", data=np.asarray([s.angle for s in lin.specimens], dtype=np.float64))
+        lg.create_dataset("stiffness", data=np.asarray([s.stiffness for s in lin.specimens]))
+        lg.create_dataset("poisson_ratio", data=np.asarray([s.poisson_ratio for s in lin.specimens]))
+        lg.create_dataset("isotropic_deviation",
+                          data=np.asarray([lin.isotropic_deviation[_key(s.angle)] for s in lin.specimens]))
+    if lin.tensor is not None:
+        t = lin.tensor
+        tg = lg.create_group("tensor")
+        tg.create_dataset("C", data=np.asarray(t.C))
+        tg.create_dataset("E", data=np.asarray(t.E))
+        tg.create_dataset("nu", data=np.asarray(t.nu))
+        tg.create_dataset("direction", data=np.asarray(t.directions))
+        for k in ("isotropy_index", "distance_to_isotropic", "bulk", "shear", "volume", "layer", "balance"):
+            tg.attrs[k] = float(getattr(t, k))
+    lg.attrs["report"] = json.dumps(lin.to_dict())
 
 
 def write_xdmf(xdmf_path, h5_path) -> None:
@@ -205,7 +229,7 @@ def write_xdmf(xdmf_path, h5_path) -> None:
 def read_job_result(path) -> dict:
     """A job's HDF5 read back as plain data: bodies by group, curves by angle, the isotropy
     report and the root attributes."""
-    out = {"bodies": {}, "test": {}, "isotropy": None}
+    out = {"bodies": {}, "test": {}, "isotropy": None, "linear": None}
     with h5py.File(path, "r") as f:
         out["attrs"] = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
         out["scene"] = json.loads(f.attrs["scene"])
@@ -219,4 +243,6 @@ def read_job_result(path) -> dict:
             out["test"][k] = {d: f["test"][k][d][()] for d in f["test"][k]}
         if "isotropy" in f:
             out["isotropy"] = json.loads(f["isotropy"].attrs["report"])
+        if "linear" in f:
+            out["linear"] = json.loads(f["linear"].attrs["report"])
     return out

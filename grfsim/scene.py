@@ -179,6 +179,16 @@ class Test(_Model):
         return self.protocol == "quasi_static" if self.settle is None else self.settle
 
 
+class Linear(_Model):
+    """The linear response (SPEC section 8): each specimen's stiffness (the specimens settled
+    first, as the quasi-static test settles them) and the body's elastic tensor."""
+    platen: Literal["glued", "wall_springs"] = "glued"
+    specimens: bool = Field(True, description="each cut specimen's stiffness (needs a cut stage)")
+    tensor: bool = Field(True, description="the body's elastic tensor (the body must be at force balance)")
+    balance_tolerance: float = Field(1e-4, gt=0, le=1, description="the largest residual force on a free particle, "
+                                                                  "in k_c D0")
+
+
 class Scene(_Model):
     dimension: Literal[2, 3] = 2
     seed: int = Field(0, ge=0)
@@ -190,6 +200,7 @@ class Scene(_Model):
     cure: Cure | None = None
     cut: Cut | None = None
     test: Test | None = None
+    linear: Linear | None = None
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -198,11 +209,13 @@ class Scene(_Model):
                              f"but dimension is {self.dimension}")
         if self.test is not None and self.cut is None:
             raise ValueError("a test stage needs a cut stage (the specimens it compresses)")
+        if self.linear is not None and self.linear.specimens and self.cut is None:
+            raise ValueError("linear.specimens needs a cut stage (or set linear.specimens = false)")
         return self
 
     @property
     def stages(self) -> list[str]:
-        return ["fill"] + [s for s in ("cure", "cut", "test") if getattr(self, s) is not None]
+        return ["fill"] + [s for s in ("cure", "cut", "linear", "test") if getattr(self, s) is not None]
 
     # ---- construction with errors that name the field ------------------------------------------
     @classmethod

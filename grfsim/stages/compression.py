@@ -215,9 +215,41 @@ class _Recorder:
         return out
 
 
+@dataclass
+class Settled:
+    """Specimens side by side (one body, specimen g's particles at offsets[g]:offsets[g + 1])
+    after the settle that lets the cut's freed surfaces come to rest, with the cure's result."""
+
+    body: Body
+    offsets: np.ndarray
+    result: CureResult | None
+    specimens: list
+
+    def split(self) -> list[Body]:
+        """Each specimen at its settled state (in the side-by-side frame: shifted along x)."""
+        out = []
+        for g, s in enumerate(self.specimens):
+            one = self.body.take(np.arange(self.offsets[g], self.offsets[g + 1]))
+            one.meta = dict(s.meta)
+            out.append(one)
+        return out
+
+
+def settle(specimens: list[Body], relax: Cure | None = None, *, integrator: Integrator | None = None,
+           device: str | None = "auto", precision: str = "float32", ticker: Ticker | None = None) -> Settled:
+    """The specimens side by side, cured by ``relax`` (default: the cure's defaults, its
+    background damping for the largest specimen's slowest mode)."""
+    body, offsets = side_by_side(specimens)
+    relax = _auto_damping(relax or Cure(), specimens)
+    body, result = cure(body, relax, integrator=integrator, device=device, precision=precision,
+                        ticker=ticker or Ticker())
+    return Settled(body, offsets, result, list(specimens))
+
+
 def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrator | None = None,
                      device: str | None = "auto", precision: str = "float32", relax: Cure | None = None,
-                     progress=None, ticker: Ticker | None = None, settle_ticker: Ticker | None = None) -> CompressionResult:
+                     progress=None, ticker: Ticker | None = None, settle_ticker: Ticker | None = None,
+                     settled: Settled | None = None) -> CompressionResult:
     """Uniaxial compression of all specimens side by side in one simulation, each between its
     own two rigid walls (bottom moving up, top moving down) to ``spec.strain``.
 
@@ -225,18 +257,23 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
     so the test lasts 40 wave transits of the specimen (the kinetic-to-work ratio reported
     shows how quasi-static it was), after the cut specimens settle to rest (``relax``, default
     the cure's defaults).  thesis: the thesis code's protocol, walls closing 6.7% in 5
-    periods of the stiffest pair with damping 150 x critical, no settling."""
+    periods of the stiffest pair with damping 150 x critical, no settling.  ``settled``: the
+    specimens already settled by ``settle`` (a quasi-static test uses them instead of its own
+    settle; the thesis protocol, whose damping differs, ignores them)."""
     integrator = integrator or Integrator()
     ticker = ticker or Ticker(progress)
     if spec.protocol == "thesis":
         specimens = [thesis_damping(s, THESIS_DAMPING_RATIO) for s in specimens]
-    body, offsets = side_by_side(specimens)
+        settled = None
     relax = _settle_spec(relax, spec, specimens)
-    relax_result = None
-    if relax is not None:
+    if relax is None:
+        body, offsets = side_by_side(specimens)
+        relax_result = None
+    else:
         # the cut frees the specimens' surfaces: let them settle before the walls come in
-        body, relax_result = cure(body, relax, integrator=integrator, device=device, precision=precision,
-                                  ticker=settle_ticker or ticker.for_stage(None))
+        settled = settled or settle(specimens, relax, integrator=integrator, device=device, precision=precision,
+                                    ticker=settle_ticker or ticker.for_stage(None))
+        body, offsets, relax_result = settled.body, settled.offsets, settled.result
     frames = [_Frame.of(body.position[offsets[g]:offsets[g + 1]], s) for g, s in enumerate(specimens)]
     duration = loading_duration(spec, body, [F.y_top - F.y_bot for F in frames])
     walls = [w for F in frames for w in loading_walls(body, F.y_bot, F.y_top, spec.strain, duration)]
@@ -257,7 +294,11 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
 def _settle_spec(relax: Cure | None, spec: Test, specimens: list[Body]) -> Cure | None:
     if relax is None and spec.settles:
         relax = Cure()
-    if relax is not None and relax.background_damping == "auto":
+    return None if relax is None else _auto_damping(relax, specimens)
+
+
+def _auto_damping(relax: Cure, specimens: list[Body]) -> Cure:
+    if relax.background_damping == "auto":
         # the specimens sit side by side but move alone: the largest one's slowest mode counts
         relax = relax.model_copy(update={"background_damping": min(slowest_mode_damping(s) for s in specimens)})
     return relax

@@ -1,0 +1,81 @@
+"""The linear stage (SPEC section 8): each settled specimen's stiffness, the linear isotropic
+deviation, and the body's elastic tensor, from the stiffness matrix (``grfsim.linear``)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..body import Body
+from ..isotropy import _key
+from ..linear import ElasticTensor, SpecimenStiffness, linear_isotropic_deviation, linear_response, specimen_stiffness
+from ..scene import Cure, Linear
+from .cure import cure
+
+
+@dataclass
+class LinearReport:
+    """A job's linear response.  platen: 'glued' | 'wall_springs'; specimens: each settled
+    specimen's ``SpecimenStiffness`` (stress / strain in the test's units); isotropic_deviation:
+    eq. 14 on the linear curves, percent by angle key; tensor: the body's ``ElasticTensor``
+    (Voigt C, E and nu by direction, isotropy index), or None."""
+
+    platen: str
+    specimens: list = field(default_factory=list)
+    isotropic_deviation: dict = field(default_factory=dict)
+    tensor: ElasticTensor | None = None
+
+    @property
+    def stiffness(self) -> dict[str, float]:
+        return {_key(s.angle): s.stiffness for s in self.specimens}
+
+    def to_dict(self) -> dict:
+        out = {"platen": self.platen, "stiffness": self.stiffness, "isotropic_deviation": self.isotropic_deviation,
+               "specimens": [_plain(s.as_dict()) for s in self.specimens], "tensor": None}
+        if self.tensor is not None:
+            out["tensor"] = tensor_dict(self.tensor)
+        return out
+
+
+def tensor_dict(t: ElasticTensor) -> dict:
+    """The tensor's figures as plain data (E and nu every degree in 2D)."""
+    return {"C": np.asarray(t.C).tolist(), "isotropy_index": t.isotropy_index,
+            "distance_to_isotropic": t.distance_to_isotropic, "bulk": t.bulk, "shear": t.shear,
+            "E_mean": float(np.mean(t.E)), "E_min": float(np.min(t.E)), "E_max": float(np.max(t.E)),
+            "nu_mean": float(np.nanmean(t.nu)) if np.isfinite(t.nu).any() else float("nan"),
+            "angles": None if t.angles is None else np.asarray(t.angles).tolist(),
+            "E": np.asarray(t.E).tolist(), "nu": np.asarray(t.nu).tolist(), "volume": t.volume,
+            "boundary": t.boundary, "layer": t.layer, "iterations": list(t.iterations), "balance": t.balance}
+
+
+def _plain(d: dict) -> dict:
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+
+BALANCE_MARGIN = 10.0  # FIRE goes this far under the linear stage's balance tolerance
+
+
+def balance(body: Body, tolerance: float, *, integrator=None, device: str | None = "auto", ticker=None) -> Body:
+    """``body`` brought to force balance by FIRE in float64 (its largest force under
+    ``tolerance`` / BALANCE_MARGIN k_c D0), at rest: the state the stiffness matrix is taken
+    about.  float64 because a close pack's specimens hold near-floppy surface particles: a
+    float32 relaxation can move one into a neighbouring equilibrium of another stiffness
+    (1-2% at the 0.2x thesis scale), breaking the lattice's symmetry."""
+    spec = Cure(method="fire", force_tolerance=tolerance / BALANCE_MARGIN, check_every=100)
+    out, _ = cure(body, spec, integrator=integrator, device=device, precision="float64", ticker=ticker)
+    return out.with_state(out.position, np.zeros_like(out.velocity))
+
+
+def linear(body: Body | None, specimens: list[Body], spec: Linear, *, device: str | None = "cpu") -> LinearReport:
+    """The linear response of ``specimens`` (settled: a freshly cut specimen is not at
+    balance and is refused) and of ``body`` (None: no tensor).  Raises
+    ``grfsim.linear.NotAtBalance`` naming the residual force of a body off balance."""
+    rep = LinearReport(platen=spec.platen)
+    if spec.specimens and specimens:
+        rep.specimens = [specimen_stiffness(s, platen=spec.platen, balance_tol=spec.balance_tolerance, device=device)
+                         for s in specimens]
+        rep.isotropic_deviation = {_key(a): v for a, v in linear_isotropic_deviation(
+            {s.angle: s for s in rep.specimens}).items()}
+    if spec.tensor and body is not None:
+        rep.tensor = linear_response(body, balance_tol=spec.balance_tolerance, device=device)
+    return rep
