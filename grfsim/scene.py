@@ -2,17 +2,115 @@
 
 JSON and TOML carry the same fields; unknown fields are errors.  ``Scene.from_file(path)``
 and ``Scene.from_dict(d)`` raise ``InputError`` naming the field (``fill.alpha: ...``).
+
+The document is strict: a number is a JSON/TOML number (an integer is a valid float; a
+string or a boolean is not a number), finite (NaN and infinities are refused with "must be a
+finite number"); an integer field takes integers only, each with a bound (the seed to 64
+bits); ``device`` names a device (``auto``, ``cpu``, ``cuda``, ``cuda:N``); text is printable;
+lists and polygons have a length cap.  ``parse(text, kind)`` reads JSON or TOML with limits on
+size, nesting depth and integer length, so a hostile document is an ``InputError``, never a
+crash.  Whether the work a valid scene asks for is affordable is ``grfsim.estimate``'s to say.
 """
 from __future__ import annotations
 
 import json
+import math
+import numbers
+import re
 import tomllib
 from pathlib import Path
-from typing import Annotated, Literal, Union
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+import numpy as np
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator,
+                      model_validator)
+from pydantic_core import PydanticCustomError
 
 from .errors import InputError
+
+MAX_DOCUMENT_BYTES = 1 << 20  # a scene document's size (the service's request limit is the same)
+MAX_DEPTH = 16  # nesting of tables and arrays (a scene needs 4)
+MAX_INT_DIGITS = 40  # digits of any integer in a document (2^64 has 20)
+MAX_POLYGON_VERTICES = 256  # the fill tests every trial against every edge; the check below is O(m^2)
+MAX_ANGLES = 64  # specimens per test (they run side by side in one simulation)
+MAX_TEXT = 4096  # characters of a text field (a path)
+INT64 = (1 << 62)  # bound of the counts the engine keeps in int64 (with room to add)
+DEVICE = re.compile(r"^(auto|cpu|cuda|cuda:[0-9]{1,3})$")
+
+
+# ---- strict values ------------------------------------------------------------------------------
+def _number(v: Any) -> float:
+    """A JSON/TOML number (int or float, not bool, not str), finite, as a float."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        raise PydanticCustomError("number", "must be a number, got {kind}", {"kind": _kind(v)})
+    try:
+        x = float(v)
+    except (OverflowError, ValueError):
+        x = math.inf
+    if not math.isfinite(x):
+        raise PydanticCustomError("finite_number", "must be a finite number")
+    return x
+
+
+def _integer(v: Any) -> int:
+    """An integer (not a float, not bool, not str)."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
+        if isinstance(v, float) and not math.isfinite(v):
+            raise PydanticCustomError("finite_number", "must be a finite number")
+        raise PydanticCustomError("integer", "must be an integer, got {kind}", {"kind": _kind(v)})
+    return int(v)
+
+
+def _boolean(v: Any) -> bool:
+    if not isinstance(v, (bool, np.bool_)):
+        raise PydanticCustomError("boolean", "must be true or false, got {kind}", {"kind": _kind(v)})
+    return bool(v)
+
+
+def _text(v: Any) -> str:
+    if not isinstance(v, str):
+        raise PydanticCustomError("text", "must be a string, got {kind}", {"kind": _kind(v)})
+    if len(v) > MAX_TEXT:
+        raise PydanticCustomError("text", "must be at most {n} characters", {"n": MAX_TEXT})
+    if not v.isprintable():
+        raise PydanticCustomError("text", "must hold printable characters only")
+    return v
+
+
+def _kind(v: Any) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "a boolean"
+    if isinstance(v, str):
+        return "a string"
+    if isinstance(v, float):
+        return f"the float {v!r}" if math.isfinite(v) else "a non-finite number"
+    if isinstance(v, numbers.Number):
+        return "a number"
+    if v is None:
+        return "null"
+    return {dict: "a table", list: "an array", tuple: "an array"}.get(type(v), type(v).__name__)
+
+
+def _device(v: Any) -> str:
+    v = _text(v)
+    if not DEVICE.match(v):
+        raise PydanticCustomError("device", "must be 'auto', 'cpu', 'cuda' or 'cuda:N'")
+    return v
+
+
+def _literal_or_number(word: str):
+    def check(v: Any):
+        return v if v == word and isinstance(v, str) else _number(v)
+    return check
+
+
+Num = Annotated[float, BeforeValidator(_number)]
+Int = Annotated[int, BeforeValidator(_integer)]
+Bool = Annotated[bool, BeforeValidator(_boolean)]
+Text = Annotated[str, BeforeValidator(_text)]
+Device = Annotated[str, BeforeValidator(_device)]
+Point2 = tuple[Num, Num]
+Point3 = tuple[Num, Num, Num]
 
 
 class _Model(BaseModel):
@@ -20,16 +118,17 @@ class _Model(BaseModel):
 
 
 Critical = Literal["critical_middle"]
+Damping = Annotated[Union[float, Critical], BeforeValidator(_literal_or_number("critical_middle"))]
 
 
 class Material(_Model):
-    density: float = Field(1.0, gt=0)
-    k_c: float = Field(62.83, gt=0)
-    k_t: float = Field(20.94, ge=0)
-    c_c: Union[float, Critical] = "critical_middle"
-    c_t: Union[float, Critical] = "critical_middle"
-    beta: float = Field(50.0, gt=0, description="band sharpness, per D0 (non-dimensional)")
-    attraction_ratio: float = Field(1.5, ge=1.0, description="R = attraction_ratio * r")
+    density: Num = Field(1.0, gt=0)
+    k_c: Num = Field(62.83, gt=0)
+    k_t: Num = Field(20.94, ge=0)
+    c_c: Damping = "critical_middle"
+    c_t: Damping = "critical_middle"
+    beta: Num = Field(50.0, gt=0, description="band sharpness, per D0 (non-dimensional)")
+    attraction_ratio: Num = Field(1.5, ge=1.0, le=100.0, description="R = attraction_ratio * r")
     stiffness_law: Literal["constant", "proportional_to_mass"] = "constant"
 
     @model_validator(mode="after")
@@ -43,45 +142,71 @@ class Material(_Model):
 
 class Integrator(_Model):
     method: Literal["rk2"] = "rk2"
-    steps_per_period: float = Field(50.0, gt=0)
-    skin: float = Field(0.3, gt=0, description="neighbour-list buffer, in D0")
+    steps_per_period: Num = Field(50.0, gt=0)
+    skin: Num = Field(0.3, gt=0, le=100.0, description="neighbour-list buffer, in D0")
 
 
 class Disk(_Model):
     shape: Literal["disk"]
-    center: tuple[float, float] = (0.0, 0.0)
-    radius: float = Field(gt=0)
+    center: Point2 = (0.0, 0.0)
+    radius: Num = Field(gt=0)
 
 
 class Rectangle(_Model):
     shape: Literal["rectangle"]
-    min: tuple[float, float]
-    max: tuple[float, float]
+    min: Point2
+    max: Point2
+
+    @field_validator("max")
+    @classmethod
+    def _above_min(cls, v, info):
+        return _above(v, info)
 
 
 class Polygon(_Model):
     shape: Literal["polygon"]
-    vertices: list[tuple[float, float]] = Field(min_length=3)
+    vertices: list[Point2] = Field(min_length=3, max_length=MAX_POLYGON_VERTICES)
+
+    @field_validator("vertices")
+    @classmethod
+    def _simple(cls, v):
+        problem = polygon_problem(np.asarray(v, dtype=np.float64))
+        if problem:
+            raise PydanticCustomError("polygon", problem)
+        return v
 
 
 class Sphere(_Model):
     shape: Literal["sphere"]
-    center: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    radius: float = Field(gt=0)
+    center: Point3 = (0.0, 0.0, 0.0)
+    radius: Num = Field(gt=0)
 
 
 class Box(_Model):
     shape: Literal["box"]
-    min: tuple[float, float, float]
-    max: tuple[float, float, float]
+    min: Point3
+    max: Point3
+
+    @field_validator("max")
+    @classmethod
+    def _above_min(cls, v, info):
+        return _above(v, info)
 
 
 class Cylinder(_Model):
     shape: Literal["cylinder"]
-    center: tuple[float, float] = (0.0, 0.0)
-    radius: float = Field(gt=0)
-    height: float = Field(gt=0)
-    z_min: float = 0.0
+    center: Point2 = (0.0, 0.0)
+    radius: Num = Field(gt=0)
+    height: Num = Field(gt=0)
+    z_min: Num = 0.0
+
+
+def _above(v, info):
+    lo = info.data.get("min")
+    if lo is not None and not all(b > a for a, b in zip(lo, v)):
+        raise PydanticCustomError("box", "must exceed min in every axis (min={lo}, max={hi})",
+                                  {"lo": list(lo), "hi": list(v)})
+    return v
 
 
 RegionSpec = Annotated[Union[Disk, Rectangle, Polygon, Sphere, Box, Cylinder], Field(discriminator="shape")]
@@ -91,10 +216,10 @@ REGION_DIM = {"disk": 2, "rectangle": 2, "polygon": 2, "sphere": 3, "box": 3, "c
 class GRFFill(_Model):
     method: Literal["grf"]
     region: RegionSpec
-    r1: float = Field(1.0, gt=0)
-    alpha: float = Field(0.999925, gt=0, le=1)
-    o_max: float = Field(0.285, ge=0, lt=1)
-    max_rejections: int = Field(100_000, ge=0)
+    r1: Num = Field(1.0, gt=0)
+    alpha: Num = Field(0.999925, gt=0, le=1)
+    o_max: Num = Field(0.285, ge=0, lt=1)
+    max_rejections: Int = Field(100_000, ge=0, le=INT64)
     rejection_count: Literal["total", "consecutive"] = "total"
     sampling: Literal["bbox", "region"] = "bbox"
 
@@ -102,8 +227,8 @@ class GRFFill(_Model):
 class ClosePackFill(_Model):
     method: Literal["close_pack"]
     region: RegionSpec
-    radius: float | None = Field(None, gt=0)
-    count: int | None = Field(None, ge=1)
+    radius: Num | None = Field(None, gt=0)
+    count: Int | None = Field(None, ge=1, le=INT64)
 
     @model_validator(mode="after")
     def _one(self):
@@ -114,8 +239,8 @@ class ClosePackFill(_Model):
 
 class BodyFill(_Model):
     method: Literal["body"]
-    path: str | None = None
-    from_job: str | None = None
+    path: Text | None = None
+    from_job: Annotated[str, BeforeValidator(_text), Field(pattern=r"^[0-9a-f]{32}$")] | None = None
 
     @model_validator(mode="after")
     def _one(self):
@@ -128,43 +253,37 @@ FillSpec = Annotated[Union[GRFFill, ClosePackFill, BodyFill], Field(discriminato
 
 
 class Cure(_Model):
-    max_steps: int = Field(200_000, ge=0)
-    ke_tolerance: float = Field(1e-8, gt=0, description="kinetic energy per particle, in m0 (D0 omega0)^2")
-    speed_tolerance: float = Field(1e-5, gt=0, description="largest speed, in D0 omega0")
+    max_steps: Int = Field(200_000, ge=0, le=INT64)
+    ke_tolerance: Num = Field(1e-8, gt=0, description="kinetic energy per particle, in m0 (D0 omega0)^2")
+    speed_tolerance: Num = Field(1e-5, gt=0, description="largest speed, in D0 omega0")
     accelerator: Literal["none", "background"] = "background"
-    background_damping: float | Literal["auto"] = Field(
+    background_damping: Annotated[Union[float, Literal["auto"]], BeforeValidator(_literal_or_number("auto"))] = Field(
         "auto", description="damping ratio of the absolute-velocity drag, in omega0; 'auto': critical for the "
                           "body's slowest elastic mode (stages.slowest_mode_damping)")
+    check_every: Int = Field(200, ge=1, le=(1 << 31) - 1)
 
-    @field_validator("background_damping", mode="before")
+    @field_validator("background_damping")
     @classmethod
     def _damping_ratio(cls, v):
-        if v == "auto":
-            return v
-        try:
-            x = float(v)
-        except (TypeError, ValueError):
-            raise ValueError(f"{v!r}: must be a number between 0 and 100, or 'auto'") from None
-        if not (0.0 <= x <= 100.0):
-            raise ValueError(f"{v}: must be between 0 and 100, or 'auto'")
-        return x
-    check_every: int = Field(200, ge=1)
+        if v != "auto" and not (0.0 <= v <= 100.0):
+            raise PydanticCustomError("damping", "{v}: must be between 0 and 100, or 'auto'", {"v": v})
+        return v
 
 
 class Cut(_Model):
-    angles: list[float] = Field(default_factory=lambda: [0.0, 30.0, 60.0, 90.0], min_length=1)
-    width: float = Field(gt=0)
-    height: float = Field(gt=0)
-    depth: float | None = Field(None, gt=0, description="3D only: the box's third side")
+    angles: list[Num] = Field(default_factory=lambda: [0.0, 30.0, 60.0, 90.0], min_length=1, max_length=MAX_ANGLES)
+    width: Num = Field(gt=0)
+    height: Num = Field(gt=0)
+    depth: Num | None = Field(None, gt=0, description="3D only: the box's third side")
 
 
 class Test(_Model):
     __test__ = False  # not a pytest test class
-    strain: float = Field(0.04, gt=0, lt=0.5)
-    samples: int = Field(1375, ge=2)
+    strain: Num = Field(0.04, gt=0, lt=0.5)
+    samples: Int = Field(1375, ge=2, le=10_000_000)
     protocol: Literal["quasi_static", "thesis"] = "quasi_static"
-    wall_speed: float | None = Field(None, gt=0, description="each wall's speed in D0 omega0; default by protocol")
-    settle: bool | None = Field(None, description="let the cut specimens come to rest (a cure with the default "
+    wall_speed: Num | None = Field(None, gt=0, description="each wall's speed in D0 omega0; default by protocol")
+    settle: Bool | None = Field(None, description="let the cut specimens come to rest (a cure with the default "
                                                    "tolerances) before the walls close; default: yes for "
                                                    "quasi_static, no for thesis (its code tests straight after "
                                                    "the cut)")
@@ -175,9 +294,9 @@ class Test(_Model):
 
 
 class Scene(_Model):
-    dimension: Literal[2, 3] = 2
-    seed: int = Field(0, ge=0)
-    device: str = "auto"
+    dimension: Annotated[Literal[2, 3], BeforeValidator(_integer)] = 2
+    seed: Int = Field(0, ge=0, lt=1 << 64)
+    device: Device = "auto"
     precision: Literal["float32", "float64"] = "float32"
     material: Material = Field(default_factory=Material)
     integrator: Integrator = Field(default_factory=Integrator)
@@ -202,29 +321,123 @@ class Scene(_Model):
     # ---- construction with errors that name the field ------------------------------------------
     @classmethod
     def from_dict(cls, data: dict) -> "Scene":
+        if not isinstance(data, dict):
+            raise InputError("scene", "the document must be a table/object")
+        _check_depth(data)
         try:
             return cls.model_validate(data)
         except ValidationError as e:
             raise _input_error(e) from None
 
     @classmethod
+    def from_text(cls, text: str | bytes, kind: str = "json") -> "Scene":
+        """A scene from the text of a JSON or TOML document (``kind``), with ``parse``'s limits."""
+        return cls.from_dict(parse(text, kind))
+
+    @classmethod
     def from_file(cls, path: str | Path) -> "Scene":
         path = Path(path)
         try:
-            text = path.read_text()
+            with open(path, "rb") as f:
+                text = f.read(MAX_DOCUMENT_BYTES + 1)
         except OSError as e:
             raise InputError("scene", f"cannot read {path}: {e.strerror}") from None
-        try:
-            data = tomllib.loads(text) if path.suffix.lower() == ".toml" else json.loads(text)
-        except (tomllib.TOMLDecodeError, json.JSONDecodeError) as e:
-            raise InputError("scene", f"{path} is not valid {'TOML' if path.suffix == '.toml' else 'JSON'}: {e}") \
-                from None
-        if not isinstance(data, dict):
-            raise InputError("scene", "the document must be a table/object")
-        return cls.from_dict(data)
+        return cls.from_text(text, "toml" if path.suffix.lower() == ".toml" else "json")
 
     def to_dict(self) -> dict:
         return self.model_dump(mode="json", exclude_none=True)
+
+
+# ---- reading documents ----------------------------------------------------------------------------
+def parse(text: str | bytes, kind: str = "json") -> dict:
+    """A JSON or TOML document (``kind``) as a dict, refused with an ``InputError`` (field
+    ``body``) when it is over MAX_DOCUMENT_BYTES, not UTF-8, not valid, nested deeper than
+    MAX_DEPTH, holds an integer of more than MAX_INT_DIGITS digits, or is not a table.
+    JSON's NaN and Infinity are read as numbers (the scene then says "must be a finite number")."""
+    if kind not in ("json", "toml"):
+        raise InputError("body", f"unknown document kind {kind!r} (json or toml)")
+    name = kind.upper()
+    if len(text) > MAX_DOCUMENT_BYTES:
+        raise InputError("body", f"the document is over {MAX_DOCUMENT_BYTES} bytes")
+    if isinstance(text, (bytes, bytearray)):
+        try:
+            text = bytes(text).decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise InputError("body", f"not UTF-8 text ({e.reason} at byte {e.start})") from None
+    try:
+        if kind == "toml":
+            doc = tomllib.loads(text)
+        else:
+            doc = json.loads(text, parse_int=_json_int)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as e:
+        raise InputError("body", f"not valid {name} ({e})") from None
+    except RecursionError:
+        raise InputError("body", f"the {name} document nests deeper than {MAX_DEPTH} levels") from None
+    except ValueError as e:  # an integer too long for int()
+        raise InputError("body", f"not a readable {name} document ({_short(e)})") from None
+    if not isinstance(doc, dict):
+        raise InputError("body", "the scene document must be a table/object")
+    _check_depth(doc)
+    return doc
+
+
+def _json_int(s: str) -> int:
+    if len(s.lstrip("-")) > MAX_INT_DIGITS:
+        raise ValueError(f"an integer of {len(s.lstrip('-'))} digits (at most {MAX_INT_DIGITS})")
+    return int(s)
+
+
+def _short(e: Exception) -> str:
+    return str(e).splitlines()[0][:200] if str(e) else type(e).__name__
+
+
+def _check_depth(doc) -> None:
+    """Refuse a parsed document nested deeper than MAX_DEPTH (TOML's dotted keys nest too)."""
+    stack = [(doc, 1)]
+    while stack:
+        node, d = stack.pop()
+        if d > MAX_DEPTH:
+            raise InputError("body", f"the document nests deeper than {MAX_DEPTH} levels")
+        children = node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
+        stack.extend((c, d + 1) for c in children if isinstance(c, (dict, list)))
+
+
+# ---- polygons -----------------------------------------------------------------------------------
+def polygon_problem(v: np.ndarray) -> str | None:
+    """Why ``v`` ((m, 2) float64, finite) is not a simple polygon, or None: a repeated
+    consecutive vertex, no enclosed area, or two edges that cross or touch (edges sharing a
+    vertex excepted), the same rule as ``grfsim.regions`` tests, in numpy (O(m^2) with m
+    capped at MAX_POLYGON_VERTICES)."""
+    m = len(v)
+    w = np.roll(v, -1, axis=0)
+    if np.any(np.all(v == w, axis=1)):
+        return "has repeated consecutive vertices (a degenerate edge)"
+    with np.errstate(over="ignore", invalid="ignore"):
+        area = 0.5 * float(np.sum(v[:, 0] * w[:, 1] - w[:, 0] * v[:, 1]))
+        span = float(np.max(np.ptp(v, axis=0)))
+        if not math.isfinite(area) or not math.isfinite(span * span):
+            return "has coordinates too large to measure its area"
+    if abs(area) <= 1e-12 * span * span:
+        return "encloses no area (degenerate polygon)"
+    a, b = np.triu_indices(m, k=2)
+    keep = ~((a == 0) & (b == m - 1))  # the last edge meets the first
+    a, b = a[keep], b[keep]
+    p1, p2, p3, p4 = v[a], w[a], v[b], w[b]
+
+    def orient(p, q, r):
+        return np.sign((q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0]))
+
+    def on(p, q, r):
+        return ((np.minimum(p[:, 0], q[:, 0]) <= r[:, 0]) & (r[:, 0] <= np.maximum(p[:, 0], q[:, 0])) &
+                (np.minimum(p[:, 1], q[:, 1]) <= r[:, 1]) & (r[:, 1] <= np.maximum(p[:, 1], q[:, 1])))
+
+    d1, d2, d3, d4 = orient(p3, p4, p1), orient(p3, p4, p2), orient(p1, p2, p3), orient(p1, p2, p4)
+    hit = ((d1 * d2 < 0) & (d3 * d4 < 0)) | ((d1 == 0) & on(p3, p4, p1)) | ((d2 == 0) & on(p3, p4, p2)) | \
+        ((d3 == 0) & on(p1, p2, p3)) | ((d4 == 0) & on(p1, p2, p4))
+    if np.any(hit):
+        k = int(np.argmax(hit))
+        return f"is self-intersecting (edges {int(a[k])} and {int(b[k])} cross)"
+    return None
 
 
 def _input_error(e: ValidationError) -> InputError:
