@@ -65,6 +65,7 @@ def _fill(args) -> int:
         scene = Scene.from_file(args.spec)
         if scene.fill.method == "body":
             raise GrfsimError("fill.method: 'body' starts from an earlier result; there is nothing to fill")
+        _check_limits(scene.model_copy(update={"cure": None, "cut": None, "test": None}), args)
         device = resolve_device(args.device or scene.device)
         with progress_bar(getattr(scene.fill, "max_rejections", 0), "fill") as bar:
             f, body = fill(scene, device=device, progress=bar)
@@ -112,22 +113,62 @@ def _stage_bars():
     return update, close
 
 
+def _limits(args):
+    """The work limits of this command: GRFSIM_MAX_* over the defaults, none with --no-limits."""
+    from .errors import InputError
+    from .limits import Limits
+
+    try:
+        return None if args.no_limits else Limits.from_env()
+    except ValueError as e:
+        raise InputError("environment", str(e)) from None
+
+
+def _check_limits(scene, args, body=None):
+    """The work estimate against the limits (LimitError, exit 2, when over one)."""
+    from .errors import LimitError
+    from .estimate import check
+
+    try:
+        check(scene, _limits(args), body=body)
+    except LimitError as e:
+        raise LimitError(e.field, f"{e.message}; pass --no-limits to run it anyway", e.estimate, e.limit) from None
+
+
+def _run_job(scene, args, body, progress):
+    """The one call of pipeline.run: with the limits where run takes them."""
+    import inspect
+
+    from .pipeline import run
+
+    kw = {"limits": _limits(args)} if "limits" in inspect.signature(run).parameters else {}
+    return run(scene, device=args.device, body=body, progress=progress, **kw)
+
+
 def _run(args) -> int:
     from .errors import GrfsimError
     from .io import write_json
-    from .pipeline import run
     from .scene import Scene
 
     try:
         scene = Scene.from_file(args.scene)
+        body = None
+        if scene.fill.method == "body" and scene.fill.path is not None:
+            from .results import load_body
+
+            body = load_body(scene.fill.path)
+        _check_limits(scene, args, body=body)
         update, close = _stage_bars()
         try:
-            res = run(scene, device=args.device, progress=update)
+            res = _run_job(scene, args, body, update)
         finally:
             close()
     except GrfsimError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print("error: out of memory: the job is larger than this machine holds", file=sys.stderr)
+        return 1
     print(f"grfsim {__version__}: stages {' -> '.join(scene.stages)} on {res.device}: body of {res.body.n} particles")
     for st, sec in res.seconds.items():
         extra = ""
@@ -184,19 +225,20 @@ def _paper(args) -> int:
     return 0
 
 
-def _serve(args) -> int:
-    import uvicorn
+NO_LIMITS = ("run even when the work estimate is over a limit (GRFSIM_MAX_PARTICLES, _STEPS, _TRIALS, _BYTES; "
+             "see the README)")
 
-    from service.app import create_app
-    from service.config import Settings
 
-    settings = Settings.from_env(data_dir=args.data_dir, workers=args.workers)
-    if settings.dask_scheduler:
-        print(f"grfsim serve: jobs run on the Dask cluster at {settings.dask_scheduler}", file=sys.stderr)
-    else:
-        print(f"grfsim serve: {settings.workers} worker processes, data in {settings.data_dir}", file=sys.stderr)
-    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level=args.log_level)
-    return 0
+def _plugins(sub) -> None:
+    """Commands other installed packages add (entry points 'grfsim.commands': a function
+    that adds a subparser), e.g. ``serve`` from the job service."""
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group="grfsim.commands"):
+        try:
+            ep.load()(sub)
+        except ImportError:  # its package's own dependencies are missing: the command is not offered
+            continue
 
 
 def main(argv=None) -> int:
@@ -219,6 +261,7 @@ def main(argv=None) -> int:
     f.add_argument("--json", help="write the fill statistics as JSON to this path")
     f.add_argument("--plot", help="draw the body and the acceptance curve (PNG or SVG)")
     f.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: the scene's)")
+    f.add_argument("--no-limits", action="store_true", help=NO_LIMITS)
     f.set_defaults(func=_fill)
     r = sub.add_parser("run", help="run a scene's stages (fill -> cure -> cut -> test) with a progress bar per stage")
     r.add_argument("scene", help="scene document (.toml or .json)")
@@ -226,6 +269,7 @@ def main(argv=None) -> int:
     r.add_argument("--json", help="write the stress-strain JSON here")
     r.add_argument("--plot", help="write the stress-strain plot here (.png or .svg)")
     r.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: the scene's)")
+    r.add_argument("--no-limits", action="store_true", help=NO_LIMITS)
     r.set_defaults(func=_run)
     q = sub.add_parser("paper", help="the thesis experiment: GRF (several seeds) and CP bodies, cured, cut, tested")
     q.add_argument("--scale", default="small", help="small (2 CPU cores, minutes), thesis, large (GPU), or a factor")
@@ -236,13 +280,7 @@ def main(argv=None) -> int:
     q.add_argument("--jobs", type=int, default=None, help="processes (default: 2 on the CPU, 1 on CUDA)")
     q.add_argument("--json", help="also write the report here")
     q.set_defaults(func=_paper)
-    v = sub.add_parser("serve", help="the REST job service (FastAPI + uvicorn) with its worker processes")
-    v.add_argument("--host", default="127.0.0.1")
-    v.add_argument("--port", type=int, default=8000)
-    v.add_argument("--workers", type=int, default=None, help="worker processes (default $GRFSIM_WORKERS or 2)")
-    v.add_argument("--data-dir", default=None, help="job store and results (default $GRFSIM_DATA_DIR or ./grfsim-data)")
-    v.add_argument("--log-level", default="warning")
-    v.set_defaults(func=_serve)
+    _plugins(sub)
     args = p.parse_args(argv)
     return args.func(args)
 

@@ -6,6 +6,11 @@
     job = c.wait(job["id"])               # polls, with a progress bar on a terminal
     c.result(job["id"], "out/job.h5")     # the HDF5
     curves = c.stress_strain(job["id"])
+
+``JobStatus`` and ``ErrorType`` are the job API's vocabulary: the service's store, its
+response models and this client share them.  Errors come back as RFC 9457 problem details
+(``type``, ``title``, ``status``, ``detail``, and ``field`` naming what to change; a limit's
+``estimate`` and ``limit``): ``ServiceError`` carries them.
 """
 from __future__ import annotations
 
@@ -15,14 +20,46 @@ import sys
 import time
 import urllib.error
 import urllib.request
+from enum import StrEnum
 from pathlib import Path
 
 
-class ServiceError(RuntimeError):
-    """The service answered with an error: ``status`` (HTTP) and ``detail`` (its message)."""
+class JobStatus(StrEnum):
+    """A job's life: queued -> running -> succeeded | failed | canceled (queued -> canceled too)."""
 
-    def __init__(self, status: int, detail: str, field: str | None = None):
+    QUEUED = "queued"
+    RUNNING = "running"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+    CANCELED = "canceled"
+
+    @property
+    def terminal(self) -> bool:
+        return self in TERMINAL
+
+
+TERMINAL = frozenset({JobStatus.SUCCEEDED, JobStatus.FAILED, JobStatus.CANCELED})
+
+
+class ErrorType(StrEnum):
+    """Why a job failed."""
+
+    INVALID_INPUT = "invalid_input"  # the scene asks for something impossible; the message names the field
+    LIMIT = "limit"  # the run outgrew a work limit (particles, steps, trials, memory)
+    TIMEOUT = "timeout"  # the job ran past its wall-time limit (GRFSIM_MAX_JOB_SECONDS)
+    UNSTABLE = "unstable"  # the run blew up; the message says what to change
+    COLLAPSE = "collapse"  # the body collapsed under its own attraction (the model, not the step)
+    WORKER_LOST = "worker_lost"  # the worker died (killed, out of memory, the service restarted)
+    INTERNAL = "internal"  # a grfsim bug
+
+
+class ServiceError(RuntimeError):
+    """The service answered with an error: ``status`` (HTTP), ``detail`` (its message),
+    ``field`` (what to change, when it names one) and the whole ``problem`` document."""
+
+    def __init__(self, status: int, detail: str, field: str | None = None, problem: dict | None = None):
         self.status, self.detail, self.field = status, detail, field
+        self.problem = problem or {}
         super().__init__(f"HTTP {status}: {detail}")
 
 
@@ -52,9 +89,10 @@ class Client:
         except urllib.error.HTTPError as e:
             try:
                 doc = json.loads(e.read() or b"{}")
-            except json.JSONDecodeError:
+            except (json.JSONDecodeError, UnicodeDecodeError):
                 doc = {}
-            raise ServiceError(e.code, doc.get("detail", e.reason), doc.get("field")) from None
+            doc = doc if isinstance(doc, dict) else {}
+            raise ServiceError(e.code, str(doc.get("detail", e.reason)), doc.get("field"), doc) from None
 
     def _json(self, method: str, path: str, doc=None, headers=None):
         body = None if doc is None else json.dumps(doc).encode()
@@ -99,8 +137,8 @@ class Client:
                     bar.set_postfix_str(f"{job['status']} {job.get('stage') or ''}")
                     bar.n = round(100 * job["progress"])
                     bar.refresh()
-                if job["status"] in ("succeeded", "failed", "canceled"):
-                    if raise_on_failure and job["status"] != "succeeded":
+                if JobStatus(job["status"]).terminal:
+                    if raise_on_failure and job["status"] != JobStatus.SUCCEEDED:
                         raise JobFailed(job)
                     return job
                 if timeout is not None and time.monotonic() - t0 > timeout:

@@ -58,3 +58,16 @@ class LimitError(InputError):
 
     def __reduce__(self):  # picklable across worker processes
         return (type(self), (self.field, self.message, self.estimate, self.limit))
+
+
+class TimeLimitError(GrfsimError, RuntimeError):
+    """A job ran past its wall-time limit (``Limits.max_seconds``) and was stopped."""
+
+    def __init__(self, seconds: float, limit: float):
+        self.seconds = seconds
+        self.limit = limit
+        super().__init__(f"the job ran {seconds:.0f} s, past its wall-time limit of {limit:g} s "
+                         "(max_seconds, GRFSIM_MAX_JOB_SECONDS): make it smaller, or ask for a longer limit")
+
+    def __reduce__(self):  # picklable across worker processes
+        return (type(self), (self.seconds, self.limit))

@@ -352,7 +352,8 @@ class Scene(_Model):
 def parse(text: str | bytes, kind: str = "json") -> dict:
     """A JSON or TOML document (``kind``) as a dict, refused with an ``InputError`` (field
     ``body``) when it is over MAX_DOCUMENT_BYTES, not UTF-8, not valid, nested deeper than
-    MAX_DEPTH, holds an integer of more than MAX_INT_DIGITS digits, or is not a table.
+    MAX_DEPTH, holds an integer of more than MAX_INT_DIGITS digits or a key twice in one
+    object, or is not a table.
     JSON's NaN and Infinity are read as numbers (the scene then says "must be a finite number")."""
     if kind not in ("json", "toml"):
         raise InputError("body", f"unknown document kind {kind!r} (json or toml)")
@@ -368,7 +369,7 @@ def parse(text: str | bytes, kind: str = "json") -> dict:
         if kind == "toml":
             doc = tomllib.loads(text)
         else:
-            doc = json.loads(text, parse_int=_json_int)
+            doc = json.loads(text, parse_int=_json_int, object_pairs_hook=_unique_keys)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as e:
         raise InputError("body", f"not valid {name} ({e})") from None
     except RecursionError:
@@ -379,6 +380,15 @@ def parse(text: str | bytes, kind: str = "json") -> dict:
         raise InputError("body", "the scene document must be a table/object")
     _check_depth(doc)
     return doc
+
+
+def _unique_keys(pairs: list) -> dict:
+    d = dict(pairs)
+    if len(d) != len(pairs):
+        seen = set()
+        dup = next(k for k, _ in pairs if k in seen or seen.add(k))
+        raise ValueError(f"the key {dup!r} appears twice in one object")
+    return d
 
 
 def _json_int(s: str) -> int:
@@ -446,10 +456,17 @@ def _input_error(e: ValidationError) -> InputError:
     loc = [str(x) for x in first["loc"] if not (isinstance(x, str) and x in
                                               ("grf", "close_pack", "body", "disk", "rectangle", "polygon", "sphere",
                                                "box", "cylinder", "function-after[_consistent()]"))]
-    loc = [x for x in loc if not x.startswith("function-") and not x.startswith("tagged-union")]
+    loc = [_shown(x) for x in loc if not x.startswith("function-") and not x.startswith("tagged-union")]
     field = ".".join(loc) or "scene"
     msg = first["msg"]
     if first["type"] == "extra_forbidden":
         msg = "unknown field (not part of the scene document)"
     more = f" (and {len(errs) - 1} more problem{'s' if len(errs) > 2 else ''})" if len(errs) > 1 else ""
     return InputError(field, msg + more)
+
+
+def _shown(name: str) -> str:
+    """A field name as a message may print it: printable (escaped otherwise) and short."""
+    if not name.isprintable():
+        name = name.encode("unicode_escape", "backslashreplace").decode("ascii")
+    return name if len(name) <= 80 else name[:77] + "..."

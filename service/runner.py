@@ -2,19 +2,31 @@
 
 It reads the job's scene from the store, runs ``grfsim.run`` with progress written back to
 the store, writes the result files to a temporary folder and renames it into place, and
-records how the job ended.  A failure is classified for the client: ``invalid_input``
-(the scene asks for something impossible; the message names the field), ``unstable`` (the
-run blew up; the message says what to change), ``collapse`` (the body collapsed under its
-own attraction: the model has no equilibrium, whatever the step), ``internal`` (a bug: the message says so).
+records how the job ended (``grfsim.client.ErrorType``): ``invalid_input`` (the scene asks for
+something impossible; the message names the field), ``limit`` (the run outgrew a work
+limit), ``timeout`` (past GRFSIM_MAX_JOB_SECONDS), ``unstable`` (the run blew up; the message
+says what to change), ``collapse`` (the body collapsed under its own attraction: the model
+has no equilibrium, whatever the step), ``internal`` (a bug: the message says so).
+
+``stop()``, polled at every progress report, says whether to cancel (the client asked) and
+raises ``TimeLimitError`` once the job's wall time is spent; the pool's supervisor kills a
+worker whose job outlives either by a grace period.  A worker process dies with the service
+that started it (``die_with``).
 """
 from __future__ import annotations
 
+import inspect
 import os
 import shutil
+import signal
 import socket
+import sys
+import threading
 import time
 import traceback
-from pathlib import Path
+
+from grfsim.client import ErrorType, JobStatus
+from grfsim.limits import Limits
 
 from .store import JobStore
 
@@ -28,30 +40,46 @@ def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def resolve_from_job(store: JobStore, spec: dict) -> dict:
-    """fill.from_job -> fill.path of that job's result (it must have succeeded)."""
+def resolve_from_job(store: JobStore, job: dict) -> dict:
+    """fill.from_job -> fill.path of that job's result (it must be the same client's and
+    have succeeded)."""
+    spec = job["spec"]
     fill = spec.get("fill") or {}
     if fill.get("method") == "body" and fill.get("from_job"):
-        src = store.get(str(fill["from_job"]))
+        src = store.get(str(fill["from_job"]), job.get("client"))
         path = store.job_dir(src["id"]) / RESULT if src else None
-        if src is None or src["status"] != "succeeded" or not path.exists():
+        if src is None or src["status"] != JobStatus.SUCCEEDED or not path.exists():
             from grfsim.errors import InputError
             raise InputError("fill.from_job", f"job {fill['from_job']!r} has no finished result to start from")
         spec = {**spec, "fill": {"method": "body", "path": str(path)}}
     return spec
 
 
-def execute(data_dir: str, job: dict, limits: dict | None = None, device: str | None = None) -> str:
+def run_job(scene, *, device, progress, stop, limits: Limits | None):
+    """The one call of ``grfsim.run``: with the job's limits where run takes them (the stages
+    then refuse step, trial and particle counts over them as they go)."""
+    import grfsim
+
+    kw = {"limits": limits} if "limits" in inspect.signature(grfsim.run).parameters else {}
+    return grfsim.run(scene, device=device, progress=progress, stop=stop, **kw)
+
+
+def execute(data_dir: str, job: dict, limits: Limits | None = None, device: str | None = None) -> str:
     """Run a claimed job to its end; returns the final status.  Never raises for the job's
     own failures (they are recorded); lets KeyboardInterrupt/SystemExit through."""
-    from grfsim.errors import CollapseError, GrfsimError, InputError, InstabilityError
+    from grfsim.errors import (CollapseError, GrfsimError, InputError, InstabilityError, LimitError,
+                               TimeLimitError)
+    from grfsim.pipeline import Cancelled
 
     store = JobStore(data_dir)
     job_id = job["id"]
     final = store.job_dir(job_id)
     tmp = final.parent / f".{job_id}.partial"
     shutil.rmtree(tmp, ignore_errors=True)
+    t0 = time.monotonic()
+    max_s = limits.max_seconds if limits is not None else None
     last = {"t": 0.0, "cancel": False}
+    stages: list[str] = []
 
     def progress(stage, done, total):
         now = time.monotonic()
@@ -61,59 +89,70 @@ def execute(data_dir: str, job: dict, limits: dict | None = None, device: str | 
             last["cancel"] = store.cancel_requested(job_id)
 
     def stop():
+        if max_s is not None and time.monotonic() - t0 > max_s:
+            raise TimeLimitError(time.monotonic() - t0, max_s)
         return last["cancel"]
 
-    stages = []
+    def fail(kind, message):
+        shutil.rmtree(tmp, ignore_errors=True)
+        store.fail(job_id, kind, message)
+        return JobStatus.FAILED.value
+
     try:
         import grfsim
-        from grfsim.pipeline import Cancelled
 
-        spec = resolve_from_job(store, job["spec"])
-        scene = grfsim.Scene.from_dict(spec)
+        scene = grfsim.Scene.from_dict(resolve_from_job(store, job))
         stages[:] = scene.stages
-        _check_limits_at_run(scene, limits or {})
         store.progress(job_id, stages[0], 0.0)
-        result = grfsim.run(scene, device=device, progress=progress, stop=stop)
-        if limits and limits.get("max_particles") and result.body.n > limits["max_particles"]:
-            raise InputError("fill", f"the fill made {result.body.n} particles, over the service's limit of "
-                                     f"{limits['max_particles']} (max_particles)")
-        tmp.mkdir(parents=True)
-        result.write(tmp / RESULT)
-        from grfsim.io import write_json
-        write_json(tmp / STRESS_STRAIN, result.stress_strain())
-        from grfsim.plots import plot_fill
-        f = result.bodies["fill"]
-        plot_fill(tmp / FILL_PNG, f.position, f.radius, result.fill, title=f"fill: {f.n} particles")
-        for p in PLOTS:  # the stress-strain plot, or the fill's picture when there is no test
-            if result.test is not None:
-                result.plot(tmp / p)
-            else:
-                plot_fill(tmp / p, f.position, f.radius, result.fill, title=f"fill: {f.n} particles")
+        result = run_job(scene, device=device, progress=progress, stop=stop, limits=limits)
+        if limits is not None and limits.max_particles and result.body.n > limits.max_particles:
+            raise LimitError("fill", f"the fill made {result.body.n} particles, over the limit of "
+                                     f"{limits.max_particles} (max_particles, GRFSIM_MAX_PARTICLES)",
+                             result.body.n, limits.max_particles)
+        stop()
+        _write(tmp, result)
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)  # the folder appears whole or not at all
-        store.finish(job_id, _summary(result))
-        return "succeeded"
+        ended = store.finish(job_id, _summary(result))
+        if ended != JobStatus.SUCCEEDED:  # canceled as it finished, or lost meanwhile: no files
+            shutil.rmtree(final, ignore_errors=True)
+        return (ended or JobStatus.FAILED).value
     except Cancelled:
         shutil.rmtree(tmp, ignore_errors=True)
         store.mark_canceled(job_id)
-        return "canceled"
+        return JobStatus.CANCELED.value
+    except TimeLimitError as e:
+        return fail(ErrorType.TIMEOUT, str(e))
+    except LimitError as e:
+        return fail(ErrorType.LIMIT, str(e))
+    except MemoryError:
+        return fail(ErrorType.LIMIT, "the job ran out of memory: make it smaller (fewer particles, samples or "
+                                     "specimens)")
     except InstabilityError as e:
-        shutil.rmtree(tmp, ignore_errors=True)
-        store.fail(job_id, "unstable", str(e))
-        return "failed"
+        return fail(ErrorType.UNSTABLE, str(e))
     except CollapseError as e:
-        shutil.rmtree(tmp, ignore_errors=True)
-        store.fail(job_id, "collapse", str(e))
-        return "failed"
+        return fail(ErrorType.COLLAPSE, str(e))
     except (InputError, GrfsimError) as e:
-        shutil.rmtree(tmp, ignore_errors=True)
-        store.fail(job_id, "invalid_input", str(e))
-        return "failed"
+        return fail(ErrorType.INVALID_INPUT, str(e))
     except Exception as e:  # noqa: BLE001 - recorded for the client, with the traceback for us
-        shutil.rmtree(tmp, ignore_errors=True)
-        store.fail(job_id, "internal", f"internal error ({type(e).__name__}: {e}); this is a grfsim bug, "
-                                       f"please report it with the job's scene.\n{traceback.format_exc(limit=5)}")
-        return "failed"
+        return fail(ErrorType.INTERNAL, f"internal error ({type(e).__name__}: {e}); this is a grfsim bug, please "
+                                        f"report it with the job's scene.\n{traceback.format_exc(limit=5)}")
+
+
+def _write(tmp, result) -> None:
+    from grfsim.io import write_json
+    from grfsim.plots import plot_fill
+
+    tmp.mkdir(parents=True)
+    result.write(tmp / RESULT)
+    write_json(tmp / STRESS_STRAIN, result.stress_strain())
+    f = result.bodies["fill"]
+    plot_fill(tmp / FILL_PNG, f.position, f.radius, result.fill, title=f"fill: {f.n} particles")
+    for p in PLOTS:  # the stress-strain plot, or the fill's picture when there is no test
+        if result.test is not None:
+            result.plot(tmp / p)
+        else:
+            plot_fill(tmp / p, f.position, f.radius, result.fill, title=f"fill: {f.n} particles")
 
 
 def _overall(stage, done, total, stages) -> float:
@@ -121,16 +160,11 @@ def _overall(stage, done, total, stages) -> float:
     if stage not in stages:
         return 0.0
     k = stages.index(stage)
-    frac = min(max(done / total, 0.0), 1.0) if total else 0.0
+    try:
+        frac = min(max(done / total, 0.0), 1.0) if total else 0.0
+    except (TypeError, ZeroDivisionError, OverflowError):
+        frac = 0.0
     return min(0.999, (k + frac) / len(stages))
-
-
-def _check_limits_at_run(scene, limits: dict) -> None:
-    from grfsim.errors import InputError
-
-    cap = limits.get("max_steps")
-    if cap and scene.cure is not None and scene.cure.max_steps > cap:
-        raise InputError("cure.max_steps", f"{scene.cure.max_steps} is over the service's limit of {cap} (max_steps)")
 
 
 def _summary(result) -> dict:
@@ -146,11 +180,39 @@ def _summary(result) -> dict:
 
 
 # ---- the local worker process --------------------------------------------------------------------
-def worker_loop(data_dir: str, limits: dict, device: str | None, poll: float = 0.2) -> None:
-    """Claim and run jobs one at a time until killed."""
+def die_with(parent: int) -> None:
+    """End this process when ``parent`` (the service) dies: the kernel's parent-death signal
+    (Linux), and a thread that checks the parent twice a second (anywhere), so that a killed
+    service leaves no worker that could claim a job."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # it died before the signal was armed
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="grfsim-parent-watch", daemon=True).start()
+
+
+def worker_loop(data_dir: str, limits: Limits | None, device: str | None, parent: int | None = None,
+                poll: float = 0.2) -> None:
+    """Claim and run jobs one at a time until killed (or the service dies)."""
+    if parent is not None:
+        die_with(parent)
     store = JobStore(data_dir)
     me = worker_name()
     while True:
+        if parent is not None and os.getppid() != parent:
+            os._exit(1)
         job = store.claim(me)
         if job is None:
             time.sleep(poll)
@@ -158,15 +220,15 @@ def worker_loop(data_dir: str, limits: dict, device: str | None, poll: float = 0
         execute(data_dir, job, limits, device)
 
 
-def dask_task(data_dir: str, job_id: str, limits: dict, device: str | None = None) -> str:
+def dask_task(data_dir: str, job_id: str, limits: Limits | None, device: str | None = None) -> str:
     """The Dask path: claim this job (if nobody has) and run it on the Dask worker."""
     store = JobStore(data_dir)
     job = store.claim_id(job_id, worker_name())
     if job is None:
         # each job is submitted once: running already means an earlier attempt's worker died
-        cur = store.get(job_id)
-        if cur is not None and cur["status"] == "running":
-            store.fail(job_id, "worker_lost", "the Dask worker running this job died before it finished; "
-                                              "submit it again")
+        cur = store.get(job_id, any_client=True)
+        if cur is not None and cur["status"] == JobStatus.RUNNING:
+            store.fail(job_id, ErrorType.WORKER_LOST, "the Dask worker running this job died before it finished; "
+                                                      "submit it again")
         return "skipped"
     return execute(data_dir, job, limits, device)

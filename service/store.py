@@ -1,13 +1,16 @@
 """The durable job store: one SQLite file (WAL) in the data directory.
 
-A job's life: queued -> running -> succeeded | failed | canceled (queued -> canceled too).
-Workers claim a queued job atomically (one UPDATE), so no job runs twice; progress and the
-cancel request pass through the same rows, so the API process and the workers (local
-processes or Dask tasks on other machines sharing the directory) need nothing else.
+A job's life: queued -> running -> succeeded | failed | canceled (queued -> canceled too),
+``grfsim.client.JobStatus``.  Workers claim a queued job atomically (one UPDATE), so no job
+runs twice; progress and the cancel request pass through the same rows, so the API process
+and the workers (local processes or Dask tasks on other machines sharing the directory)
+need nothing else.  Every read a client makes names the client: another client's job is
+not there.  Text written is JSON that renders (no NaN, no lone surrogates).
 """
 from __future__ import annotations
 
 import json
+import math
 import os
 import sqlite3
 import threading
@@ -15,9 +18,7 @@ import time
 import uuid
 from pathlib import Path
 
-TERMINAL = ("succeeded", "failed", "canceled")
-STATUSES = ("queued", "running") + TERMINAL
-ERROR_TYPES = ("invalid_input", "unstable", "collapse", "worker_lost", "internal")
+from grfsim.client import TERMINAL, ErrorType, JobStatus
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (
@@ -41,7 +42,31 @@ CREATE TABLE IF NOT EXISTS jobs (
 );
 CREATE UNIQUE INDEX IF NOT EXISTS jobs_idem ON jobs (client, idempotency_key) WHERE idempotency_key IS NOT NULL;
 CREATE INDEX IF NOT EXISTS jobs_status ON jobs (status, seq);
+CREATE INDEX IF NOT EXISTS jobs_client ON jobs (client, seq);
 """
+
+
+class QueueFull(Exception):
+    """The client already has its share of queued jobs."""
+
+
+class KeyConflict(Exception):
+    """The idempotency key was used by this client for a different document."""
+
+
+def dumps(doc) -> str:
+    """Canonical JSON that any response can carry: non-finite floats become null."""
+    return json.dumps(_finite(doc), sort_keys=True, allow_nan=False)
+
+
+def _finite(x):
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {str(k): _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x
 
 
 class JobStore:
@@ -71,12 +96,15 @@ class JobStore:
         return self.data_dir / "jobs" / job_id
 
     # ---- writes ---------------------------------------------------------------------------------
-    def create(self, spec: dict, client: str | None = None, idempotency_key: str | None = None) -> tuple[dict, bool]:
-        """Insert a queued job; with an idempotency key already used by this client, return
-        the existing job instead.  Returns (job, created)."""
+    def create(self, spec: dict, client: str | None = None, idempotency_key: str | None = None,
+               max_queued: int | None = None) -> tuple[dict, bool]:
+        """Insert a queued job, in one transaction with its checks: with an idempotency key
+        this client used before, the job it made comes back if the document is the same
+        (``KeyConflict`` if not); otherwise ``QueueFull`` when the client has ``max_queued``
+        jobs queued.  Returns (job, created)."""
         c = self._conn()
         job_id = uuid.uuid4().hex
-        text = json.dumps(spec, sort_keys=True)
+        text = dumps(spec)
         c.execute("BEGIN IMMEDIATE")
         try:
             if idempotency_key is not None:
@@ -84,15 +112,24 @@ class JobStore:
                                 (client, idempotency_key)).fetchone()
                 if row is not None:
                     c.execute("COMMIT")
+                    if row["spec"] != text:
+                        raise KeyConflict(row["id"])
                     return _job(row), False
+            if max_queued is not None and c.execute(
+                    "SELECT COUNT(*) FROM jobs WHERE status = 'queued' AND client IS ?", (client,)).fetchone()[0] \
+                    >= max_queued:
+                c.execute("COMMIT")
+                raise QueueFull()
             seq = c.execute("SELECT COALESCE(MAX(seq), 0) + 1 FROM jobs").fetchone()[0]
             c.execute("INSERT INTO jobs (id, seq, status, created, spec, client, idempotency_key) "
                       "VALUES (?, ?, 'queued', ?, ?, ?, ?)", (job_id, seq, time.time(), text, client, idempotency_key))
             c.execute("COMMIT")
+        except (KeyConflict, QueueFull):
+            raise
         except BaseException:
             c.execute("ROLLBACK")
             raise
-        return self.get(job_id), True
+        return self.get(job_id, client), True
 
     def claim(self, worker: str) -> dict | None:
         """Atomically take the oldest queued job for ``worker``; None when there is none."""
@@ -110,32 +147,46 @@ class JobStore:
         return None if row is None else _job(row)
 
     def progress(self, job_id: str, stage: str, progress: float) -> None:
+        p = float(progress) if math.isfinite(progress) else 0.0
         self._conn().execute("UPDATE jobs SET stage = ?, progress = ? WHERE id = ? AND status = 'running'",
-                             (stage, float(progress), job_id))
+                             (stage, p, job_id))
 
-    def finish(self, job_id: str, summary: dict | None = None) -> None:
-        self._conn().execute("UPDATE jobs SET status = 'succeeded', progress = 1, stage = 'done', finished = ?, "
-                             "summary = ? WHERE id = ? AND status = 'running'",
-                             (time.time(), json.dumps(summary or {}), job_id))
+    def finish(self, job_id: str, summary: dict | None = None) -> JobStatus | None:
+        """End a running job: ``succeeded``, or ``canceled`` when a cancel was asked for
+        first (one UPDATE decides: never both).  Returns the status it ended in, or None if
+        it was no longer running (failed or canceled by someone else meanwhile)."""
+        c = self._conn()
+        now = time.time()
+        row = c.execute("UPDATE jobs SET status = CASE cancel_requested WHEN 0 THEN 'succeeded' ELSE 'canceled' END, "
+                        "progress = CASE cancel_requested WHEN 0 THEN 1 ELSE progress END, "
+                        "stage = CASE cancel_requested WHEN 0 THEN 'done' ELSE stage END, finished = ?, "
+                        "summary = CASE cancel_requested WHEN 0 THEN ? ELSE NULL END "
+                        "WHERE id = ? AND status = 'running' RETURNING status",
+                        (now, dumps(summary or {}), job_id)).fetchone()
+        return None if row is None else JobStatus(row[0])
 
-    def fail(self, job_id: str, error_type: str, message: str) -> None:
-        assert error_type in ERROR_TYPES
-        self._conn().execute("UPDATE jobs SET status = 'failed', finished = ?, error_type = ?, error_message = ? "
-                             "WHERE id = ? AND status IN ('queued', 'running')",
-                             (time.time(), error_type, message, job_id))
+    def fail(self, job_id: str, error_type: ErrorType | str, message: str) -> bool:
+        """A queued or running job -> failed; True if it was."""
+        kind = ErrorType(error_type)
+        row = self._conn().execute("UPDATE jobs SET status = 'failed', finished = ?, error_type = ?, error_message = ? "
+                                   "WHERE id = ? AND status IN ('queued', 'running') RETURNING id",
+                                   (time.time(), kind.value, _text(message), job_id)).fetchone()
+        return row is not None
 
     def mark_canceled(self, job_id: str) -> None:
         self._conn().execute("UPDATE jobs SET status = 'canceled', finished = ? WHERE id = ? AND status IN "
                              "('queued', 'running')", (time.time(), job_id))
 
-    def request_cancel(self, job_id: str) -> dict | None:
+    def request_cancel(self, job_id: str, client: str | None) -> dict | None:
         """A queued job is canceled at once; a running one is asked to stop (its worker
-        checks at step boundaries).  Returns the job after the change."""
+        checks at each progress report).  Returns the job after the change (None if this
+        client has no such job)."""
         c = self._conn()
         c.execute("UPDATE jobs SET status = 'canceled', finished = ?, cancel_requested = 1 WHERE id = ? AND "
-                  "status = 'queued'", (time.time(), job_id))
-        c.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND status = 'running'", (job_id,))
-        return self.get(job_id)
+                  "client IS ? AND status = 'queued'", (time.time(), job_id, client))
+        c.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND client IS ? AND status = 'running'",
+                  (job_id, client))
+        return self.get(job_id, client)
 
     def lose_workers(self, workers: list[str] | None = None, message: str = "") -> list[str]:
         """Running jobs of the given workers (None: every running job) -> failed,
@@ -149,22 +200,32 @@ class JobStore:
                 if workers else []
         ids = [r["id"] for r in rows]
         for i in ids:
-            self.fail(i, "worker_lost", message or "the worker running this job stopped before it finished "
-                                                   "(killed, out of memory or the service restarted); submit it again")
+            self.fail(i, ErrorType.WORKER_LOST, message or "the worker running this job stopped before it finished "
+                                                            "(killed, out of memory or the service restarted); "
+                                                            "submit it again")
         return ids
 
     # ---- reads ----------------------------------------------------------------------------------
-    def get(self, job_id: str) -> dict | None:
-        row = self._conn().execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
+    def get(self, job_id: str, client: str | None = None, *, any_client: bool = False) -> dict | None:
+        """The job, if it is ``client``'s (``any_client``: whoever's it is, for workers)."""
+        c = self._conn()
+        if any_client:
+            row = c.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
+        else:
+            row = c.execute("SELECT * FROM jobs WHERE id = ? AND client IS ?", (job_id, client)).fetchone()
         return None if row is None else _job(row)
 
     def cancel_requested(self, job_id: str) -> bool:
         row = self._conn().execute("SELECT cancel_requested FROM jobs WHERE id = ?", (job_id,)).fetchone()
         return bool(row and row[0])
 
-    def list(self, status: str | None = None, limit: int = 50, offset: int = 0) -> tuple[list[dict], int]:
+    def list(self, client: str | None, status: str | None = None, limit: int = 50,
+             offset: int = 0) -> tuple[list[dict], int]:
+        """This client's jobs, newest first, and how many there are."""
         c = self._conn()
-        where, args = ("WHERE status = ?", (status,)) if status else ("", ())
+        where, args = "WHERE client IS ?", (client,)
+        if status:
+            where, args = where + " AND status = ?", args + (str(status),)
         total = c.execute(f"SELECT COUNT(*) FROM jobs {where}", args).fetchone()[0]
         rows = c.execute(f"SELECT * FROM jobs {where} ORDER BY seq DESC LIMIT ? OFFSET ?",
                          args + (limit, offset)).fetchall()
@@ -177,10 +238,36 @@ class JobStore:
     def queued_ids(self) -> list[str]:
         return [r[0] for r in self._conn().execute("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq")]
 
+    def running(self) -> list[dict]:
+        """Running jobs: id, worker, started, cancel_requested (the supervisor's view)."""
+        rows = self._conn().execute("SELECT id, worker, started, cancel_requested FROM jobs WHERE status = 'running'")
+        return [dict(r) for r in rows]
+
+
+def _text(s: str) -> str:
+    """Text that encodes as UTF-8 (lone surrogates escaped)."""
+    s = str(s)
+    try:
+        s.encode("utf-8")
+        return s
+    except UnicodeEncodeError:
+        return s.encode("utf-8", "backslashreplace").decode("utf-8")
+
 
 def _job(row: sqlite3.Row) -> dict:
     d = dict(row)
-    d["spec"] = json.loads(d["spec"])
-    d["summary"] = json.loads(d["summary"]) if d.get("summary") else None
+    d["spec"] = _load(d["spec"]) or {}
+    d["summary"] = _load(d["summary"]) if d.get("summary") else None
     d["cancel_requested"] = bool(d["cancel_requested"])
     return d
+
+
+def _load(text):
+    try:
+        v = json.loads(text) if text else None
+    except (ValueError, TypeError):
+        return None
+    return _finite(v)
+
+
+assert TERMINAL == {JobStatus.SUCCEEDED, JobStatus.FAILED, JobStatus.CANCELED}

@@ -93,7 +93,7 @@ def test_submit_watch_and_inspect_a_job(tmp_path, browser):
 
 
 def test_token_and_401_are_shown(tmp_path, browser):
-    s = Server(tmp_path / "dash-auth", workers=0, token="lab-token")
+    s = Server(tmp_path / "dash-auth", workers=0, token="lab-token-0123456789")
     try:
         d = browser
         d.get(s.url + "/")
@@ -103,7 +103,7 @@ def test_token_and_401_are_shown(tmp_path, browser):
         wait.until(lambda _: d.find_element(By.ID, "error").is_displayed())
         assert "401" in d.find_element(By.ID, "error").text
         tok = d.find_element(By.ID, "token")
-        tok.send_keys("lab-token")
+        tok.send_keys("lab-token-0123456789")
         d.execute_script("document.getElementById('token').dispatchEvent(new Event('change'));")
         wait.until(lambda _: len(Select(d.find_element(By.ID, "example")).options) >= 1)
         d.execute_script("document.getElementById('error').hidden = true;")

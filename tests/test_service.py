@@ -181,7 +181,7 @@ def test_restart_loses_nothing(tmp_path):
     queued = c.submit({**FILL_ONLY, "seed": 9})
     b.stop()
     store = JobStore(data)  # a job that was running when the service died
-    ghost, _ = store.create(FILL_ONLY, client="x")
+    ghost, _ = store.create(FILL_ONLY, client="addr:127.0.0.1")  # the HTTP client's own job
     store.claim_id(ghost["id"], "deadhost:1")
     c3 = Server(data, workers=1)
     c = Client(c3.url)
@@ -227,8 +227,8 @@ def test_50_concurrent_submissions_and_200_polls(server):
     (json.dumps({**FILL_ONLY, "seed": "zero"}).encode(), "seed"),
     (json.dumps({**FILL_ONLY, "colour": "red"}).encode(), "colour"),
     (json.dumps({**FILL_ONLY, "fill": {**FILL_ONLY["fill"], "r1": -1}}).encode(), "fill.r1"),
-    (json.dumps({**FILL_ONLY, "fill": {**FILL_ONLY["fill"], "region": {"shape": "disk", "radius": 1e7}}}).encode(),
-     "fill.region"),
+    (json.dumps({**FILL_ONLY, "fill": {**FILL_ONLY["fill"], "region": {"shape": "disk", "radius": 1e7},
+                                       "max_rejections": 10**8}}).encode(), "fill.region"),
     (json.dumps({**FILL_ONLY, "fill": {"method": "body", "from_job": "f" * 32}}).encode(), "fill.from_job"),
     (json.dumps({**FILL_ONLY, "fill": {"method": "body", "from_job": "../../etc/passwd"}}).encode(), "fill.from_job"),
     (json.dumps({**FILL_ONLY, "cure": {"max_steps": 10**12}}).encode(), "cure.max_steps"),
@@ -248,13 +248,15 @@ def test_path_tricks_and_unknown_ids(server):
 
 def test_request_body_limit(server):
     # the server answers from the declared length, before reading the body
-    st, _, b = http("POST", server.url + "/v1/jobs", b"{}", {"Content-Type": "application/json",
-                                                              "Content-Length": str(2 << 20)})
-    assert st == 413 and "max_body_bytes" in json.loads(b)["detail"]
+    st, hd, b = http("POST", server.url + "/v1/jobs", b"{}", {"Content-Type": "application/json",
+                                                               "Content-Length": str(2 << 20)})
+    p = json.loads(b)
+    assert st == 413 and p["field"] == "body" and "GRFSIM_MAX_BODY_BYTES" in p["detail"]
+    assert hd["content-type"] == "application/problem+json" and p["status"] == 413 and p["title"]
 
 
 def test_auth(tmp_path):
-    s = Server(tmp_path / "a", workers=0, token="s3cret", GRFSIM_CORS_ORIGINS="http://dash.example")
+    s = Server(tmp_path / "a", workers=0, token="s3cret-0123456789", GRFSIM_CORS_ORIGINS="http://dash.example")
     try:
         # a dashboard's preflight from an allowed origin, and none for another
         st, hd, _ = http("OPTIONS", s.url + "/v1/jobs", headers={"Origin": "http://dash.example",
@@ -267,11 +269,11 @@ def test_auth(tmp_path):
         assert http("GET", s.url + "/healthz")[0] == 200
         assert http("GET", s.url + "/v1/jobs")[0] == 401
         assert http("GET", s.url + "/v1/jobs", headers={"Authorization": "Bearer nope"})[0] == 401
-        assert http("GET", s.url + "/v1/jobs", headers={"Authorization": "Bearer s3cret"})[0] == 200
+        assert http("GET", s.url + "/v1/jobs", headers={"Authorization": "Bearer s3cret-0123456789"})[0] == 200
         with pytest.raises(ServiceError) as e:
             Client(s.url, token="nope").submit(FILL_ONLY)
         assert e.value.status == 401
-        assert Client(s.url, token="s3cret").submit(FILL_ONLY)["status"] == "queued"
+        assert Client(s.url, token="s3cret-0123456789").submit(FILL_ONLY)["status"] == "queued"
     finally:
         s.stop()
 
@@ -284,7 +286,10 @@ def test_queued_per_client_limit(tmp_path):
             c.submit({**FILL_ONLY, "seed": i})
         with pytest.raises(ServiceError) as e:
             c.submit(FILL_ONLY)
-        assert e.value.status == 422 and "max_queued_per_client" in e.value.detail
+        assert e.value.status == 429 and "GRFSIM_MAX_QUEUED_PER_CLIENT" in e.value.detail
+        with pytest.raises(ServiceError) as e:  # a fresh idempotency key is no way around it
+            c.submit({**FILL_ONLY, "seed": 99}, idempotency_key="fresh-key")
+        assert e.value.status == 429
     finally:
         s.stop()
 
