@@ -23,9 +23,10 @@ from .intake import too_large
 from .routes import jobs, meta, results
 from .store import JobStore
 
-# the dashboard: its own script, styles and images (blob: URLs of fetched plots), nothing inline
+# the dashboard: its own script and styles, nothing inline; images and downloads are blob: URLs of
+# what it fetched with the token
 DASHBOARD_CSP = ("default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
-                 "connect-src 'self'; form-action 'self'; base-uri 'none'; frame-ancestors 'none'")
+                 "connect-src 'self' blob:; form-action 'self'; base-uri 'none'; frame-ancestors 'none'")
 
 
 class SafeJSON(JSONResponse):

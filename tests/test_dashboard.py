@@ -33,10 +33,18 @@ def browser():
     opts.binary_location = CHROMIUM
     for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1400,1200"):
         opts.add_argument(a)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})  # to see CSP violations
     d = webdriver.Chrome(service=Service(DRIVER), options=opts)
     d.set_page_load_timeout(30)
     yield d
     d.quit()
+
+
+def s_get(url):
+    import urllib.request
+
+    with urllib.request.urlopen(url, timeout=30) as r:
+        return r.status, {k.lower(): v for k, v in r.headers.items()}, r.read()
 
 
 def shot(d, name):
@@ -88,6 +96,11 @@ def test_submit_watch_and_inspect_a_job(tmp_path, browser):
         wait.until(lambda _: d.find_element(By.ID, "error").is_displayed())
         assert "fill.alpha" in d.find_element(By.ID, "error").text
         shot(d, "dashboard-error.png")
+        # the page's content security policy let everything it does through
+        st, hd, _ = s_get(s.url + "/")
+        assert "script-src 'self'" in hd["content-security-policy"] and hd["x-content-type-options"] == "nosniff"
+        violations = [e["message"] for e in d.get_log("browser") if "Content Security Policy" in e["message"]]
+        assert not violations, violations
     finally:
         s.stop()
 
