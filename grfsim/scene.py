@@ -30,7 +30,7 @@ from .errors import InputError
 
 MAX_DOCUMENT_BYTES = 1 << 20  # a scene document's size (the service's request limit is the same)
 MAX_DEPTH = 16  # nesting of tables and arrays (a scene needs 4)
-MAX_INT_DIGITS = 40  # digits of any integer in a document (2^64 has 20)
+MAX_INT_DIGITS = 1000  # digits of any integer in a document (past them, which field it is goes unsaid)
 MAX_POLYGON_VERTICES = 256  # the fill tests every trial against every edge; the check below is O(m^2)
 MAX_ANGLES = 64  # specimens per test (they run side by side in one simulation)
 MAX_TEXT = 4096  # characters of a text field (a path)

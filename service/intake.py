@@ -36,8 +36,9 @@ async def read_body(request: Request, limit: int) -> bytes:
 
 
 def too_large(limit: int) -> Problem:
+    # Connection: close, so that the rest of an oversized body is not read either
     return Problem(413, f"request body over the limit of {limit} bytes (GRFSIM_MAX_BODY_BYTES)", field="body",
-                   type="urn:grfsim:problem:too-large", limit=float(limit))
+                   type="urn:grfsim:problem:too-large", limit=float(limit), headers={"Connection": "close"})
 
 
 def media_kind(content_type: str | None) -> str:

@@ -151,6 +151,15 @@ def _toml(doc) -> str:
     return "\n".join(f"{json.dumps(str(k))} = {val(v)}" for k, v in doc.items() if v is not None) + "\n"
 
 
+def _read_toml(body: bytes):
+    import tomllib
+
+    try:
+        return tomllib.loads(body.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        return None
+
+
 def cases(n: int, seed: int = 0):
     """n fuzz cases: (label, body bytes, headers, the document or None)."""
     rng = random.Random(seed)
@@ -163,6 +172,7 @@ def cases(n: int, seed: int = 0):
         elif r < 0.80:
             body, label = _toml(doc).encode("utf-8", "surrogatepass"), "toml"
             headers = {"Content-Type": "application/toml"}
+            doc = _read_toml(body)  # what the TOML carries (it has no null: such keys are left out)
         elif r < 0.88:
             ct = rng.choice(CONTENT_TYPES)
             body, label = json.dumps(doc).encode(), f"content-type {ct}"
