@@ -12,7 +12,7 @@ from grfsim.errors import InputError, LimitError
 from grfsim.estimate import check, estimate
 from grfsim.scene import Scene, parse
 
-from .models import public, renders
+from .models import renders
 from .problems import Problem, invalid
 from .store import JobStore, KeyConflict, QueueFull
 
@@ -120,8 +120,3 @@ def _source(scene: Scene, client: str, store: JobStore):
             return src_scene, n
         job_id = src_scene.fill.from_job
     raise InputError("fill.from_job", f"the chain of bodies is over {MAX_CHAIN} jobs long")
-
-
-def created_response(job: dict, created: bool):
-    doc = public(job)
-    return doc, (201 if created else 200)

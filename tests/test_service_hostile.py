@@ -215,15 +215,15 @@ def test_idempotency_key_with_another_document_is_a_conflict(server):
 
 
 # ---- proxy headers -------------------------------------------------------------------------------
-def test_forwarded_headers_are_not_believed_by_default(tmp_path):
-    s = Server(tmp_path / "xff", workers=0, GRFSIM_MAX_QUEUED_PER_CLIENT=2)
-    try:
-        codes = [submit(s, {**FILL, "seed": i}, {"X-Forwarded-For": f"10.0.0.{i}"})[0] for i in range(4)]
-        assert codes == [201, 201, 429, 429], codes  # one client, whatever it claims
-        listed = json.loads(call(s.url + "/v1/jobs", headers={"X-Forwarded-For": "10.0.0.9"})[2])
-        assert listed["total"] == 2
-    finally:
-        s.stop()
+def test_forwarded_headers_are_not_believed_by_default(server):
+    """Without GRFSIM_TRUSTED_PROXIES, X-Forwarded-For names no client: a job submitted
+    'from' one address is the same caller's whatever the next request claims."""
+    st, j = submit(server, {**FILL, "seed": 60}, {"X-Forwarded-For": "10.0.0.1"})
+    assert st == 201
+    st, _, b = call(server.url + f"/v1/jobs/{j['id']}", headers={"X-Forwarded-For": "10.0.0.2"})
+    assert st == 200 and json.loads(b)["id"] == j["id"]
+    listed = json.loads(call(server.url + "/v1/jobs?limit=500", headers={"X-Forwarded-For": "10.9.9.9"})[2])
+    assert j["id"] in [x["id"] for x in listed["jobs"]]
 
 
 # ---- clients are isolated ----------------------------------------------------------------------------
