@@ -147,7 +147,7 @@ def estimate(scene, *, body=None, source=None) -> Estimate:
     flds = {}
     trials, fill_bytes = 0.0, 0.0
     if f.method == "grf":
-        n, r_min, trials, fill_bytes = _grf(f, dim, scene.device)
+        n, trials, fill_bytes = _grf(f, dim, scene.device)
         radii = _fill_radii(f.r1, f.alpha, n)
         proxy = _proxy(scene, radii, r_ref=f.r1)
         flds["particles"] = "fill.region"
@@ -163,16 +163,15 @@ def estimate(scene, *, body=None, source=None) -> Estimate:
     particles = max(n, test_n)
     if test_n > n:
         flds["particles"] = "cut.angles"
-    parts = {flds["particles"]: particles * ENGINE_BYTES[dim] * max(1.0, (scene.material.attraction_ratio / 1.5) ** dim),
-             "fill.region": fill_bytes}
+    sim = particles * ENGINE_BYTES[dim] * max(1.0, (scene.material.attraction_ratio / 1.5) ** dim)
+    host = {}  # what the stages keep on the host beside the simulation
     if scene.cure is not None:
-        parts["cure.check_every"] = (scene.cure.max_steps / scene.cure.check_every + 1) * HISTORY_BYTES
+        host["cure.check_every"] = (scene.cure.max_steps / scene.cure.check_every + 1) * HISTORY_BYTES
     if scene.test is not None and scene.cut is not None:
-        parts["test.samples"] = min(scene.test.samples, steps.get("test", 0.0) + 1) * len(scene.cut.angles) * CURVE_BYTES
-    flds["bytes"] = max(parts, key=parts.get)
-    host = sum(v for k, v in parts.items() if k in ("cure.check_every", "test.samples"))
+        host["test.samples"] = min(scene.test.samples, steps.get("test", 0.0) + 1) * len(scene.cut.angles) * CURVE_BYTES
+    flds["bytes"] = max([(sim, flds["particles"]), (fill_bytes, "fill.region")] + [(v, k) for k, v in host.items()])[1]
     return Estimate(particles=particles, body=n, trials=trials, steps=steps,
-                    bytes=max(parts[flds["particles"]], fill_bytes) + host, fields=flds, dt=dt)
+                    bytes=max(sim, fill_bytes) + sum(host.values()), fields=flds, dt=dt)
 
 
 # ---- regions ------------------------------------------------------------------------------------
@@ -233,8 +232,8 @@ def _finite_or_inf(x: float) -> float:
 
 
 # ---- GRF ----------------------------------------------------------------------------------------
-def _grf(f, dim: int, device: str) -> tuple[float, float, float, float]:
-    """(particles, smallest radius / r1, trials, fill bytes) of a GRF fill (see the module)."""
+def _grf(f, dim: int, device: str) -> tuple[float, float, float]:
+    """(particles, trials, fill bytes) of a GRF fill (see the module)."""
     s = 1.0 - f.o_max
     kappa = math.pi if dim == 2 else 4.0 / 3.0 * math.pi
     area, box, grown = region_measures(f.region, f.r1)
@@ -246,7 +245,7 @@ def _grf(f, dim: int, device: str) -> tuple[float, float, float, float]:
         batch = min(batch, f.max_rejections + 64.0)
     fill_bytes = FILL_BATCH_BYTES * batch
     if not (math.isfinite(big) and area > 0):
-        return math.inf, 0.0, math.inf, math.inf
+        return math.inf, math.inf, math.inf
     nu = min(1.0, area / box) if f.sampling == "bbox" else 1.0
     n_geom = _grf_geometric(_finite_or_inf(grown(s)), kappa, s, dim, lna)
 
@@ -280,16 +279,17 @@ def _grf(f, dim: int, device: str) -> tuple[float, float, float, float]:
         threshold = -math.expm1(math.log(0.5) / (M + 1.0))
         first = _largest(lambda n: float(p(np.array([n], dtype=np.float64), radius(n))[0]) > threshold, n_geom)
         n = min(first + 64.0, n_geom)
-        edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
-        with np.errstate(divide="ignore", over="ignore"):
-            per = np.minimum(1.0 / p(edges[1:], radius(edges[:-1])), M + 1.0)
-        trials = float(np.sum(np.diff(edges) * per)) + M + 1.0
+        trials = math.inf
+        if math.isfinite(n):
+            edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
+            with np.errstate(divide="ignore", over="ignore"):
+                per = np.minimum(1.0 / p(edges[1:], radius(edges[:-1])), M + 1.0)
+            trials = float(np.sum(np.diff(edges) * per)) + M + 1.0
     if f.sampling == "region":
         trials /= min(1.0, area / box) if box > 0 else 0.0
-    r_min = math.exp((n - 1.0) * lna) if math.isfinite(n) else 0.0
     cells = min(box / (2.0 * s) ** dim, FILL_CELLS_MAX) if math.isfinite(box) else FILL_CELLS_MAX
     fill_bytes += 4.0 * cells + FILL_BYTES * n
-    return n, r_min, trials, fill_bytes
+    return n, trials, fill_bytes
 
 
 def _grf_geometric(grown: float, kappa: float, s: float, dim: int, lna: float) -> float:
@@ -321,8 +321,10 @@ def _largest(ok, cap: float) -> float:
     if ok(top):
         return cap if top == N_CAP else top
     lo, hi = 1.0, top  # ok(lo) assumed (one particle needs no rejection budget)
-    while hi - lo > 1:
-        mid = math.floor((lo + hi) / 2)
+    for _ in range(128):  # bisection; past 2^53 floats are coarser than 1, so it also stops on no progress
+        mid = math.floor(lo + (hi - lo) / 2)
+        if hi - lo <= 1 or mid in (lo, hi):
+            break
         lo, hi = (mid, hi) if ok(mid) else (lo, mid)
     return lo
 
@@ -411,9 +413,11 @@ def _steps(scene, n: float, proxy, flds: dict) -> tuple[dict, float, tuple | Non
 
         steps["settle"] = float(Cure().max_steps)
         flds["settle"] = "test.settle"
+    usable = proxy is not None and not isinstance(proxy, Exception) and math.isfinite(n)
     share = cut.width * cut.height * ((cut.depth or cut.width) if scene.dimension == 3 else 1.0)
-    test_n = n * min(1.0, share / _body_measure(scene, n, proxy)) * len(cut.angles) if math.isfinite(n) else n
-    if proxy is None or not math.isfinite(n) or _degenerate(proxy):
+    test_n = n * min(1.0, share / _body_measure(scene, n, proxy if usable else None)) * len(cut.angles) \
+        if math.isfinite(n) else n
+    if not usable:
         steps["test"] = math.inf
         flds["test"] = "fill"
         return steps, test_n, None
@@ -423,11 +427,9 @@ def _steps(scene, n: float, proxy, flds: dict) -> tuple[dict, float, tuple | Non
     return steps, test_n, dt
 
 
-def _degenerate(proxy) -> bool:
-    return isinstance(proxy, Exception)
-
-
 def _body_measure(scene, n, proxy) -> float:
+    """The body's area or volume: the region's, or for a body from an earlier job the
+    particles' own (from the stand-in body's radii)."""
     f = scene.fill
     if f.method in ("grf", "close_pack"):
         return max(region_measures(f.region, 1.0)[0], 1e-300)

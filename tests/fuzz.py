@@ -90,7 +90,10 @@ def _value(rng: random.Random, old):
     if kind == "deep":
         return _deep(rng, rng.choice([5, 50, 500]))
     if isinstance(old, (int, float)) and not isinstance(old, bool):
-        return -old if kind == "neg" else old * rng.choice([1e-9, 1e3, 1e6, 1e12, 1e100])
+        try:
+            return -old if kind == "neg" else old * rng.choice([1e-9, 1e3, 1e6, 1e12, 1e100])
+        except OverflowError:  # an integer past float's range
+            return -old
     return old
 
 
@@ -259,3 +262,37 @@ def run(url: str, n: int, seed: int, limits, threads: int = 4, token: str | None
             examples[v] = case[1][:300]
     ids = [j for _, j in results if j]
     return {"cases": len(todo), "accepted": len(ids), "classes": classes, "ids": ids, "examples": examples}
+
+
+# ---- valid scenes with extreme numbers (for the estimate) -------------------------------------------
+NUMERIC_SEEDS = SEEDS + [
+    {"dimension": 2, "fill": {"method": "grf", "region": {"shape": "rectangle", "min": [0, 0], "max": [10, 5]}},
+     "material": {"k_c": 10.0, "k_t": 3.0, "c_c": 0.5, "c_t": 0.2, "beta": 20.0, "attraction_ratio": 2.0,
+                  "density": 2.0},
+     "integrator": {"steps_per_period": 40.0}, "cure": {"max_steps": 100, "check_every": 10},
+     "cut": {"angles": [0, 45], "width": 2.0, "height": 4.0}, "test": {"strain": 0.02, "samples": 50,
+                                                                        "wall_speed": 0.01}},
+    {"dimension": 3, "fill": {"method": "close_pack", "region": {"shape": "cylinder", "radius": 3.0, "height": 5.0},
+                              "radius": 0.5},
+     "cut": {"angles": [0], "width": 2.0, "height": 3.0, "depth": 2.0}, "test": {"protocol": "thesis"}},
+    {"dimension": 3, "fill": {"method": "grf", "region": {"shape": "box", "min": [0, 0, 0], "max": [4, 4, 4]},
+                              "rejection_count": "consecutive", "sampling": "region"}},
+]
+
+
+def numeric_documents(n: int, seed: int = 0):
+    """n documents with 1-3 numbers set to random magnitudes (1e-300 .. 1e300, either sign;
+    integers up to 2^63), most of them valid scenes: the estimate's inputs at their extremes."""
+    rng = random.Random(seed)
+    for _ in range(n):
+        d = copy.deepcopy(rng.choice(NUMERIC_SEEDS))
+        leaves = [(p, v) for p, v in _paths(d) if isinstance(v, (int, float)) and not isinstance(v, bool)]
+        for _ in range(rng.choice([1, 2, 3])):
+            p, v = rng.choice(leaves)
+            x = 10 ** rng.uniform(-300, 300) * rng.choice([1, 1, 1, -1])
+            if isinstance(v, int):
+                x = int(min(abs(x), 2**63)) if rng.random() < 0.5 else rng.choice([0, 1, 2, 3, 10, 2**31, 2**62])
+            elif rng.random() < 0.5:
+                x = v * rng.choice([0.5, 0.999, 1.001, 2, 1e-6, 1e6])
+            _set(d, p, x)
+        yield d

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from grfsim.errors import LimitError
-from grfsim.estimate import NETWORK_FACTOR, check, estimate
+from grfsim.estimate import ENGINE_BYTES, NETWORK_FACTOR, check, estimate
 from grfsim.limits import DEFAULTS, Limits
 from grfsim.scene import Scene
 
@@ -134,8 +134,10 @@ def test_ordinary_jobs_pass_the_default_limits():
 
     root = Path(__file__).resolve().parents[1]
     for p in sorted((root / "examples").glob("*.toml")):
-        est = check(Scene.from_file(p), DEFAULTS)
+        scene = Scene.from_file(p)
+        est = check(scene, DEFAULTS)
         assert all(math.isfinite(v) for v in (est.particles, est.trials, est.bytes, *est.steps.values())), p
+        assert est.bytes >= est.particles * ENGINE_BYTES[scene.dimension]
 
 
 def test_a_body_from_an_earlier_job():
@@ -152,3 +154,30 @@ def test_a_body_from_an_earlier_job():
     assert math.isinf(estimate(scene).body)  # nothing to go by: no bound, and check() refuses it
     with pytest.raises(LimitError):
         check(scene, DEFAULTS)
+
+
+def test_the_estimate_of_extreme_valid_scenes_is_a_number_or_a_limit_error():
+    """Thousands of valid scenes with numbers from 1e-300 to 1e300: every figure is a number
+    >= 0 (math.inf where unbounded), never NaN, and check() raises nothing but LimitError."""
+    import warnings
+
+    import fuzz
+    from grfsim.errors import InputError
+
+    valid = 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # no overflow or NaN in the arithmetic either
+        for doc in fuzz.numeric_documents(3000, seed=2):
+            try:
+                scene = Scene.from_dict(doc)
+            except InputError:
+                continue
+            valid += 1
+            est = estimate(scene)
+            figures = [est.particles, est.body, est.trials, est.bytes, *est.steps.values()]
+            assert all(x >= 0 for x in figures), (doc, est)  # (NaN fails this too)
+            try:
+                check(scene, DEFAULTS)
+            except LimitError:
+                pass
+    assert valid > 1000
