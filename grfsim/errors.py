@@ -60,13 +60,14 @@ class LimitError(InputError):
         return (type(self), (self.field, self.message, self.estimate, self.limit))
 
 
-class JobTimeout(GrfsimError, TimeoutError):
-    """A job ran past its wall-time limit (``Limits.max_seconds``)."""
+class TimeLimitError(GrfsimError, RuntimeError):
+    """A job ran past its wall-time limit (``Limits.max_seconds``) and was stopped."""
 
-    def __init__(self, limit: float):
+    def __init__(self, seconds: float, limit: float):
+        self.seconds = seconds
         self.limit = limit
-        super().__init__(f"the job ran past its wall-time limit of {limit:g} s: make it smaller (fewer particles, "
-                         f"steps or samples) or raise the limit")
+        super().__init__(f"the job ran {seconds:.0f} s, past its wall-time limit of {limit:g} s "
+                         "(max_seconds, GRFSIM_MAX_JOB_SECONDS): make it smaller, or ask for a longer limit")
 
     def __reduce__(self):  # picklable across worker processes
-        return (type(self), (self.limit,))
+        return (type(self), (self.seconds, self.limit))

@@ -105,7 +105,7 @@ def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | No
     loads).  ``progress(stage, done, total)`` is called as stages advance (stages 'fill',
     'cure', 'settle', 'test'), at least once a second of work; ``stop()`` is polled there and
     a true value cancels the run (raises ``Cancelled``).  ``limits`` bound the work as it
-    runs (``LimitError``, ``JobTimeout``): particles after the fill, each stage's steps, the
+    runs (``LimitError``, ``TimeLimitError``): particles after the fill, each stage's steps, the
     job's wall time."""
     if isinstance(scene, dict):
         scene = Scene.from_dict(scene)

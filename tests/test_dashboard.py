@@ -33,10 +33,18 @@ def browser():
     opts.binary_location = CHROMIUM
     for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1400,1200"):
         opts.add_argument(a)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})  # to see CSP violations
     d = webdriver.Chrome(service=Service(DRIVER), options=opts)
     d.set_page_load_timeout(30)
     yield d
     d.quit()
+
+
+def s_get(url):
+    import urllib.request
+
+    with urllib.request.urlopen(url, timeout=30) as r:
+        return r.status, {k.lower(): v for k, v in r.headers.items()}, r.read()
 
 
 def shot(d, name):
@@ -88,12 +96,17 @@ def test_submit_watch_and_inspect_a_job(tmp_path, browser):
         wait.until(lambda _: d.find_element(By.ID, "error").is_displayed())
         assert "fill.alpha" in d.find_element(By.ID, "error").text
         shot(d, "dashboard-error.png")
+        # the page's content security policy let everything it does through
+        st, hd, _ = s_get(s.url + "/")
+        assert "script-src 'self'" in hd["content-security-policy"] and hd["x-content-type-options"] == "nosniff"
+        violations = [e["message"] for e in d.get_log("browser") if "Content Security Policy" in e["message"]]
+        assert not violations, violations
     finally:
         s.stop()
 
 
 def test_token_and_401_are_shown(tmp_path, browser):
-    s = Server(tmp_path / "dash-auth", workers=0, token="lab-token")
+    s = Server(tmp_path / "dash-auth", workers=0, token="lab-token-0123456789")
     try:
         d = browser
         d.get(s.url + "/")
@@ -103,7 +116,7 @@ def test_token_and_401_are_shown(tmp_path, browser):
         wait.until(lambda _: d.find_element(By.ID, "error").is_displayed())
         assert "401" in d.find_element(By.ID, "error").text
         tok = d.find_element(By.ID, "token")
-        tok.send_keys("lab-token")
+        tok.send_keys("lab-token-0123456789")
         d.execute_script("document.getElementById('token').dispatchEvent(new Event('change'));")
         wait.until(lambda _: len(Select(d.find_element(By.ID, "example")).options) >= 1)
         d.execute_script("document.getElementById('error').hidden = true;")

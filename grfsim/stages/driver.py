@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 
-from ..errors import JobTimeout, LimitError
+from ..errors import LimitError, TimeLimitError
 from ..limits import Limits
 
 TICK_SECONDS = 0.5
@@ -30,8 +30,9 @@ class Ticker:
         return Ticker(progress, self.limits, self.start)
 
     def tick(self, done: int, total: int) -> None:
-        if self.limits.max_seconds is not None and time.perf_counter() - self.start > self.limits.max_seconds:
-            raise JobTimeout(self.limits.max_seconds)
+        elapsed = time.perf_counter() - self.start
+        if self.limits.max_seconds is not None and elapsed > self.limits.max_seconds:
+            raise TimeLimitError(elapsed, self.limits.max_seconds)
         if self.progress is not None:
             self.progress(done, total)
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..body import Body
 from ..isotropy import _key
-from ..linear import ElasticTensor, SpecimenStiffness, linear_isotropic_deviation, linear_response, specimen_stiffness
+from ..linear import ElasticTensor, linear_isotropic_deviation, linear_response, specimen_stiffness
 from ..scene import Cure, Linear
 from .cure import cure
 
