@@ -210,7 +210,7 @@ def _paper(args) -> int:
     from .io import write_json
     from .paper import paper
 
-    protocols = ["quasi_static", "thesis"] if args.protocol == "both" else [args.protocol]
+    protocols = {"both": ["quasi_static", "thesis"], "none": []}.get(args.protocol, [args.protocol])
     try:
         rep = paper(scale=args.scale, seeds=list(range(args.seeds)), protocols=protocols, device=args.device,
                     out=args.out, jobs=args.jobs)
@@ -273,7 +273,8 @@ def main(argv=None) -> int:
     q = sub.add_parser("paper", help="the thesis experiment: GRF (several seeds) and CP bodies, cured, cut, tested")
     q.add_argument("--scale", default="small", help="small (2 CPU cores, minutes), thesis, large (GPU), or a factor")
     q.add_argument("--seeds", type=int, default=3, help="number of GRF seeds (0, 1, ...)")
-    q.add_argument("--protocol", choices=("quasi_static", "thesis", "both"), default="quasi_static")
+    q.add_argument("--protocol", choices=("quasi_static", "thesis", "both", "none"), default="quasi_static",
+                   help="the dynamic test's protocol; none: the linear response only")
     q.add_argument("--device", default="auto")
     q.add_argument("--out", default="out/paper", help="folder for the results")
     q.add_argument("--jobs", type=int, default=None, help="processes (default: 2 on the CPU, 1 on CUDA)")

@@ -149,7 +149,7 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     device = resolve_device(device)
-    docs = scenes(scale, seeds, protocols[0], device)
+    docs = scenes(scale, seeds, protocols[0] if protocols else "quasi_static", device)
     t0 = time.perf_counter()
     first = _job(docs["grf"][0], f"grf_seed{seeds[0]}", protocols, out, device, plot_fill=True, files=files)
     jobs = jobs or (min(os.cpu_count() or 1, 2) if device == "cpu" else 1)
@@ -248,10 +248,11 @@ def summarise(summaries: list[dict], protocols, scale: float) -> dict:
         rep["grf"][p] = block_g
         rep["cp"][p] = block_c
     # SPEC section 7: the top-level deltas are those of the first (default) protocol
-    p0 = protocols[0]
-    rep["grf"]["isotropic_deviation"] = rep["grf"][p0]["isotropic_deviation"]
-    rep["grf"]["seeds"] = rep["grf"][p0]["seeds"]
-    rep["cp"]["isotropic_deviation"] = rep["cp"][p0]["isotropic_deviation"]
+    if protocols:
+        p0 = protocols[0]
+        rep["grf"]["isotropic_deviation"] = rep["grf"][p0]["isotropic_deviation"]
+        rep["grf"]["seeds"] = rep["grf"][p0]["seeds"]
+        rep["cp"]["isotropic_deviation"] = rep["cp"][p0]["isotropic_deviation"]
     rep["grf"]["linear"] = _linear_block(grf, keys)
     rep["cp"]["linear"] = _linear_block([cp], keys)
     rep["bodies"] = [{k: v for k, v in s.items() if k != "protocols"} for s in summaries]
@@ -307,10 +308,10 @@ def format_report(rep: dict) -> list[str]:
                      f"(second half of the test)")
         lines.append(f"fabric anisotropy of the cured body: GRF {g['fabric_anisotropy_body']['mean']:.4f}, "
                      f"CP {c['fabric_anisotropy_body']:.4f}")
-        lines += _linear_lines(rep, keys)
         ratio = mc / mg["mean"] if mg["mean"] else float("nan")
         lines.append(f"finding: CP/GRF mean delta = {ratio:.2f} (thesis: "
                      f"{np.mean(list(THESIS['cp'].values())) / np.mean(list(THESIS['grf'].values())):.2f})")
+    lines += [""] + _linear_lines(rep, keys)
     lines += cure_warnings(rep)
     lines.append(f"total {rep.get('seconds', float('nan')):.1f} s on {rep.get('device', '?')}")
     return lines
