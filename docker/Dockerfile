@@ -18,5 +18,8 @@ RUN python3 -m venv /venv && /venv/bin/pip install ".[service]"
 ENV PATH=/venv/bin:$PATH GRFSIM_DATA_DIR=/data
 VOLUME /data
 EXPOSE 8000
-# the API with its local worker pool; the compose file runs the Dask variant
+# the API with its local worker pool; the compose file runs the Dask variant.  Beyond loopback
+# the service needs API tokens: mount a tokens file (`name token` a line) and point
+# GRFSIM_API_TOKENS_FILE at it, e.g. docker run -v $PWD/tokens:/run/tokens:ro
+# -e GRFSIM_API_TOKENS_FILE=/run/tokens ...
 CMD ["grfsim", "serve", "--host", "0.0.0.0", "--port", "8000"]

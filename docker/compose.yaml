@@ -9,10 +9,12 @@ services:
     environment:
       GRFSIM_DATA_DIR: /data
       GRFSIM_DASK_SCHEDULER: tcp://dask-scheduler:8786
-      GRFSIM_API_TOKEN: ${GRFSIM_API_TOKEN:-}
+      # one `name token` a line; the service refuses to listen beyond loopback without it
+      GRFSIM_API_TOKENS_FILE: /run/secrets/grfsim_tokens
       GRFSIM_CORS_ORIGINS: ${GRFSIM_CORS_ORIGINS:-}
     ports: ["8000:8000"]
     volumes: [grfsim-data:/data]
+    secrets: [grfsim_tokens]
     depends_on: [dask-scheduler]
   dask-scheduler:
     build: { context: .., dockerfile: docker/Dockerfile }
@@ -33,3 +35,6 @@ services:
     #       devices: [{ driver: nvidia, count: 1, capabilities: [gpu] }]
 volumes:
   grfsim-data:
+secrets:
+  grfsim_tokens:
+    file: ${GRFSIM_TOKENS_FILE:-./tokens}

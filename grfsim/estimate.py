@@ -405,6 +405,12 @@ def _steps(scene, n: float, proxy, flds: dict) -> tuple[dict, float, tuple | Non
     if scene.cure is not None:
         steps["cure"] = float(scene.cure.max_steps)
         flds["cure"] = "cure.max_steps"
+    if scene.linear is not None:
+        from .scene import Cure
+
+        # the linear stage's settle and its FIRE balance: each a cure of the default limit
+        steps["linear"] = float(Cure().max_steps)
+        flds["linear"] = "linear"
     test, cut = scene.test, scene.cut
     if test is None or cut is None:
         return steps, 0.0, None
