@@ -1,7 +1,8 @@
-"""Error against run time of the RK2 integrator, float32 and float64, at several steps per
-period (issue 6, first half).
+"""Error against run time of the integrators (RK2, velocity Verlet), float32 and float64, at
+several steps per period: the work-precision plot of docs/accuracy.md.
 
-    python bench/accuracy.py [--spp 10 20 35 50 100 200 400] [--json PATH] [--plot docs/accuracy.png]
+    python bench/accuracy.py [--spp 10 20 35 50 100 200 400] [--methods rk2 velocity_verlet]
+                             [--json PATH] [--plot docs/accuracy.png]
 
 (a) Two equal particles colliding head on (compression band only, linear spring-dashpot,
     damping ratio 0.1, the default band sharpness beta D0 = 50): the trajectory (the gap
@@ -36,14 +37,14 @@ ZETA, V0, K, MU = 0.1, 0.05, 1.0, 0.5
 REF_SPP = 800
 
 
-def pair(spp: float, precision: str):
+def pair(spp: float, precision: str, method: str = "rk2"):
     """Gap (t) of a head-on collision, and the contact time and restitution measured."""
     c = 2 * ZETA * math.sqrt(K * MU)
     x = np.array([[0.0, 0.0], [1.01, 0.0]])
     v = np.array([[V0 / 2, 0.0], [-V0 / 2, 0.0]])
     body = Body(position=x, velocity=v, radius=0.5, mass=1.0, k_c=2 * K, k_t=0.0, c_c=2 * c, c_t=0.0, beta=50.0,
                 attraction_ratio=1.0)
-    sim = Simulation(body, device="cpu", precision=precision, steps_per_period=spp)
+    sim = Simulation(body, device="cpu", precision=precision, steps_per_period=spp, method=method)
     wn = math.sqrt(K / MU)
     t_end = 0.01 / V0 + math.pi / (wn * math.sqrt(1 - ZETA**2)) + 0.02 / V0  # approach, contact, leave
     steps = int(math.ceil(t_end / sim.dt * sim.units.omega0))
@@ -65,21 +66,23 @@ def pair(spp: float, precision: str):
             "steps": steps}
 
 
-def collision_table(spps, precisions):
+def collision_table(spps, precisions, methods=("rk2",)):
     wn = math.sqrt(K / MU)
     wd = wn * math.sqrt(1 - ZETA**2)
     tc, e = math.pi / wd, math.exp(-math.pi * ZETA / math.sqrt(1 - ZETA**2))
     ref = pair(REF_SPP, "float64")
+    for method, prec in ((m, p) for m in methods for p in precisions):
+        pair(10, prec, method)  # compile outside the timing
     rows = []
-    for prec in precisions:
-        for spp in spps:
-            r = pair(spp, prec)
-            within = r["t"] <= ref["t"][-1]  # compare where the reference ran
-            traj = np.interp(r["t"][within], ref["t"], ref["gap"])
-            rows.append({"case": "collision", "precision": prec, "steps_per_period": spp, "wall_s": r["wall_s"],
-                         "restitution_error": abs(r["restitution"] / e - 1),
-                         "contact_time_error": abs(r["contact_time"] / tc - 1),
-                         "trajectory_max_error": float(np.max(np.abs(r["gap"][within] - traj)) / 0.035)})
+    for method, prec, spp in ((m, p, s) for m in methods for p in precisions for s in spps):
+        r = pair(spp, prec, method)
+        within = r["t"] <= ref["t"][-1]  # compare where the reference ran
+        traj = np.interp(r["t"][within], ref["t"], ref["gap"])
+        rows.append({"case": "collision", "method": method, "precision": prec, "steps_per_period": spp,
+                     "wall_s": r["wall_s"],
+                     "restitution_error": abs(r["restitution"] / e - 1),
+                     "contact_time_error": abs(r["contact_time"] / tc - 1),
+                     "trajectory_max_error": float(np.max(np.abs(r["gap"][within] - traj)) / 0.035)})
     ref_err = {"restitution_error": abs(ref["restitution"] / e - 1), "contact_time_error": abs(ref["contact_time"] / tc - 1)}
     return rows, ref_err
 
@@ -92,33 +95,36 @@ def body_specimens():
     return stages.cut(cured, Cut(angles=[0, 90], width=10.0, height=20.0))
 
 
-def body_curve(specimens, spp, precision):
+def body_curve(specimens, spp, precision, method="rk2"):
     from grfsim.scene import Integrator
 
     t0 = time.perf_counter()
     res = stages.compression_test(specimens, TestSpec(strain=0.01, samples=200, settle=False),
-                                  integrator=Integrator(steps_per_period=spp), device="cpu", precision=precision)
+                                  integrator=Integrator(steps_per_period=spp, method=method), device="cpu",
+                                  precision=precision)
     return res, time.perf_counter() - t0
 
 
-def body_table(spps, precisions):
+def body_table(spps, precisions, methods=("rk2",)):
     specimens = body_specimens()
     ref, _ = body_curve(specimens, REF_SPP, "float64")
     grid = np.linspace(0.0005, 0.0099, 200)
     ref_s = [np.interp(grid, c.strain_wall, c.stress) for c in ref.specimens]
     rows = []
-    for prec in precisions:
-        for spp in spps:
-            res, wall = body_curve(specimens, spp, prec)
-            l2, mx = 0.0, 0.0
-            for c, rs in zip(res.specimens, ref_s):
-                s = np.interp(grid, c.strain_wall, c.stress)
-                peak = float(np.max(np.abs(rs)))
-                l2 = max(l2, float(np.sqrt(np.mean((s - rs) ** 2))) / peak)
-                mx = max(mx, float(np.max(np.abs(s - rs))) / peak)
-            rows.append({"case": "body_test", "precision": prec, "steps_per_period": spp, "wall_s": wall,
-                         "stress_l2_error": l2, "stress_max_error": mx, "steps": res.steps,
-                         "n": int(sum(s.n for s in specimens))})
+    for method, prec in ((m, p) for m in methods for p in precisions):
+        body_curve(specimens, 10, prec, method)  # compile this variant's kernels outside the timing
+    for method, prec, spp in ((m, p, s) for m in methods for p in precisions for s in spps):
+        res, wall = body_curve(specimens, spp, prec, method)
+        l2, mx = 0.0, 0.0
+        for c, rs in zip(res.specimens, ref_s):
+            s = np.interp(grid, c.strain_wall, c.stress)
+            peak = float(np.max(np.abs(rs)))
+            l2 = max(l2, float(np.sqrt(np.mean((s - rs) ** 2))) / peak)
+            mx = max(mx, float(np.max(np.abs(s - rs))) / peak)
+        rows.append({"case": "body_test", "method": method, "precision": prec, "steps_per_period": spp,
+                     "wall_s": wall,
+                     "stress_l2_error": l2, "stress_max_error": mx, "steps": res.steps,
+                     "n": int(sum(s.n for s in specimens))})
     return rows
 
 
@@ -135,22 +141,24 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--spp", type=float, nargs="+", default=[10, 20, 35, 50, 100, 200, 400])
     ap.add_argument("--precision", nargs="+", default=["float32", "float64"])
+    ap.add_argument("--methods", nargs="+", default=["rk2", "velocity_verlet"])
     ap.add_argument("--json")
     ap.add_argument("--plot")
     a = ap.parse_args()
-    col, ref_err = collision_table(a.spp, a.precision)
-    body = body_table(a.spp, a.precision)
+    col, ref_err = collision_table(a.spp, a.precision, a.methods)
+    body = body_table(a.spp, a.precision, a.methods)
     out = {"device": device_name("cpu"), "commit": commit(), "reference_steps_per_period": REF_SPP,
+           "reference_method": "rk2 float64",
            "reference_model_error": ref_err, "results": col + body, "orders": {}}
-    for prec in a.precision:
-        c = [r for r in col if r["precision"] == prec]
-        b = [r for r in body if r["precision"] == prec]
-        out["orders"][prec] = {"trajectory": order(c, "trajectory_max_error"),
-                               "body_stress_l2": order(b, "stress_l2_error")}
-    print(f"{'case':>10} {'prec':>8} {'spp':>5} {'wall s':>8} {'restit.':>9} {'contact t':>9} {'traj max':>9} "
-          f"{'stress L2':>9} {'stress max':>10}")
+    for method, prec in ((m, p) for m in a.methods for p in a.precision):
+        c = [r for r in col if r["precision"] == prec and r["method"] == method]
+        b = [r for r in body if r["precision"] == prec and r["method"] == method]
+        out["orders"][f"{method} {prec}"] = {"trajectory": order(c, "trajectory_max_error"),
+                                             "body_stress_l2": order(b, "stress_l2_error")}
+    print(f"{'case':>10} {'method':>15} {'prec':>8} {'spp':>5} {'wall s':>8} {'restit.':>9} {'contact t':>9} "
+          f"{'traj max':>9} {'stress L2':>9} {'stress max':>10}")
     for r in col + body:
-        print(f"{r['case']:>10} {r['precision']:>8} {r['steps_per_period']:5.0f} {r['wall_s']:8.3f} "
+        print(f"{r['case']:>10} {r['method']:>15} {r['precision']:>8} {r['steps_per_period']:5.0f} {r['wall_s']:8.3f} "
               f"{r.get('restitution_error', float('nan')):9.2e} {r.get('contact_time_error', float('nan')):9.2e} "
               f"{r.get('trajectory_max_error', float('nan')):9.2e} {r.get('stress_l2_error', float('nan')):9.2e} "
               f"{r.get('stress_max_error', float('nan')):10.2e}")
@@ -171,9 +179,15 @@ def plot(out, path):
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
     for ax, case, key, title in ((axes[0], "collision", "trajectory_max_error", "two-particle collision: trajectory"),
                                  (axes[1], "body_test", "stress_l2_error", "cured body, test to 1%: stress (L2)")):
-        for prec, style in (("float64", "o-"), ("float32", "s--")):
-            rows = [r for r in out["results"] if r["case"] == case and r["precision"] == prec]
-            ax.loglog([r["wall_s"] for r in rows], [max(r[key], 1e-17) for r in rows], style, label=f"RK2 {prec}")
+        for (method, prec), style in ((("rk2", "float64"), "o-C0"), (("rk2", "float32"), "s--C0"),
+                                      (("velocity_verlet", "float64"), "o-C3"), (("velocity_verlet", "float32"), "s--C3")):
+            rows = [r for r in out["results"] if r["case"] == case and r["precision"] == prec
+                    and r.get("method", "rk2") == method]
+            if not rows:
+                continue
+            label = {"rk2": "RK2", "velocity_verlet": "velocity Verlet"}[method]
+            ax.loglog([r["wall_s"] for r in rows], [max(r[key], 1e-17) for r in rows], style[:-2], color=style[-2:],
+                      label=f"{label} {prec}")
             for r in rows:
                 ax.annotate(f"{r['steps_per_period']:g}", (r["wall_s"], max(r[key], 1e-17)), fontsize=7,
                             textcoords="offset points", xytext=(3, 3))

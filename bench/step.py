@@ -13,6 +13,7 @@ a few steps before timing; the time includes neighbour rebuilds (counted in the 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 
@@ -66,7 +67,8 @@ def kernel_profile(sim, steps):
 
 
 def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind="grf", skin=0.3, graphs=None,
-            profile=False, ratio=1.5, one_pass=None, erf_tails=None, settle=0, kernel_options=None):
+            profile=False, ratio=1.5, one_pass=None, erf_tails=None, settle=0, kernel_options=None, method="rk2",
+            pair_once=False):
     packing = 0.8 if dim == 2 else 0.6
     t_body = time.perf_counter()
     if body_kind == "grf":
@@ -77,7 +79,7 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
     t_body = time.perf_counter() - t_body
     t_setup = time.perf_counter()
     sim = Simulation(body, device=device, precision=precision, skin=skin, graphs=graphs, one_pass=one_pass,
-                     erf_tails=erf_tails, kernel_options=kernel_options)
+                     erf_tails=erf_tails, kernel_options=kernel_options, method=method, pair_once=pair_once)
     t_setup = time.perf_counter() - t_setup
     t_settle = time.perf_counter()
     sim.step(settle)  # let the fill's overlaps relax first: a body near rest, as in a cure's late part or a test
@@ -112,7 +114,7 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
            "rebuilds": sim.rebuilds - r0, "neighbours_per_particle": sim.n_pairs_listed / n,
            "bytes_per_particle": sim.bytes_per_particle(), "body_seconds": t_body, "setup_seconds": t_setup,
            "settle_steps": settle, "settle_seconds": t_settle, "erf_tails": sim.spec.erf_tails,
-           "kernel_options": dict(sim.spec.module_options),
+           "kernel_options": dict(sim.spec.module_options), "method": method, "pair_once": bool(pair_once),
            "commit": commit()}
     if profile and device.startswith("cuda"):
         out["profile"] = kernel_profile(sim, 10)
@@ -147,6 +149,9 @@ def main(argv=None):
                         "several: measure each")
     p.add_argument("--settle", type=int, default=0,
                    help="untimed steps before the warm-up: the fill's overlaps relax, as in a body near rest")
+    p.add_argument("--method", nargs="+", default=["rk2"], choices=["rk2", "velocity_verlet"])
+    p.add_argument("--pair-once", choices=["off", "on", "both"], default="off",
+                   help="each pair evaluated once (a pair buffer) instead of from both sides of full lists")
     p.add_argument("--json")
     a = p.parse_args(argv)
     wp.config.log_level = 30
@@ -162,16 +167,18 @@ def main(argv=None):
                 steps = a.steps or (200 if cuda else max(10, int(3e7 // n)))
                 modes = {"auto": [None], "on": [True], "off": [False], "both": [False, True]}[a.graphs]
                 lists = {"auto": [None], "one-pass": [True], "two-pass": [False], "both": [False, True]}[a.lists]
-                for g, op, et, ko in [(g, op, et, ko) for g in modes for op in lists for et in a.erf_tails
-                                      for ko in a.kernel_options]:
+                once = {"off": [False], "on": [True], "both": [False, True]}[a.pair_once]
+                for g, op, et, ko, me, po in itertools.product(modes, lists, a.erf_tails, a.kernel_options, a.method,
+                                                               once):
                     r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision, a.body, a.skin, g,
-                                a.profile, a.attraction_ratio, op, et, a.settle, ko)
+                                a.profile, a.attraction_ratio, op, et, a.settle, ko, me, po)
                     results.append(r)
                     print(f"{dim:>3} {scene:>8} {n:>10} {r['particle_steps_per_s']:>17.3e} "
                           f"{r['step_only_particle_steps_per_s']:>10.3e} {r['rebuilds']:>8} "
                           f"{r['rebuild_seconds']:>9.4f} {r['neighbours_per_particle']:>5.1f} "
                           f"{r['bytes_per_particle']:>10.1f} graphs={r['graphs']} one_pass={r['one_pass']} "
-                          f"erf_tails={r['erf_tails']} settle={r['settle_steps']} {r['kernel_options'] or ''}",
+                          f"erf_tails={r['erf_tails']} settle={r['settle_steps']} {r['method']} "
+                          f"pair_once={r['pair_once']} {r['kernel_options'] or ''}",
                           flush=True)
                     if "profile" in r:
                         print("   ms/step:", r["profile"]["ms_per_step"], flush=True)

@@ -124,3 +124,26 @@ def test_velocity_verlet_chain_stress_matches_its_springs():
     late = e > 0.004
     np.testing.assert_allclose(s[late], 40.0 * e[late] / 2, rtol=0.02)
     assert res.kinetic_to_work_final < 0.01
+
+
+@pytest.mark.parametrize("method", ["rk2", "velocity_verlet"])
+def test_each_pair_once_gives_the_two_sided_sums_bit_for_bit(method):
+    """A pair's force written once and gathered with its sign is exactly what each particle
+    computed from its own side (the pair vector, distance and law are antisymmetric or
+    symmetric in IEEE arithmetic), summed in the same order: the same steps bit for bit,
+    with rebuilds, a moving wall and captured graphs."""
+    from grfsim import Wall
+    x, r = random_body_arrays(300, seed=7, packing=0.7)
+    v = np.random.default_rng(1).normal(0, 0.05, x.shape)
+    body = Body(position=x, velocity=v, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5,
+                beta=50.0)
+    walls = [Wall(point=(0.0, float(np.max(x[:, 1] + r))), normal=(0.0, -1.0), velocity=(0.0, -0.01))]
+    runs = []
+    for once, graphs in ((False, False), (True, False), (True, True)):
+        sim = Simulation(body, walls=walls, device="cpu", method=method, pair_once=once, graphs=graphs)
+        sim.step(150)
+        d = sim.diagnostics()
+        runs.append((sim.positions(), sim.velocities(), d.wall_forces, d.elastic, sim.rebuilds, sim.forces()))
+    for other in runs[1:]:
+        assert all(np.array_equal(a, b) for a, b in zip(runs[0], other))
+    assert runs[0][4] > 2 and abs(runs[0][2][0][1]) > 0

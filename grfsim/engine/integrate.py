@@ -54,7 +54,8 @@ class _Graphs:
 
 class RK2(_Graphs):
     """Heun's method: g1 = F(z), g2 = F(z + dt g1), z_new = z + dt/2 (g1 + g2), two fused
-    kernels a step; the walls' force is the mean of its two evaluations."""
+    kernels a step (four with each pair once: a pair pass before each); the walls' force is
+    the mean of its two evaluations.  ``lists`` is the simulation's NeighborList."""
 
     stages = 2
     keeps_acceleration = False  # a1 is a stage buffer, rewritten before it is read
@@ -66,23 +67,48 @@ class RK2(_Graphs):
     def prime(self, state, lists, walls, clock) -> None:
         pass
 
-    def advance(self, m: int, state, lists, walls, clock, dt: float) -> list:
-        """``lists`` and ``walls``: the kernels' Lists and Walls structs.  Returns the steps' dts."""
-        k, dev = self.k, self.device
-        ins = [state.x, state.v, lists, state.mat, walls, clock, k.scalar(dt), state.x1, state.v1, state.a1]
+    def _pairs(self, state, X, V, lists) -> None:
+        """The pair pass of ``pair_once``: each pair's force into the pair buffer."""
+        wp.launch(self.k.pair_forces, state.n, inputs=[X, V, lists.half, state.mat, lists.pair_buffer],
+                  device=self.device)
 
-        def launch_one():
-            wp.launch(k.rk2_stage1, state.n, inputs=ins, device=dev)
-            wp.launch(k.rk2_stage2, state.n, inputs=ins, device=dev)
-            wp.launch(k.advance_clock, 1, inputs=[clock, wp.float64(dt)], device=dev)
+    def advance(self, m: int, state, lists, walls, clock, dt: float) -> list:
+        """``walls``: the kernels' Walls struct.  Returns the steps' dts."""
+        k, dev = self.k, self.device
+        if lists.pair_once:
+            ins = [state.x, state.v, lists.struct, lists.slots, lists.pair_buffer, state.mat, walls, clock,
+                   k.scalar(dt), state.x1, state.v1, state.a1]
+
+            def launch_one():
+                self._pairs(state, state.x, state.v, lists)
+                wp.launch(k.gather_stage1, state.n, inputs=ins, device=dev)
+                self._pairs(state, state.x1, state.v1, lists)
+                wp.launch(k.gather_stage2, state.n, inputs=ins, device=dev)
+                wp.launch(k.advance_clock, 1, inputs=[clock, wp.float64(dt)], device=dev)
+        else:
+            ins = [state.x, state.v, lists.struct, state.mat, walls, clock, k.scalar(dt), state.x1, state.v1,
+                   state.a1]
+
+            def launch_one():
+                wp.launch(k.rk2_stage1, state.n, inputs=ins, device=dev)
+                wp.launch(k.rk2_stage2, state.n, inputs=ins, device=dev)
+                wp.launch(k.advance_clock, 1, inputs=[clock, wp.float64(dt)], device=dev)
 
         self.run(m, launch_one)
         return [dt] * m
 
-    def accelerations(self, state, lists, walls, clock) -> wp.array:
-        """Each particle's acceleration now (into a1, via the first stage with dt = 0)."""
+    def accelerations(self, state, lists, walls, clock, out=None) -> wp.array:
+        """Each particle's acceleration now (into ``out``, default a1: via the first stage
+        with dt = 0)."""
         k = self.k
-        ins = [state.x, state.v, lists, state.mat, walls, clock, k.scalar(0.0), state.x1, state.v1, state.a1]
+        if lists.pair_once:
+            out = out or state.a1
+            self._pairs(state, state.x, state.v, lists)
+            wp.launch(k.gather_accel, state.n, inputs=[state.x, state.v, lists.struct, lists.slots,
+                                                       lists.pair_buffer, state.mat, walls, clock, out],
+                      device=self.device)
+            return out
+        ins = [state.x, state.v, lists.struct, state.mat, walls, clock, k.scalar(0.0), state.x1, state.v1, state.a1]
         wp.launch(k.rk2_stage1, state.n, inputs=ins, device=self.device)
         return state.a1
 
@@ -99,8 +125,11 @@ class VelocityVerlet(RK2):
     keeps_acceleration = True
 
     def prime(self, state, lists, walls, clock) -> None:
-        wp.launch(self.k.force_eval, state.n, inputs=[state.x, state.v, lists, state.mat, walls, clock, state.a1],
-                  device=self.device)
+        if lists.pair_once:
+            RK2.accelerations(self, state, lists, walls, clock, out=state.a1)
+            return
+        wp.launch(self.k.force_eval, state.n, inputs=[state.x, state.v, lists.struct, state.mat, walls, clock,
+                                                      state.a1], device=self.device)
 
     def advance(self, m: int, state, lists, walls, clock, dt: float) -> list:
         k, dev = self.k, self.device
@@ -108,17 +137,25 @@ class VelocityVerlet(RK2):
 
         def launch_one():
             wp.launch(k.vv_drift, state.n, inputs=[state.x, state.v, state.a1, h, state.v1], device=dev)
-            wp.launch(k.vv_kick, state.n, inputs=[state.x, state.v1, lists, state.mat, walls, clock, h, state.v,
-                                                  state.a1], device=dev)
+            if lists.pair_once:
+                self._pairs(state, state.x, state.v1, lists)
+                wp.launch(k.gather_kick, state.n, inputs=[state.x, state.v1, lists.struct, lists.slots,
+                                                          lists.pair_buffer, state.mat, walls, clock, h, state.v,
+                                                          state.a1], device=dev)
+            else:
+                wp.launch(k.vv_kick, state.n, inputs=[state.x, state.v1, lists.struct, state.mat, walls, clock, h,
+                                                      state.v, state.a1], device=dev)
             wp.launch(k.advance_clock, 1, inputs=[clock, wp.float64(dt)], device=dev)
 
         self.run(m, launch_one)
         return [dt] * m
 
-    def accelerations(self, state, lists, walls, clock) -> wp.array:
+    def accelerations(self, state, lists, walls, clock, out=None) -> wp.array:
         """Each particle's acceleration now (into v1, free outside a step)."""
-        wp.launch(self.k.force_eval, state.n, inputs=[state.x, state.v, lists, state.mat, walls, clock, state.v1],
-                  device=self.device)
+        if lists.pair_once:
+            return RK2.accelerations(self, state, lists, walls, clock, out=state.v1)
+        wp.launch(self.k.force_eval, state.n, inputs=[state.x, state.v, lists.struct, state.mat, walls, clock,
+                                                      state.v1], device=self.device)
         return state.v1
 
 

@@ -76,6 +76,15 @@ class NeighborList:
         self.coincident = wp.zeros(1, dtype=wp.int32, device=dev)
         self.maxima = wp.zeros((N_MAXIMA, MAX_SLOTS), dtype=k.scalar, device=dev)
         self._counts_known = False
+        self.pair_once = k.half_counts is not None
+        if self.pair_once:  # the half list (j > i), each full entry's pair slot, the pair buffer
+            half = k.Lists()
+            half.start = wp.zeros(n + 1, dtype=wp.int32, device=dev)
+            half.nbr = wp.zeros(1, dtype=wp.int32, device=dev)
+            half.count = wp.zeros(n, dtype=wp.int32, device=dev)
+            self.half = half
+            self.slots = wp.zeros(1, dtype=wp.int32, device=dev)
+            self.pair_buffer = wp.zeros(1, dtype=k.vec, device=dev)
         self.builds = self.one_pass_builds = self.overflows = 0
         self.reallocated = False  # the last build moved ``nbr``: captured steps must go
         self.steps_to_check = 0
@@ -114,6 +123,8 @@ class NeighborList:
                           device=dev)
             self._fill(state, step)
         self._counts_known = self.one_pass
+        if self.pair_once:
+            self._half_lists()
         wp.copy(self.x_build, state.x)
         self.builds += 1
         self.steps_to_check = 0
@@ -140,6 +151,22 @@ class NeighborList:
             raise InstabilityError(step, f"particle {pid} sits on top of another particle (same centre)",
                                    "Move one of them: the direction between coincident centres is undefined.")
         return bool(overflow)
+
+    def _half_lists(self) -> None:
+        """Each particle's neighbours above it, every full entry's pair slot, room for the pairs."""
+        k, dev, n, half = self.k, self.device, self.n, self.half
+        wp.launch(k.half_counts, n, inputs=[self.struct, half.count], device=dev)
+        wp.utils.array_scan(half.count, half.start[:n], inclusive=False)
+        total = int(half.start[n - 1: n].numpy()[0] + half.count[n - 1: n].numpy()[0])
+        half.start[n: n + 1].fill_(total)
+        if total > half.nbr.shape[0]:
+            half.nbr = wp.zeros(int(total * 1.2) + 16, dtype=wp.int32, device=dev)
+            self.pair_buffer = wp.zeros(half.nbr.shape[0], dtype=k.vec, device=dev)
+            self.reallocated = True
+        if self.struct.nbr.shape[0] > self.slots.shape[0]:
+            self.slots = wp.zeros(self.struct.nbr.shape[0], dtype=wp.int32, device=dev)
+            self.reallocated = True
+        wp.launch(k.half_fill, n, inputs=[self.struct, half, self.slots], device=dev)
 
     def pairs_listed(self) -> int:
         """Pairs in the lists (each counted from both sides), summed on the device (``counts``
@@ -177,5 +204,8 @@ class NeighborList:
         self.steps_to_check = int(max(0, min(K - 1, MAX_CHECK_GAP)))
 
     def arrays(self) -> list:
-        return [self.x_build, self.grid_points, self.counts, self.struct.start, self.struct.nbr, self.perm,
-                self.struct.count]
+        out = [self.x_build, self.grid_points, self.counts, self.struct.start, self.struct.nbr, self.perm,
+               self.struct.count]
+        if self.pair_once:
+            out += [self.half.start, self.half.nbr, self.half.count, self.slots, self.pair_buffer]
+        return out

@@ -48,7 +48,8 @@ def default_force(body: Body) -> BandedForce:
 
 
 def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, grouped: bool, drag: bool,
-                erf_tails: str | None, module_options: tuple, device: str, method: str = "rk2") -> KernelSpec:
+                erf_tails: str | None, module_options: tuple, device: str, method: str = "rk2",
+                pair_once: bool = False) -> KernelSpec:
     """What a scene's kernels are specialised to: band edges, laws (material fields or
     non-dimensional constants), the uniform fields, walls, drag, the erf tails."""
     def ref(x, kind):
@@ -65,4 +66,4 @@ def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, gr
                       uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
                       n_walls=len(walls), wall_damping=wall_damped, wall_groups=grouped, drag=drag,
                       erf_tails=erf_tails or ("none" if device.startswith("cuda") else "all"),
-                      module_options=module_options, integrator=method)
+                      module_options=module_options, integrator=method, pair_once=pair_once)

@@ -23,6 +23,12 @@ from .state import State
 from .walls import Wall, WallSet
 
 
+# each pair's band chain evaluated once a force evaluation (kernels/pair_once.py): the same
+# forces bit for bit as the full lists' two-sided sums, at 1.2-1.5x the CPU's particle-steps
+# (bench/RESULTS.md), for ~130 more bytes per particle
+PAIR_ONCE = True
+
+
 class Simulation:
     """Advance a body under the banded force with RK2 (SPEC sections 1-3).
 
@@ -45,14 +51,18 @@ class Simulation:
     edges skip erf where it rounds to +-1: 'all', 'zero' (the edge at D = 0) or 'none';
     default 'all' on the CPU, 'none' on CUDA, where a branch per edge diverges between
     threads); ``kernel_options`` (Warp module options for the engine's kernels, e.g.
-    ``{"fast_math": True}``: tuning).
+    ``{"fast_math": True}``: tuning); ``method`` ('rk2', the default and the thesis's;
+    'velocity_verlet'; 'fire', the minimiser); ``pair_once`` (each pair evaluated once a
+    force evaluation into a pair buffer; default PAIR_ONCE; False: from both sides of the
+    full lists).
     """
 
     def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
                  device: str | None = "auto", precision: str = "float32", steps_per_period: float = 50,
                  skin: float = 0.3, energy_growth_tolerance: float = 0.5, wall_groups: np.ndarray | None = None,
                  drag: float | None = None, graphs: bool | None = None, one_pass: bool | None = None,
-                 erf_tails: str | None = None, kernel_options: dict | None = None, method: str = "rk2"):
+                 erf_tails: str | None = None, kernel_options: dict | None = None, method: str = "rk2",
+                 pair_once: bool | None = None):
         setup.validate(precision, steps_per_period, skin, erf_tails, method)
         setup.check_walls(walls, body.dim)
         self.body, self.dim, self.precision = body, body.dim, precision
@@ -68,7 +78,8 @@ class Simulation:
         self.network_damping_rate, self.damping_refreshes, self._refresh_pairs = choice.network_damping_rate, 0, None
         self.method = method
         self.spec = setup.kernel_spec(body, self.force, u, self.precision, walls, self.wall_groups is not None,
-                                      self.drag > 0, erf_tails, self.kernel_options, self.device, method)
+                                      self.drag > 0, erf_tails, self.kernel_options, self.device, method,
+                                      PAIR_ONCE if pair_once is None else bool(pair_once))
         self.k = engine_kernels(self.spec)
         self.state = State(body, u, self.k, self.device, precision, self.drag, self.wall_groups)
         self.n = body.n
@@ -87,7 +98,7 @@ class Simulation:
         self.clock = wp.zeros(1, dtype=wp.float64, device=self.device)
         self.guard = Guard(body, self.force, u, self.walls, self.steps_per_period, energy_growth_tolerance)
         self.rebuild()
-        self.integrator.prime(self.state, self.lists.struct, self.wall_set.struct, self.clock)
+        self.integrator.prime(self.state, self.lists, self.wall_set.struct, self.clock)
         self.wall_set.reset()  # (priming evaluated the walls' force)
         d = self.diagnostics()
         self.guard.start(d, self._min_gap)
@@ -110,7 +121,7 @@ class Simulation:
         while remaining > 0:
             # steps up to and including the next look at the motion run back to back
             m = min(remaining, self.lists.steps_to_check + 1)
-            for dt in self.integrator.advance(m, self.state, self.lists.struct, self.wall_set.struct, self.clock,
+            for dt in self.integrator.advance(m, self.state, self.lists, self.wall_set.struct, self.clock,
                                               self._dt):
                 self.t += dt  # the device clock's additions, on the host
             self.step_count += m
@@ -191,7 +202,7 @@ class Simulation:
         """(n, dim) total force on each particle at the current state (pairs, walls and the
         drag), in the user's force unit and the body's particle order."""
         saved = wp.clone(self.wall_set.struct.force)  # the evaluation adds to the walls' force sums: keep them
-        a = self.integrator.accelerations(self.state, self.lists.struct, self.wall_set.struct, self.clock)
+        a = self.integrator.accelerations(self.state, self.lists, self.wall_set.struct, self.clock)
         wp.copy(self.wall_set.struct.force, saved)
         return self.state.unsort(a, self.units.D0 * self.units.omega0**2) * self.body.masses()[:, None]
 

@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import warp as wp
 
 from .diagnostics import diagnostics_kernel
-from .integrate import acceleration_func, clock_kernel, fire_kernels, rk2_kernels, vv_kernels
+from .integrate import acceleration_funcs, clock_kernel, drift_kernel, fire_kernels, rk2_kernels, vv_kernels
 from .neighbors import neighbor_kernels, order_kernels, permute_kernels
+from .pair_once import half_list_kernels, pair_once_kernels
 from .pair import pair_law
 from .spec import KernelSpec, lists_struct, material_struct, walls_struct
 from .walls import wall_law
@@ -49,6 +50,13 @@ class EngineKernels:
     fire_sums: wp.Kernel | None = None  # "fire"
     fire_mix: wp.Kernel | None = None
     zero_velocity: wp.Kernel | None = None
+    half_counts: wp.Kernel | None = None  # pair_once
+    half_fill: wp.Kernel | None = None
+    pair_forces: wp.Kernel | None = None
+    gather_stage1: wp.Kernel | None = None
+    gather_stage2: wp.Kernel | None = None
+    gather_kick: wp.Kernel | None = None
+    gather_accel: wp.Kernel | None = None
 
 
 def module_name(spec: KernelSpec) -> str:
@@ -66,8 +74,15 @@ def engine_kernels(spec: KernelSpec) -> EngineKernels:
 
     law = pair_law(spec)
     walls = wall_law(spec)
-    accel = acceleration_func(spec, law, walls)
-    if spec.integrator == "rk2":
+    accel, pair_term, external = acceleration_funcs(spec, law, walls)
+    if spec.pair_once:
+        steps = {**half_list_kernels(kernel), **pair_once_kernels(spec, pair_term, external, kernel),
+                 "advance_clock": clock_kernel(kernel)}
+        if spec.integrator == "fire":
+            steps.update(zip(("fire_sums", "fire_mix", "zero_velocity"), fire_kernels(spec, law, kernel)))
+        if spec.integrator != "rk2":
+            steps["vv_drift"] = drift_kernel(spec, kernel)
+    elif spec.integrator == "rk2":
         stage1, stage2, clock = rk2_kernels(spec, accel, kernel)
         steps = {"rk2_stage1": stage1, "rk2_stage2": stage2, "advance_clock": clock}
     else:

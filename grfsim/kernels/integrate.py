@@ -10,10 +10,13 @@ from .spec import KernelSpec, N_STAGES, lists_struct, material_struct, walls_str
 from .walls import WallLaw
 
 
-def acceleration_func(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
-    """accel(i, X, V, lists, m, walls, stage, t) -> particle i's acceleration: the banded
-    pair forces, the wall contacts (their reactions summed into walls.force row ``stage``)
-    and the background drag."""
+def acceleration_funcs(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
+    """(accel, pair_term, external):
+    accel(i, X, V, lists, m, walls, stage, t) -> particle i's acceleration: the banded pair
+    forces over its full list, the wall contacts (their reactions summed into walls.force row
+    ``stage``) and the background drag;
+    pair_term(i, j, xi, vi, ri, X, V, m) -> the force on i from j (zero beyond the pair's range);
+    external(i, f, xi, vi, ri, m, walls, stage, t) -> the acceleration from the pair sum f."""
     s, vec = spec.scalar, spec.vec
     Material = material_struct(spec.dtype)
     Walls = walls_struct(spec.dim, spec.dtype)
@@ -45,12 +48,27 @@ def acceleration_func(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
         return f
 
     @wp.func
-    def accel(i: int, X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
-              stage: int, t: s) -> vec:
-        xi = X[i]
-        vi = V[i]
-        ri = m.radius[i]
-        f = pair_force(i, xi, vi, ri, X, V, lists, m)
+    def pair_term(i: int, j: int, xi: vec, vi: vec, ri: s, X: wp.array(dtype=vec), V: wp.array(dtype=vec),
+                  m: Material) -> vec:
+        f = vec()
+        d = X[j] - xi
+        D = wp.length(d)
+        rs = ri + m.radius[j]
+        Rs = wp.static(law.attraction_sum)(m, i, j, rs)
+        beta = wp.static(law.beta)(m.beta, m.beta0, i, j)
+        if D < wp.static(law.range)(rs, Rs, beta) and D > s(0.0):
+            n = d / D
+            gd = s(0.0)
+            if wp.static(damping):
+                gd = wp.dot(n, V[j] - vi)
+            pm = wp.static(law.material)(m, i, j)
+            fs = wp.static(law.chain)(D, beta, rs, Rs, D - rs, gd, pm)
+            f = fs[0] * n
+        return f
+
+    @wp.func
+    def external(i: int, f0: vec, xi: vec, vi: vec, ri: s, m: Material, walls: Walls, stage: int, t: s) -> vec:
+        f = f0
         if wp.static(NW > 0):
             kc = wp.static(law.own_k_c)(m.k_c, m.k_c0, i)
             cc = s(0.0)
@@ -69,7 +87,15 @@ def acceleration_func(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
             a = a - m.drag * vi
         return a
 
-    return accel
+    @wp.func
+    def accel(i: int, X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
+              stage: int, t: s) -> vec:
+        xi = X[i]
+        vi = V[i]
+        ri = m.radius[i]
+        return external(i, pair_force(i, xi, vi, ri, X, V, lists, m), xi, vi, ri, m, walls, stage, t)
+
+    return accel, pair_term, external
 
 
 def rk2_kernels(spec: KernelSpec, accel, kernel):
@@ -127,13 +153,7 @@ def vv_kernels(spec: KernelSpec, accel, kernel):
     Walls = walls_struct(spec.dim, spec.dtype)
     Lists = lists_struct()
 
-    @kernel
-    def vv_drift(X: wp.array(dtype=vec), V: wp.array(dtype=vec), A: wp.array(dtype=vec), dt: s,
-                 V1: wp.array(dtype=vec)):
-        i = wp.tid()
-        vh = V[i] + s(0.5) * dt * A[i]
-        V1[i] = vh
-        X[i] = X[i] + dt * vh
+    vv_drift = drift_kernel(spec, kernel)
 
     @kernel
     def vv_kick(X: wp.array(dtype=vec), V1: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
@@ -152,6 +172,21 @@ def vv_kernels(spec: KernelSpec, accel, kernel):
         A[i] = accel(i, X, V, lists, m, walls, 0, s(clock[0]))
 
     return vv_drift, vv_kick, force_eval
+
+
+def drift_kernel(spec: KernelSpec, kernel):
+    """velocity Verlet's first half: v' = v + dt/2 a (into V1), x <- x + dt v'."""
+    s, vec = spec.scalar, spec.vec
+
+    @kernel
+    def vv_drift(X: wp.array(dtype=vec), V: wp.array(dtype=vec), A: wp.array(dtype=vec), dt: s,
+                 V1: wp.array(dtype=vec)):
+        i = wp.tid()
+        vh = V[i] + s(0.5) * dt * A[i]
+        V1[i] = vh
+        X[i] = X[i] + dt * vh
+
+    return vv_drift
 
 
 def fire_kernels(spec: KernelSpec, law: PairLaw, kernel):

@@ -53,6 +53,9 @@ class KernelSpec:
     # the time integration: "rk2" (Heun), "velocity_verlet", or "fire" (velocity Verlet
     # with FIRE's mixing: a minimiser)
     integrator: str = "rk2"
+    # each pair's band chain evaluated once a force evaluation (a pair buffer gathered per
+    # particle) instead of from both sides of the full lists
+    pair_once: bool = False
 
     @property
     def damping(self) -> bool:
