@@ -1,11 +1,12 @@
 """grfsim: graduated random fill bodies and the Boscovich banded force for DEM, on Warp.
 
-    scene = grfsim.Scene.from_file("examples/paper_small.toml")
-    result = grfsim.run(scene, device="cpu")       # fill -> cure -> cut -> test -> isotropy
-    result.isotropic_deviation                     # {"0": ..., "30": ..., ...} in percent
+    scene = grfsim.Scene.from_file("examples/tiny.toml")
+    result = grfsim.run(scene, device="cpu")   # fill -> cure -> cut -> [linear] -> test -> isotropy
+    result.isotropic_deviation                 # {"0": ..., "45": ..., ...} in percent
 
 Each stage is also a function on plain data: ``fill(scene)``, ``cure(body, spec)``,
-``cut(body, spec)``, ``test(specimens, spec)`` (``grfsim.stages``)."""
+``cut(body, spec)``, ``test(specimens, spec)`` (``grfsim.stages``); the linear response:
+``linear_response(body)``, ``specimen_stiffness(specimen)`` (``grfsim.linear``)."""
 __version__ = "0.1.0"
 
 from .bands import Band, BandedForce, Edge  # noqa: E402

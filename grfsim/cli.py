@@ -135,13 +135,10 @@ def _check_limits(scene, args, body=None):
 
 
 def _run_job(scene, args, body, progress):
-    """The one call of pipeline.run: with the limits where run takes them."""
-    import inspect
-
+    """The one call of pipeline.run, with this command's limits."""
     from .pipeline import run
 
-    kw = {"limits": _limits(args)} if "limits" in inspect.signature(run).parameters else {}
-    return run(scene, device=args.device, body=body, progress=progress, **kw)
+    return run(scene, device=args.device, body=body, progress=progress, limits=_limits(args))
 
 
 def _run(args) -> int:
@@ -189,7 +186,18 @@ def _run(args) -> int:
         print("isotropic deviation (%): " + ", ".join(f"{k} deg {v:.2f}" for k, v in
                                                      res.isotropy.isotropic_deviation.items()))
     if res.isotropy:
-        print(f"fabric anisotropy: body {res.isotropy.body_fabric.anisotropy:.4f}")
+        print(f"fabric anisotropy: body {res.isotropy.body_fabric.anisotropy:.4f} (contacts), "
+              f"{res.isotropy.body_fabric.bond_anisotropy:.4f} (bonds)")
+    if res.linear is not None:
+        lin = res.linear
+        if lin.specimens:
+            print("linear stiffness: " + ", ".join(f"{k} deg {v:.5g}" for k, v in lin.stiffness.items())
+                  + "; linear isotropic deviation (%): "
+                  + ", ".join(f"{k} deg {v:.2f}" for k, v in lin.isotropic_deviation.items()))
+        if lin.tensor is not None:
+            t = lin.tensor
+            print(f"elastic tensor: E {float(min(t.E)):.5g}-{float(max(t.E)):.5g}, isotropy index "
+                  f"{t.isotropy_index:.4f}")
     if args.out:
         res.write(args.out)
         print(f"wrote {args.out} and {args.out}.xdmf")
@@ -262,7 +270,8 @@ def main(argv=None) -> int:
     f.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: the scene's)")
     f.add_argument("--no-limits", action="store_true", help=NO_LIMITS)
     f.set_defaults(func=_fill)
-    r = sub.add_parser("run", help="run a scene's stages (fill -> cure -> cut -> test) with a progress bar per stage")
+    r = sub.add_parser("run", help="run a scene's stages (fill -> cure -> cut -> [linear] -> test) with a "
+                                       "progress bar per stage")
     r.add_argument("scene", help="scene document (.toml or .json)")
     r.add_argument("--out", help="write the job's HDF5 here (and an XDMF sidecar beside it)")
     r.add_argument("--json", help="write the stress-strain JSON here")

@@ -1,9 +1,10 @@
 """A job: the stages a scene names, run in order, data flowing one way.
 
-    scene -> fill -> body -> cure -> cut -> specimens -> test -> curves -> isotropy report
+    scene -> fill -> body -> cure -> cut -> specimens -> [settle -> linear response]
+          -> test -> curves -> isotropy report
 
 ``run(scene, device=...)`` returns a ``Result`` holding every intermediate body, the
-curves and the isotropy table; ``Result.write(path)`` writes the job's HDF5 (and its XDMF
+curves, the linear response and the isotropy table; ``Result.write(path)`` writes the job's HDF5 (and its XDMF
 sidecar for ParaView), ``Result.stress_strain()`` the JSON of SPEC section 7.
 Stages the scene leaves out are not run and build no kernels.
 """
@@ -163,7 +164,7 @@ def _linear_stage(scene: Scene, res: Result, device: str, settle_ticker: Ticker,
         balanced = stages.balance(res.settled.body, spec.balance_tolerance, ticker=settle_ticker, **at)
         specimens = replace(res.settled, body=balanced).split()
     body = stages.balance(res.body, spec.balance_tolerance, ticker=settle_ticker, **at) if spec.tensor else None
-    res.linear = stages.linear(body, specimens, spec, device=device)
+    res.linear = stages.linear(body, specimens, spec, device=device, ticker=settle_ticker)
 
 
 def _fill_stage(scene: Scene, res: Result, body: Body | None, device: str, ticker: Ticker) -> Body:

@@ -302,8 +302,8 @@ class Linear(_Model):
     """The linear response (SPEC section 8): each specimen's stiffness (the specimens settled
     first, as the quasi-static test settles them) and the body's elastic tensor."""
     platen: Literal["glued", "wall_springs"] = "glued"
-    specimens: bool = Field(True, description="each cut specimen's stiffness (needs a cut stage)")
-    tensor: bool = Field(True, description="the body's elastic tensor (the body must be at force balance)")
+    specimens: Bool = Field(True, description="each cut specimen's stiffness (needs a cut stage)")
+    tensor: Bool = Field(True, description="the body's elastic tensor (the body must be at force balance)")
     balance_tolerance: Num = Field(1e-4, gt=0, le=1, description="the largest residual force on a free particle, "
                                                                 "in k_c D0")
 

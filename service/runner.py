@@ -15,7 +15,6 @@ that started it (``die_with``).
 """
 from __future__ import annotations
 
-import inspect
 import os
 import shutil
 import signal
@@ -56,12 +55,11 @@ def resolve_from_job(store: JobStore, job: dict) -> dict:
 
 
 def run_job(scene, *, device, progress, stop, limits: Limits | None):
-    """The one call of ``grfsim.run``: with the job's limits where run takes them (the stages
-    then refuse step, trial and particle counts over them as they go)."""
+    """The one call of ``grfsim.run``, with the job's limits (the stages refuse step, trial,
+    particle counts and wall time over them as they go)."""
     import grfsim
 
-    kw = {"limits": limits} if "limits" in inspect.signature(grfsim.run).parameters else {}
-    return grfsim.run(scene, device=device, progress=progress, stop=stop, **kw)
+    return grfsim.run(scene, device=device, progress=progress, stop=stop, limits=limits)
 
 
 def execute(data_dir: str, job: dict, limits: Limits | None = None, device: str | None = None) -> str:

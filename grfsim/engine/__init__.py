@@ -1,5 +1,5 @@
 """The engine: a ``Simulation`` composed of a ``State`` (state.py), a ``NeighborList``
-(neighbors.py), RK2 (integrate.py), the step rule (timestep.py), walls (walls.py),
+(neighbors.py), an integrator (integrate.py: RK2, velocity Verlet, FIRE), the step rule (timestep.py), walls (walls.py),
 diagnostics (diagnostics.py) and the stability guard (guard.py).  Its kernels live in
 ``grfsim.kernels``."""
 from .diagnostics import Diagnostics

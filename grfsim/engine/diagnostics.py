@@ -14,7 +14,7 @@ from ..kernels.spec import N_SUMS, SUM_CONTACTS, SUM_ELASTIC_PAIRS, SUM_ELASTIC_
 class Diagnostics:
     """kinetic, elastic (pairs and walls), total: energies; momentum: (dim,) list; max_speed;
     contacts: pairs in contact (``grfsim.contacts``: gap under one band width); wall_forces: the force ON each wall, averaged over
-    the steps since the last sample (and over the two RK2 stages); rebuilds so far."""
+    the steps since the last sample (and over the integrator's force evaluations); rebuilds so far."""
 
     step: int
     time: float

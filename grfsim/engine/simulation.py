@@ -1,5 +1,6 @@
 """The engine's facade: a ``Simulation`` holds a device, a state, the banded force as
-generated kernels, walls, a neighbour list with its skin, RK2 and the stability guard."""
+generated kernels, walls, a neighbour list with its skin, an integrator (RK2, velocity
+Verlet or FIRE) and the stability guard."""
 from __future__ import annotations
 
 import math
@@ -30,9 +31,11 @@ PAIR_ONCE = True
 
 
 class Simulation:
-    """Advance a body under the banded force with RK2 (SPEC sections 1-3).
+    """Advance a body under the banded force (SPEC sections 1-3, 9).
 
-    ``step(n)`` runs, step after step: RK2's two stages and the device clock; then, when the
+    ``step(n)`` runs, step after step: the integrator's force evaluations and updates (RK2:
+    two stages; velocity Verlet: a drift and a kick; with each pair once, a pair pass before
+    each evaluation) and the device clock; then, when the
     skin rule's look is due, the motion since the last build; once a particle has moved half
     the skin the state is re-sorted by cell and the lists rebuilt, and a damped body whose
     lists have grown by ``timestep.DAMPING_REFRESH_GROWTH`` has its damping bound taken

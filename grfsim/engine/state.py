@@ -25,8 +25,9 @@ def nondim(name: str, value, units: Units) -> np.ndarray:
 class State:
     """Device arrays of one simulation.
 
-    x, v: (n,) vectors, positions in D0 and velocities in D0 omega0; x1, v1, a1: RK2's stage
-    buffers (free outside a step: scratch for the sort and the unsort); ids: (n,) int32, the
+    x, v: (n,) vectors, positions in D0 and velocities in D0 omega0; x1, v1, a1: the integrator's
+    buffers (RK2's stages; velocity Verlet's half-step velocity and the accelerations it
+    carries; otherwise scratch for the sort and the unsort); ids: (n,) int32, the
     body's particle in each slot; mat: the kernels' Material struct (radius, attraction
     radius, mass and material, each an (n,) array or a uniform scalar), with the drag rate
     and the wall group of each particle."""
@@ -88,7 +89,8 @@ class State:
 
     def sort(self, perm: wp.array, int_scratch: wp.array) -> None:
         """Re-order every per-particle array by ``perm`` (slot i takes the particle in slot
-        perm[i]); a1 is rewritten by RK2's first stage before it is read."""
+        perm[i]); a1 travels too where the integrator carries accelerations, else RK2's first
+        stage rewrites it before it is read."""
         for a in (self.x, self.v) + ((self.a1,) if self.sort_accelerations else ()):
             self.gather(a, perm, self.x1)
         self.gather(self.ids, perm, int_scratch)

@@ -66,14 +66,20 @@ def balance(body: Body, tolerance: float, *, integrator=None, device: str | None
     return out.with_state(out.position, np.zeros_like(out.velocity))
 
 
-def linear(body: Body | None, specimens: list[Body], spec: Linear, *, device: str | None = "cpu") -> LinearReport:
+def linear(body: Body | None, specimens: list[Body], spec: Linear, *, device: str | None = "cpu",
+           ticker=None) -> LinearReport:
     """The linear response of ``specimens`` (settled: a freshly cut specimen is not at
-    balance and is refused) and of ``body`` (None: no tensor).  Raises
-    ``grfsim.linear.NotAtBalance`` naming the residual force of a body off balance."""
+    balance and is refused) and of ``body`` (None: no tensor); ``ticker`` ticks after each
+    solve.  Raises ``grfsim.linear.NotAtBalance`` naming the residual force of a body off
+    balance."""
     rep = LinearReport(platen=spec.platen)
+    total = len(specimens) + 1
     if spec.specimens and specimens:
-        rep.specimens = [specimen_stiffness(s, platen=spec.platen, balance_tol=spec.balance_tolerance, device=device)
-                         for s in specimens]
+        for s in specimens:
+            rep.specimens.append(specimen_stiffness(s, platen=spec.platen, balance_tol=spec.balance_tolerance,
+                                                    device=device))
+            if ticker is not None:
+                ticker.tick(len(rep.specimens), total)
         rep.isotropic_deviation = {_key(a): v for a, v in linear_isotropic_deviation(
             {s.angle: s for s in rep.specimens}).items()}
     if spec.tensor and body is not None:
