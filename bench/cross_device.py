@@ -76,7 +76,10 @@ def compare(ref: dict, new: dict) -> dict:
         worst = 0.0
         for key in ref:
             if key.startswith(f"job_{prec}_") and key.endswith("_stress"):
-                s0, s1 = ref[key], new[key]
+                s0, s1 = ref[key], new.get(key)
+                if s1 is None or s0.shape != s1.shape:  # the runs took different numbers of samples
+                    worst = float("inf")
+                    continue
                 worst = max(worst, float(np.max(np.abs(s0 - s1)) / np.max(np.abs(s0))))
         rep["job"].append({"precision": prec, "cured_max_abs_position_diff": dc,
                            "stress_max_diff_over_peak": worst})

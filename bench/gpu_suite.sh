@@ -1,51 +1,68 @@
 #!/usr/bin/env bash
-# grfsim's GPU measurements, one named part per device call (each ends well inside 10
-# minutes).  Run from the project root on a machine with a GPU and Warp importable; figures
-# land in $OUT (default out/gpu) as JSON, with the card and $GRFSIM_COMMIT in each.
+# grfsim's GPU measurements, one named part per step of a device call (each part ends well
+# inside 10 minutes).  Run from the project root on a machine with a GPU and Warp importable.
+# Each part writes into $WORK/<part>/ and, once it ends, packs that folder into
+# $OUT/<part>.tgz (so a call cut short keeps the parts it finished).
 #
-#   bash bench/gpu_suite.sh PART [PART ...]
+#   GRFSIM_COMMIT=<commit> bash bench/gpu_suite.sh PART [PART ...]
 #
 # Parts:
-#   check    the CUDA results against the CPU's: fills bit for bit, steps and a job's curves
-#            (bench/cross_device.py against bench/data/cross_device_cpu.npz)
-#   fill     the 1e6-particle GRF fills, 2D and 3D, M = 1e8 (bench/fill.py)
-#   step     the RK2 step: 2D at N = 1.6e7 and 3D at N = 8e6, straight from the fill and
-#            settled (bench/step.py)
-#   paper    grfsim paper at the thesis's scale, both protocols (bench/paper.py)
-#   floors   the device's memory and compute floors of a step (bench/floors.py)
+#   check     the CUDA results against the CPU's: fills bit for bit, steps and a job's curves
+#             (bench/cross_device.py against bench/data/cross_device_cpu.npz)
+#   fill      the 1e6-particle GRF fills, 2D and 3D, M = 1e8 (bench/fill.py)
+#   step      the step: 2D at N = 1.6e7 (RK2 and velocity Verlet, each pair once and from both
+#             sides) and 3D at N = 8e6 (RK2, velocity Verlet), and 2D settled (rebuild share)
+#   paper     grfsim paper at the thesis's scale, both protocols, 3 seeds (bench/paper.py)
+#   linear    the linear response's cost against size to 1e6 (bench/linear.py)
+#   delta10   grfsim paper at 10x the thesis's size: 5 GRF seeds and CP, both protocols
+#   delta100  at 100x: 3 GRF seeds and CP, the linear response only (--protocol none)
+#   delta1000 at 1000x: 1 GRF seed and CP, the linear response only
+#   floors    the device's memory and compute floors of a step (bench/floors.py)
 set -uo pipefail
 OUT=${OUT:-out/gpu}
-mkdir -p "$OUT"
+WORK=${WORK:-$HOME/gpu_work}
+mkdir -p "$OUT" "$WORK"
 export GRFSIM_COMMIT=${GRFSIM_COMMIT:-$(git rev-parse --short HEAD 2>/dev/null || echo unknown)}
+export PYTHONUNBUFFERED=1
 quiet() { grep -v "^Module\|^Warp"; }
 nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null
+paper() {  # scale seeds protocol part timeout
+  timeout "$5" python3 bench/paper.py --scale "$1" --seeds "$2" --protocol "$3" --device cuda:0 \
+    --out "$W/bodies" --json "$W/paper_cuda.json" 2>&1 | quiet
+}
 
 part() {
+  W="$WORK/$1"
+  mkdir -p "$W"
   case "$1" in
     check)
-      timeout 120 python3 bench/cross_device.py --compare bench/data/cross_device_cpu.npz \
-        --json "$OUT/cross_device.json" 2>&1 | quiet ;;
+      timeout 150 python3 bench/cross_device.py --compare bench/data/cross_device_cpu.npz \
+        --json "$W/cross_device.json" 2>&1 | quiet ;;
     fill)
-      timeout 120 python3 bench/fill.py --device cuda:0 --case large2d large3d --json "$OUT/fill_cuda.json" 2>&1 | quiet ;;
+      timeout 120 python3 bench/fill.py --device cuda:0 --case large2d large3d --json "$W/fill_cuda.json" 2>&1 | quiet ;;
     step)
-      timeout 150 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 16000000 \
-        --json "$OUT/step2d.json" 2>&1 | quiet
-      timeout 150 python3 bench/step.py --device cuda:0 --dimension 3 --scene banded --n 8000000 \
-        --json "$OUT/step3d.json" 2>&1 | quiet
-      timeout 150 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 16000000 --settle 3000 \
-        --json "$OUT/step2d_settled.json" 2>&1 | quiet ;;
-    paper)
-      timeout 300 python3 bench/paper.py --scale thesis --device cuda:0 --protocol both --seeds 3 \
-        --out "$OUT/paper_thesis" --json "$OUT/paper_thesis_cuda.json" 2>&1 | quiet ;;
+      timeout 200 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 16000000 \
+        --method rk2 velocity_verlet --pair-once both --json "$W/step2d.json" 2>&1 | quiet
+      timeout 120 python3 bench/step.py --device cuda:0 --dimension 3 --scene banded --n 8000000 \
+        --method rk2 velocity_verlet --pair-once on --json "$W/step3d.json" 2>&1 | quiet
+      timeout 100 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 16000000 --settle 3000 \
+        --pair-once on --json "$W/step2d_settled.json" 2>&1 | quiet ;;
+    paper) paper thesis 3 both paper 240 ;;
+    linear)
+      timeout 240 python3 bench/linear.py --device cuda:0 --sizes 1e4 1e5 1e6 --json "$W/linear_cuda.json" 2>&1 | quiet ;;
+    delta10) paper 10 5 both delta10 540 ;;
+    delta100) paper 100 3 none delta100 540 ;;
+    delta1000) paper 1000 1 none delta1000 540 ;;
     floors)
-      timeout 120 python3 bench/floors.py --device cuda:0 --json "$OUT/floors.json" 2>&1 | quiet ;;
+      timeout 120 python3 bench/floors.py --device cuda:0 --json "$W/floors.json" 2>&1 | quiet ;;
     *)
       echo "unknown part: $1 (see the head of this script)"; return 2 ;;
   esac
+  tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n '2,18p' "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n '2,22p' "$0"; exit 2; }
 for p in "$@"; do
-  echo "== $p"
+  echo "== $p $(date +%T)"
   part "$p"
 done

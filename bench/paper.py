@@ -26,13 +26,14 @@ def main() -> int:
     ap.add_argument("--scale", default="small")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--protocol", choices=("quasi_static", "thesis", "both"), default="quasi_static")
+    ap.add_argument("--protocol", choices=("quasi_static", "thesis", "both", "none"), default="quasi_static",
+                    help="the dynamic test's protocol; none: the linear response alone")
     ap.add_argument("--jobs", type=int, default=None)
     ap.add_argument("--out", help="keep each body's summary JSON here as it ends (default: a temporary folder)")
     ap.add_argument("--json")
     a = ap.parse_args()
     device = resolve_device(a.device)
-    protocols = ["quasi_static", "thesis"] if a.protocol == "both" else [a.protocol]
+    protocols = {"both": ["quasi_static", "thesis"], "none": []}.get(a.protocol, [a.protocol])
     with tempfile.TemporaryDirectory() as tmp:
         rep = paper(scale=a.scale, seeds=list(range(a.seeds)), protocols=protocols, device=device,
                     out=a.out or tmp, jobs=a.jobs, files=False)
@@ -44,15 +45,13 @@ def main() -> int:
                          "steps": b["cure"]["steps"] if stage == "cure" else None}
                         | ({"cured": b["cure"].get("cured"), "reason": b["cure"].get("reason"),
                             "background_damping": b["cure"].get("background_damping")} if stage == "cure" else {}))
-    print(f"{'body':>10} {'n':>8} " + " ".join(f"{s:>14}" for s in ("fill", "cure", "cut", "isotropy") +
-                                              tuple(f"test_{p}" for p in protocols) + ("total",)))
+    stages = ("fill", "cure", "cut", "linear", "isotropy") + tuple(f"test_{p}" for p in protocols) + ("total",)
+    print(f"{'body':>10} {'n':>8} " + " ".join(f"{s:>14}" for s in stages))
     for b in rep["bodies"]:
-        print(f"{b['name']:>10} {b['n']:8d} " + " ".join(f"{b['seconds'].get(s, float('nan')):14.2f}" for s in
-                                                       ("fill", "cure", "cut", "isotropy") +
-                                                       tuple(f"test_{p}" for p in protocols) + ("total",)))
+        print(f"{b['name']:>10} {b['n']:8d} " + " ".join(f"{b['seconds'].get(s, float('nan')):14.2f}" for s in stages))
     print(f"whole experiment: {rep['seconds']:.1f} s on {device_name(device)} ({device})")
     out = {"results": rows, "total_seconds": rep["seconds"], "device": device_name(device), "commit": commit(),
-           "report": {k: rep[k] for k in ("grf", "cp", "scale")}}
+           "report": {k: rep[k] for k in ("grf", "cp", "scale", "bodies")}}
     if a.json:
         with open(a.json, "w") as f:
             json.dump(out, f, indent=1, default=float)
