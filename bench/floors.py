@@ -1,5 +1,6 @@
-"""The two floors of one RK2 step of the banded force, measured on this device, and where
-the measured step throughput sits against them.
+"""The two floors of one step of the banded force, for each algorithm (RK2 or velocity Verlet;
+each pair from both sides of full lists, or once), measured on this device, and where the
+measured step throughput sits against them.
 
     python bench/floors.py [--device cuda:0] [--step-json step.json ...] [--json PATH]
 
@@ -12,8 +13,13 @@ other material constants uniform), z neighbours listed:
     = 12 vectors (4 dim bytes each) + 6 scalars + 2 z ints = 48 dim + 24 + 8 z bytes.
 Compute floor: the measured rate of the pair evaluation alone (the step's inner loop on
 register data: distance, reach test, normal, relative speed, the band chain with its erf
-edges, at distances spread over the listed shell as in a body), over 2 z evaluations per
-particle-step.  The FMA peak is measured too, to express a pair's work in FLOP-equivalents.
+edges, at distances spread over the listed shell as in a body), over the evaluations per
+particle-step: E z from both sides of full lists, E z / 2 each pair once, E the force
+evaluations a step (RK2 2, velocity Verlet 1).  The FMA peak is measured too, to express a
+pair's work in FLOP-equivalents.  ``algorithm_costs`` gives each algorithm's evaluations
+and bytes (V a vector, S a scalar, I an index, P a pair force: RK2 two-sided 12 V + 6 S +
+2 z I; velocity Verlet two-sided 9 V + 3 S + z I; RK2 once 16 V + 8 S + 3 z (I + P);
+velocity Verlet once 11 V + 4 S + 1.5 z (I + P)).
 """
 
 
@@ -136,8 +142,15 @@ def pair_rate(device, dim, threads):
     return rate
 
 
-def bytes_per_particle_step(dim, z):
-    return 48 * dim + 24 + 8 * z
+def algorithm_costs(dim: int, z: float, method: str = "rk2", pair_once: bool = False) -> tuple[float, float]:
+    """(pair evaluations, bytes) per particle-step, float32 (see the module docstring)."""
+    V, S, I, P = 4 * dim, 4, 4, 4 * dim
+    evals = (2 if method == "rk2" else 1) * z / (2 if pair_once else 1)
+    if method == "rk2":
+        nbytes = 16 * V + 8 * S + 3 * z * (I + P) if pair_once else 12 * V + 6 * S + 2 * z * I
+    else:
+        nbytes = 11 * V + 4 * S + 1.5 * z * (I + P) if pair_once else 9 * V + 3 * S + z * I
+    return evals, nbytes
 
 
 def main(argv=None):
@@ -146,8 +159,9 @@ def main(argv=None):
     ap.add_argument("--step-json", nargs="*", default=[], help="bench/step.py results to place against the floors")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
-    wp.config.log_level = 30
-    wp.init()
+    from grfsim.device import init_warp
+
+    init_warp()
     cuda = a.device.startswith("cuda")
     bw = copy_bandwidth(a.device, (1 << 30) if cuda else (1 << 27))
     threads = (1 << 21) if cuda else (1 << 12)
@@ -159,26 +173,33 @@ def main(argv=None):
            "flop_equivalents_per_pair": {str(k): fma / v for k, v in rates.items()}, "results": []}
     print(f"{out['device_name']}: copy {bw / 1e12:.2f} TB/s, FMA {fma / 1e12:.1f} TFLOP/s, pair evaluations "
           f"2D {rates[2]:.3e}/s ({fma / rates[2]:.0f} FLOP-eq), 3D {rates[3]:.3e}/s ({fma / rates[3]:.0f} FLOP-eq)")
-    print(f"{'dim':>3} {'n':>10} {'z':>5} {'B/p-step':>8} {'mem floor':>10} {'cmp floor':>10} {'measured':>10} "
-          f"{'step only':>10} {'of floor':>8}")
+    print(f"{'dim':>3} {'n':>10} {'algorithm':>20} {'z':>5} {'B/p-step':>8} {'mem floor':>10} {'cmp floor':>10} "
+          f"{'measured':>10} {'step only':>10} {'of floor':>8} {'old floor':>10}")
     for path in a.step_json:
         for r in json.load(open(path))["results"]:
             if r.get("scene") != "banded":
                 continue
             dim, z = r["dimension"], r["neighbours_per_particle"]
-            nbytes = bytes_per_particle_step(dim, z)
+            method, once = r.get("method", "rk2"), bool(r.get("pair_once", False))
+            evals, nbytes = algorithm_costs(dim, z, method, once)
             mem = bw / nbytes
-            cmp_ = rates[dim] / (2 * z)
+            cmp_ = rates[dim] / evals
             floor = min(mem, cmp_)
-            row = {"dimension": dim, "n": r["n"], "neighbours_per_particle": z, "bytes_per_particle_step": nbytes,
+            old_evals, old_bytes = algorithm_costs(dim, z)
+            old_floor = min(bw / old_bytes, rates[dim] / old_evals)  # RK2, both sides of full lists
+            row = {"dimension": dim, "n": r["n"], "method": method, "pair_once": once, "neighbours_per_particle": z,
+                   "pair_evaluations_per_particle_step": evals, "bytes_per_particle_step": nbytes,
+                   "floor_of_rk2_two_sided": old_floor,
                    "memory_floor": mem, "compute_floor": cmp_, "nearer_floor": "memory" if mem < cmp_ else "compute",
                    "measured": r["particle_steps_per_s"], "step_only": r["step_only_particle_steps_per_s"],
                    "fraction_of_floor": r["particle_steps_per_s"] / floor,
                    "step_only_fraction_of_floor": r["step_only_particle_steps_per_s"] / floor,
                    "graphs": r.get("graphs"), "source": os.path.basename(path)}
             out["results"].append(row)
-            print(f"{dim:>3} {r['n']:>10} {z:>5.1f} {nbytes:>8.0f} {mem:>10.3e} {cmp_:>10.3e} "
-                  f"{row['measured']:>10.3e} {row['step_only']:>10.3e} {row['fraction_of_floor']:>8.2f}")
+            alg = f"{method}{' once' if once else ''}"
+            print(f"{dim:>3} {r['n']:>10} {alg:>20} {z:>5.1f} {nbytes:>8.0f} {mem:>10.3e} {cmp_:>10.3e} "
+                  f"{row['measured']:>10.3e} {row['step_only']:>10.3e} {row['fraction_of_floor']:>8.2f} "
+                  f"{old_floor:>10.3e}")
     if a.json:
         with open(a.json, "w") as f:
             json.dump(out, f, indent=2)

@@ -154,8 +154,9 @@ def main(argv=None):
                    help="each pair evaluated once (a pair buffer) instead of from both sides of full lists")
     p.add_argument("--json")
     a = p.parse_args(argv)
-    wp.config.log_level = 30
-    wp.init()
+    from grfsim.device import init_warp
+
+    init_warp()
     cuda = a.device.startswith("cuda")
     sizes = a.n or ([1_000_000, 4_000_000, 16_000_000] if cuda else [10_000, 100_000, 1_000_000])
     results = []

@@ -72,6 +72,8 @@ class NeighborList:
         self.struct = lists
         self.x_build = wp.zeros_like(state.x)
         self.perm = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.extra = wp.zeros(n, dtype=wp.int32, device=dev)  # an overflowed particle's new room
+        self.offset = wp.zeros(n, dtype=wp.int32, device=dev)
         self.overflow = wp.zeros(1, dtype=wp.int32, device=dev)
         self.coincident = wp.zeros(1, dtype=wp.int32, device=dev)
         self.maxima = wp.zeros((N_MAXIMA, MAX_SLOTS), dtype=k.scalar, device=dev)
@@ -105,22 +107,18 @@ class NeighborList:
             state.gather(self.struct.count, self.perm, self.counts)
         self._grid(state)
         self.reallocated = False
-        overflow = True
         if self._counts_known:
             # one pass: room from the last build's counts (carried through the sort above)
             wp.launch(k.room_from_counts, n, inputs=[self.struct.count, self.counts], device=dev)
             overflow = self._fill(state, step)
             self.one_pass_builds += int(not overflow)
             self.overflows += int(overflow)
-        if overflow:
-            if self._counts_known:
-                # the overflowed fill still counted every particle's neighbours in full: that is
-                # the exact room, no recount needed
-                wp.copy(self.counts, self.struct.count)
-            else:
-                wp.launch(k.count_neighbours, n, inputs=[self.grid.id, self.grid_points, state.x, state.mat,
-                                                         float(self.max_reach), k.scalar(self.skin), self.counts],
-                          device=dev)
+            if overflow:
+                self._refill_overflowed(state, step)
+        else:
+            wp.launch(k.count_neighbours, n, inputs=[self.grid.id, self.grid_points, state.x, state.mat,
+                                                     float(self.max_reach), k.scalar(self.skin), self.counts],
+                      device=dev)
             self._fill(state, step)
         self._counts_known = self.one_pass
         if self.pair_once:
@@ -132,7 +130,7 @@ class NeighborList:
     def _fill(self, state: State, step: int) -> bool:
         """List every particle's neighbours into room ``counts`` (CSR starts from its prefix
         sum); stops on coincident centres.  True if some particle had too little room (its
-        list is then incomplete)."""
+        list is then incomplete, its count full)."""
         k, dev, n, lists = self.k, self.device, self.n, self.struct
         wp.utils.array_scan(self.counts, lists.start[:n], inclusive=False)
         last = int(lists.start[n - 1: n].numpy()[0] + self.counts[n - 1: n].numpy()[0])
@@ -140,10 +138,35 @@ class NeighborList:
         if last > lists.nbr.shape[0]:
             lists.nbr = wp.zeros(int(last * 1.2) + 16, dtype=wp.int32, device=dev)
             self.reallocated = True
+        return self._launch_fill(state, step, use_only=0)
+
+    def _refill_overflowed(self, state: State, step: int) -> None:
+        """Give each particle that outgrew its room new room of its full count (taken by the
+        overflowed fill) past the lists' end, and list only those again: one grid query of
+        the few, not of all."""
+        k, dev, n, lists = self.k, self.device, self.n, self.struct
+        flags = self.perm  # free once the state is sorted
+        wp.launch(k.overflowed, n, inputs=[lists.count, self.counts, flags, self.extra], device=dev)
+        wp.utils.array_scan(self.extra, self.offset, inclusive=False)
+        base = int(lists.start[n: n + 1].numpy()[0])
+        need = base + int(self.offset[n - 1: n].numpy()[0] + self.extra[n - 1: n].numpy()[0])
+        if need > lists.nbr.shape[0]:
+            grown = wp.zeros(int(need * 1.2) + 16, dtype=wp.int32, device=dev)
+            wp.copy(grown, lists.nbr, count=base)
+            lists.nbr = grown
+            self.reallocated = True
+        wp.launch(k.relocate, n, inputs=[flags, self.extra, self.offset, base, lists.start, self.counts], device=dev)
+        lists.start[n: n + 1].fill_(need)
+        if self._launch_fill(state, step, use_only=1, only=flags):
+            raise RuntimeError("a particle outgrew the room of its own full count")  # cannot happen
+
+    def _launch_fill(self, state: State, step: int, use_only: int, only=None) -> bool:
+        k, dev, n, lists = self.k, self.device, self.n, self.struct
         self.overflow.zero_()
         self.coincident.zero_()
         wp.launch(k.fill_neighbours, n, inputs=[self.grid.id, self.grid_points, state.x, state.mat,
-                                                float(self.max_reach), k.scalar(self.skin), lists, self.overflow,
+                                                float(self.max_reach), k.scalar(self.skin), lists, self.counts,
+                                                self.perm if only is None else only, use_only, self.overflow,
                                                 self.coincident], device=dev)
         overflow, coincident = int(self.overflow.numpy()[0]), int(self.coincident.numpy()[0])
         if coincident:
@@ -205,7 +228,7 @@ class NeighborList:
 
     def arrays(self) -> list:
         out = [self.x_build, self.grid_points, self.counts, self.struct.start, self.struct.nbr, self.perm,
-               self.struct.count]
+               self.struct.count, self.extra, self.offset]
         if self.pair_once:
             out += [self.half.start, self.half.nbr, self.half.count, self.slots, self.pair_buffer]
         return out

@@ -31,6 +31,8 @@ class EngineKernels:
     count_neighbours: wp.Kernel
     fill_neighbours: wp.Kernel
     room_from_counts: wp.Kernel
+    overflowed: wp.Kernel
+    relocate: wp.Kernel
     motion_maxima: wp.Kernel
     cell_order: wp.Kernel
     gather_vec: wp.Kernel

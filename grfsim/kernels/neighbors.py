@@ -43,15 +43,21 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
 
     @kernel
     def fill_neighbours(grid: wp.uint64, G: wp.array(dtype=wp.vec3), X: wp.array(dtype=vec), m: Material,
-                        query_radius: float, skin: s, lists: Lists,
+                        query_radius: float, skin: s, lists: Lists, rooms: wp.array(dtype=wp.int32),
+                        only: wp.array(dtype=wp.int32), use_only: int,
                         overflow: wp.array(dtype=wp.int32), coincident: wp.array(dtype=wp.int32)):
-        """Particle i's neighbours into its room start[i] .. start[i + 1], in query order;
-        count[i] = how many there are (the kernels read that many).  overflow[0] = 1 if a
-        particle had too little room; coincident[0] = i + 1 for a centre on another's."""
+        """Particle i's neighbours into its room start[i] .. start[i] + rooms[i], in query
+        order; count[i] = how many there are (the kernels read that many).  overflow[0] = 1 if
+        a particle had too little room (its count is then still its full count);
+        coincident[0] = i + 1 for a centre on another's.  use_only: only particles with
+        only[i] != 0 (the overflowed ones, moved to new room)."""
         i = wp.tid()
+        if use_only != 0:
+            if only[i] == 0:
+                return
         xi = X[i]
         q0 = lists.start[i]
-        room = lists.start[i + 1] - q0
+        room = rooms[i]
         c = int(0)
         query = wp.hash_grid_query(grid, G[i], query_radius)
         j = int(0)
@@ -84,6 +90,27 @@ def order_kernels(spec: KernelSpec, kernel) -> dict:
         room[i] = c + c / 8 + 2  # 12% and two more than last time
 
     @kernel
+    def overflowed(counts: wp.array(dtype=wp.int32), rooms: wp.array(dtype=wp.int32),
+                   flags: wp.array(dtype=wp.int32), extra: wp.array(dtype=wp.int32)):
+        """flags[i] = 1 where particle i's neighbours outgrew its room; extra[i]: the room it
+        needs then (its full count), else 0."""
+        i = wp.tid()
+        flags[i] = 0
+        extra[i] = 0
+        if counts[i] > rooms[i]:
+            flags[i] = 1
+            extra[i] = counts[i]
+
+    @kernel
+    def relocate(flags: wp.array(dtype=wp.int32), extra: wp.array(dtype=wp.int32), offset: wp.array(dtype=wp.int32),
+                 base: int, start: wp.array(dtype=wp.int32), rooms: wp.array(dtype=wp.int32)):
+        """An overflowed particle's new room: its full count, past the lists' end."""
+        i = wp.tid()
+        if flags[i] != 0:
+            start[i] = base + offset[i]
+            rooms[i] = extra[i]
+
+    @kernel
     def motion_maxima(X: wp.array(dtype=vec), X0: wp.array(dtype=vec), V: wp.array(dtype=vec),
                       A: wp.array(dtype=vec), out: wp.array(dtype=s, ndim=2)):
         i = wp.tid()
@@ -97,7 +124,8 @@ def order_kernels(spec: KernelSpec, kernel) -> dict:
         i = wp.tid()
         perm[i] = wp.hash_grid_point_id(grid, i)
 
-    return {"room_from_counts": room_from_counts, "motion_maxima": motion_maxima, "cell_order": cell_order}
+    return {"room_from_counts": room_from_counts, "overflowed": overflowed, "relocate": relocate,
+            "motion_maxima": motion_maxima, "cell_order": cell_order}
 
 
 def permute_kernels(spec: KernelSpec, kernel) -> dict:
