@@ -68,7 +68,7 @@ def kernel_profile(sim, steps):
 
 def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind="grf", skin=0.3, graphs=None,
             profile=False, ratio=1.5, one_pass=None, erf_tails=None, settle=0, kernel_options=None, method="rk2",
-            pair_once=False):
+            pair_once=False, cured=False):
     packing = 0.8 if dim == 2 else 0.6
     t_body = time.perf_counter()
     if body_kind == "grf":
@@ -76,6 +76,11 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
         n = body.n
     else:
         body = dense_random_body(n, dim, packing=packing, tension=(scene == "banded"), seed=1)
+    if cured:  # the default cure first: a body near rest, as a test or a linear stage starts from
+        from grfsim import stages
+        from grfsim.scene import Cure
+
+        body = stages.cure(body, Cure(), device=device, precision=precision)[0]
     t_body = time.perf_counter() - t_body
     t_setup = time.perf_counter()
     sim = Simulation(body, device=device, precision=precision, skin=skin, graphs=graphs, one_pass=one_pass,
@@ -92,6 +97,7 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
     sim.step(steps)
     wp.synchronize_device(device)
     dt = time.perf_counter() - t0
+    rebuilt = sim.rebuilds - r0  # in the timed steps
     # where the time goes: a rebuild on its own, and steps with no rebuild check
     t1 = time.perf_counter()
     for _ in range(3):
@@ -107,14 +113,16 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
     wp.synchronize_device(device)
     t_step = (time.perf_counter() - t1) / k
     out = {"rebuild_seconds": t_rebuild, "step_only_particle_steps_per_s": n / t_step, "device": device,
+           "rebuild_share": min(1.0, rebuilt * t_rebuild / dt) if dt > 0 else float("nan"),
            "device_name": device_name(device), "dimension": dim, "n": n, "scene": scene,
            "precision": precision, "steps": steps, "seconds": dt, "particle_steps_per_s": n * steps / dt,
            "body": body_kind, "skin": skin, "attraction_ratio": ratio, "graphs": sim.graphs, "one_pass": sim.lists.one_pass,
            "list_overflows": sim.lists.overflows,
-           "rebuilds": sim.rebuilds - r0, "neighbours_per_particle": sim.n_pairs_listed / n,
+           "rebuilds": rebuilt, "neighbours_per_particle": sim.n_pairs_listed / n,
            "bytes_per_particle": sim.bytes_per_particle(), "body_seconds": t_body, "setup_seconds": t_setup,
            "settle_steps": settle, "settle_seconds": t_settle, "erf_tails": sim.spec.erf_tails,
            "kernel_options": dict(sim.spec.module_options), "method": method, "pair_once": bool(pair_once),
+           "cured": bool(cured),
            "commit": commit()}
     if profile and device.startswith("cuda"):
         out["profile"] = kernel_profile(sim, 10)
@@ -152,6 +160,7 @@ def main(argv=None):
     p.add_argument("--method", nargs="+", default=["rk2"], choices=["rk2", "velocity_verlet"])
     p.add_argument("--pair-once", choices=["off", "on", "both"], default="off",
                    help="each pair evaluated once (a pair buffer) instead of from both sides of full lists")
+    p.add_argument("--cured", action="store_true", help="cure the body (the default cure) before timing it")
     p.add_argument("--json")
     a = p.parse_args(argv)
     from grfsim.device import init_warp
@@ -172,7 +181,7 @@ def main(argv=None):
                 for g, op, et, ko, me, po in itertools.product(modes, lists, a.erf_tails, a.kernel_options, a.method,
                                                                once):
                     r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision, a.body, a.skin, g,
-                                a.profile, a.attraction_ratio, op, et, a.settle, ko, me, po)
+                                a.profile, a.attraction_ratio, op, et, a.settle, ko, me, po, a.cured)
                     results.append(r)
                     print(f"{dim:>3} {scene:>8} {n:>10} {r['particle_steps_per_s']:>17.3e} "
                           f"{r['step_only_particle_steps_per_s']:>10.3e} {r['rebuilds']:>8} "
