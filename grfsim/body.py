@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .cell import Cell
 from .errors import InputError
 
 MATERIAL_FIELDS = ("k_c", "k_t", "c_c", "c_t", "beta")
@@ -60,6 +61,7 @@ class Body:
     attraction_radius: np.ndarray | None = None
     velocity: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+    cell: Cell | None = None  # a periodic cell (grfsim.cell): pair vectors by the minimum image
 
     def __post_init__(self):
         pos = np.asarray(self.position, dtype=np.float64)
@@ -106,6 +108,8 @@ class Body:
             if not np.isfinite(lam) or lam < 1:
                 raise InputError("attraction_ratio", f"must be >= 1 (R >= r), got {lam}")
             self.attraction_ratio = lam
+        if self.cell is not None and (not isinstance(self.cell, Cell) or self.cell.dim != pos.shape[1]):
+            raise InputError("cell", f"must be a {pos.shape[1]}D grfsim.cell.Cell, got {self.cell!r}")
 
     @property
     def n(self) -> int:
@@ -141,7 +145,7 @@ class Body:
                     mass=pick(self.mass), k_c=pick(self.k_c), k_t=pick(self.k_t), c_c=pick(self.c_c),
                     c_t=pick(self.c_t), beta=pick(self.beta), attraction_ratio=self.attraction_ratio,
                     attraction_radius=None if self.attraction_radius is None else self.attraction_radius[index],
-                    meta=dict(self.meta))
+                    meta=dict(self.meta), cell=self.cell)
 
     def with_state(self, position: np.ndarray, velocity: np.ndarray) -> "Body":
         return replace(self, position=np.asarray(position), velocity=np.asarray(velocity),

@@ -34,8 +34,10 @@ def gap_tolerance(body, i: np.ndarray, j: np.ndarray) -> np.ndarray:
 def _pairs_within(body, reach: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pairs with D < reach_i + reach_j + their gap tolerance; ``extra`` bounds it per particle."""
     x = np.asarray(body.position, dtype=np.float64)
-    i, j = contact_pairs(x, reach + extra)
-    D = np.linalg.norm(x[j] - x[i], axis=1)
+    cell = getattr(body, "cell", None)
+    i, j = contact_pairs(x, reach + extra, cell)
+    d = x[j] - x[i] if cell is None else cell.separation(x[j] - x[i])
+    D = np.linalg.norm(d, axis=1)
     keep = D < reach[i] + reach[j] + gap_tolerance(body, i, j)
     return i[keep], j[keep]
 

@@ -18,11 +18,12 @@ class Integrity:
     isolated_particles: int
 
 
-def bonded_components(position: np.ndarray, reach: np.ndarray) -> np.ndarray:
+def bonded_components(position: np.ndarray, reach: np.ndarray, cell=None) -> np.ndarray:
     """Connected components of the bond graph (pairs with D < reach_i + reach_j, reach the
-    attraction radius): a label per particle, 0..k-1, largest component first."""
+    attraction radius; ``cell``: a periodic cell, D by the minimum image): a label per
+    particle, 0..k-1, largest component first."""
     n = len(position)
-    i, j = contact_pairs(position, reach)
+    i, j = contact_pairs(position, reach, cell)
     lab = np.arange(n)
     while True:  # min-label propagation with pointer jumping: O(log) rounds in practice
         old = lab.copy()
@@ -44,7 +45,7 @@ def integrity(body) -> Integrity:
     contact for a body with no attraction), the largest one's share, and the particles
     that are on their own."""
     reach = np.asarray(body.attraction_radii(), dtype=np.float64) * (1.0 + 1e-9)
-    lab = bonded_components(body.position, reach)
+    lab = bonded_components(body.position, reach, getattr(body, "cell", None))
     counts = np.bincount(lab)
     return Integrity(components=int(len(counts)), largest_fraction=float(counts[0] / body.n),
                      isolated_particles=int(np.sum(counts == 1)))

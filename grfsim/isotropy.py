@@ -36,16 +36,17 @@ def isotropic_deviation(stresses: np.ndarray) -> np.ndarray:
     return 100.0 * term.mean(axis=1)
 
 
-def fabric_tensor(position: np.ndarray, radius: np.ndarray = None, pairs=None) -> tuple[np.ndarray, int]:
+def fabric_tensor(position: np.ndarray, radius: np.ndarray = None, pairs=None, cell=None) -> tuple[np.ndarray, int]:
     """Satake's fabric F = <n (x) n> over pairs: (dim, dim), and the number of pairs.
     ``pairs``: index arrays (i, j), e.g. ``contacts.touching_pairs(body)``; without them, the
-    pairs with D < radius_i + radius_j (a bare geometric test)."""
+    pairs with D < radius_i + radius_j (a bare geometric test).  ``cell``: a periodic cell
+    (pair vectors by the minimum image)."""
     x = np.asarray(position, dtype=np.float64)
-    i, j = pairs if pairs is not None else contact_pairs(x, radius)
+    i, j = pairs if pairs is not None else contact_pairs(x, radius, cell)
     dim = x.shape[1]
     if i.size == 0:
         return np.zeros((dim, dim)), 0
-    nv = x[j] - x[i]
+    nv = x[j] - x[i] if cell is None else cell.separation(x[j] - x[i])
     nv /= np.linalg.norm(nv, axis=1)[:, None]
     return nv.T @ nv / i.size, int(i.size)
 
@@ -103,8 +104,8 @@ class Fabric:
 
     @classmethod
     def of(cls, body) -> "Fabric":
-        F, nc = fabric_tensor(body.position, pairs=touching_pairs(body))
-        B, nb = fabric_tensor(body.position, pairs=bonded_pairs(body))
+        F, nc = fabric_tensor(body.position, pairs=touching_pairs(body), cell=body.cell)
+        B, nb = fabric_tensor(body.position, pairs=bonded_pairs(body), cell=body.cell)
         return cls(anisotropy=fabric_anisotropy(F), contacts=nc, tensor=F.tolist(), bond_anisotropy=fabric_anisotropy(B),
                    bonds=nb, bond_tensor=B.tolist())
 

@@ -41,13 +41,29 @@ def reach_cutoff(body: Body, force, units: Units, skin: float) -> float:
 
 def grid_dims(body: Body, units: Units, cell: float) -> tuple:
     """Hash grid cells of the largest reach; as many as the body's extent needs, at most
-    ~2 per particle (beyond that the hash wraps: still correct, a little slower)."""
+    ~2 per particle (beyond that the hash wraps: still correct, a little slower).  On a
+    periodic axis of edge L, floor(L / cell) cells at most (each then at least ``cell`` wide
+    once the axis is scaled onto the grid: ``grid_scale``)."""
     n, dim = body.n, body.dim
     extent = np.ptp(body.position, axis=0) / units.D0 if n > 1 else np.zeros(dim)
     dims = [max(1, int(math.ceil(e / cell)) + 1) for e in extent]
+    if body.cell is not None:
+        L = body.cell.lengths / units.D0
+        for a in body.cell.axes:
+            dims[a] = max(1, int(math.floor(L[a] / cell)))
     while np.prod(dims) > max(2 * n, 8):
         dims = [max(1, (d + 1) // 2) for d in dims]
     return tuple(dims + [1] * (3 - dim))
+
+
+def grid_scale(cell, dims: tuple, width: float) -> tuple:
+    """(3,) factors mapping a periodic axis of the cell (D0 units) onto the hash grid's wrap:
+    dims[a] * width / L[a] (at most 1, so the grid's query of radius ``width`` still covers
+    every pair within reach); 1 on the other axes."""
+    out = [1.0, 1.0, 1.0]
+    for a in cell.axes:
+        out[a] = dims[a] * width / float(cell.lengths[a])
+    return tuple(out)
 
 
 class NeighborList:
@@ -61,6 +77,9 @@ class NeighborList:
         self.skin = float(skin)
         self.one_pass = bool(one_pass)
         self.max_reach = reach_cutoff(body, force, units, self.skin)
+        self.cell = state.cell
+        if self.cell is not None:
+            self.cell.check_range(self.max_reach, "cell")
         self.grid_dims = grid_dims(body, units, self.max_reach)
         self.grid = wp.HashGrid(*self.grid_dims, device=dev)
         self.grid_points = wp.zeros(n, dtype=wp.vec3, device=dev)
@@ -82,7 +101,13 @@ class NeighborList:
 
     # ---- build --------------------------------------------------------------------------------
     def _grid(self, state: State) -> None:
-        wp.launch(self.k.to_grid_points, self.n, inputs=[state.x, self.grid_points], device=self.device)
+        if self.cell is None:
+            wp.launch(self.k.to_grid_points, self.n, inputs=[state.x, self.grid_points], device=self.device)
+        else:  # positions into the cell first (a build is where they wrap: the skin rule's x_build follows)
+            c, vec = self.cell, self.k.vec
+            wp.launch(self.k.wrap_to_grid, self.n, inputs=[state.x, state.image, vec(*c.lo), vec(*c.lengths),
+                                                           wp.vec3(*grid_scale(c, self.grid_dims, self.max_reach)),
+                                                           self.grid_points], device=self.device)
         self.grid.build(self.grid_points, float(self.max_reach))
 
     def build(self, state: State, step: int = 0) -> None:

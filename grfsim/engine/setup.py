@@ -65,4 +65,5 @@ def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, gr
                       uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
                       n_walls=len(walls), wall_damping=wall_damped, wall_groups=grouped, drag=drag,
                       erf_tails=erf_tails or ("none" if device.startswith("cuda") else "all"),
-                      module_options=module_options, integrator=method)
+                      module_options=module_options, integrator=method,
+                      periodic=tuple(body.cell.periodic) if body.cell is not None else ())

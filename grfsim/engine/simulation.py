@@ -173,7 +173,7 @@ class Simulation:
 
     def check(self, d: Diagnostics) -> None:
         """The stability guard on sample ``d`` (raises InstabilityError or CollapseError)."""
-        self.guard.check(d, self._min_gap, self._dt, self.positions)
+        self.guard.check(d, self._min_gap, self._dt, self.unwrapped_positions)
 
     def reset_wall_forces(self) -> None:
         """Forget the wall forces summed so far: the next diagnostics() averages only the
@@ -186,6 +186,11 @@ class Simulation:
 
     def velocities(self) -> np.ndarray:
         return self.state.velocities()
+
+    def unwrapped_positions(self) -> np.ndarray:
+        """(n, dim) positions with the periodic cell's crossings undone (continuous in time:
+        displacements are differences of these); ``positions()`` keeps them in the cell."""
+        return self.state.unwrapped_positions()
 
     def forces(self) -> np.ndarray:
         """(n, dim) total force on each particle at the current state (pairs, walls and the

@@ -29,7 +29,9 @@ class State:
     buffers (free outside a step: scratch for the sort and the unsort); ids: (n,) int32, the
     body's particle in each slot; mat: the kernels' Material struct (radius, attraction
     radius, mass and material, each an (n,) array or a uniform scalar), with the drag rate
-    and the wall group of each particle."""
+    and the wall group of each particle.  In a periodic cell (``body.cell``): ``cell`` (the
+    cell in D0), ``image``: (n,) int vectors, the cell images each particle has crossed into
+    since the start (its unwrapped position is x + image L), and mat.cell the edge lengths."""
 
     def __init__(self, body: Body, units: Units, k: EngineKernels, device: str, precision: str,
                  drag: float = 0.0, wall_groups: np.ndarray | None = None):
@@ -48,6 +50,14 @@ class State:
         self.scalar_scratch = wp.zeros(self.n, dtype=k.scalar, device=device)
         self.has_groups = wall_groups is not None
         self.sort_accelerations = False  # a1 carries state (velocity Verlet): it travels with the sort
+        self.cell = body.cell.scaled(1.0 / units.D0) if body.cell is not None else None
+        self.image = None
+        if self.cell is not None:
+            # start from the body's own positions: the wrap at the first build counts the images
+            ivec = wp.types.vector(self.dim, wp.int32)
+            self.image = wp.zeros(self.n, dtype=ivec, device=device)
+            self.image_scratch = wp.zeros_like(self.image)
+            self.mat.cell = wp.types.vector(3, k.scalar)(*self.cell.kernel_lengths())
 
     def _vec(self, a) -> wp.array:
         return wp.array(np.ascontiguousarray(a, dtype=self.np_dtype), dtype=self.k.vec, device=self.device)
@@ -92,6 +102,9 @@ class State:
         for a in (self.x, self.v) + ((self.a1,) if self.sort_accelerations else ()):
             self.gather(a, perm, self.x1)
         self.gather(self.ids, perm, int_scratch)
+        if self.image is not None:
+            wp.launch(self.k.gather_ivec, self.n, inputs=[self.image, perm, self.image_scratch], device=self.device)
+            wp.copy(self.image, self.image_scratch)
         if self.has_groups:
             self.gather(self.mat.group, perm, int_scratch)
         for name in self.per_particle:
@@ -110,6 +123,23 @@ class State:
     def velocities(self) -> np.ndarray:
         return self.unsort(self.v, self.units.velocity)
 
+    def images(self) -> np.ndarray:
+        """(n, dim) int64 cell images crossed since the start (periodic cell; zeros otherwise),
+        the body's order."""
+        out = np.zeros((self.n, self.dim), dtype=np.int64)
+        if self.image is not None:
+            out[self.ids.numpy()] = self.image.numpy().reshape(self.n, self.dim)
+        return out
+
+    def unwrapped_positions(self) -> np.ndarray:
+        """(n, dim) positions with the cell crossings undone (user length, the body's order):
+        continuous in time, for displacements."""
+        x = self.positions()
+        if self.cell is None:
+            return x
+        return x + self.images() * (self.cell.lengths * self.units.D0)
+
     def arrays(self) -> list:
-        return [self.x, self.v, self.x1, self.v1, self.a1, self.ids, self.scalar_scratch] + \
+        extra = [self.image, self.image_scratch] if self.image is not None else []
+        return [self.x, self.v, self.x1, self.v1, self.a1, self.ids, self.scalar_scratch] + extra + \
             [getattr(self.mat, name) for name in self.per_particle]

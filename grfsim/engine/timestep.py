@@ -134,7 +134,8 @@ def _network_pairs(body: Body, units: Units):
     """The particles the estimates look at (all, or the SAMPLE_LIMIT nearest the centroid of
     a large body: host numpy takes ~3 s per 1e5 particles, and the bulk sets the fastest
     mode of a homogeneous body; the 1.5 of 2 margin covers the sampling and contacts that
-    change later): (positions, masses, the selection, every pair within reach i, j)."""
+    change later): (positions, masses, the selection, every pair within reach i, j, and
+    their pair vectors x_j - x_i, by the minimum image in a periodic cell)."""
     u = units
     x = np.asarray(body.position, np.float64) / u.D0
     keep = slice(None)
@@ -145,8 +146,12 @@ def _network_pairs(body: Body, units: Units):
     m = np.broadcast_to(np.asarray(body.masses(), np.float64) / u.m0, (body.n,))[keep]
     beta_min = float(np.min(np.asarray(body.beta, np.float64)))
     reach = (np.asarray(body.attraction_radii(), np.float64) / u.D0 + BAND_TAIL / beta_min)[keep]
-    i, j = contact_pairs(x, reach)
-    return x, m, keep, i, j
+    cell = body.cell.scaled(1.0 / u.D0) if body.cell is not None else None
+    if cell is not None and x.shape[0] < body.n:  # a sample of a periodic body is a piece: its own pairs
+        cell = None
+    i, j = contact_pairs(x, reach, cell)
+    d = x[j] - x[i] if cell is None else cell.separation(x[j] - x[i])  # the minimum image
+    return x, m, keep, i, j, d
 
 
 def _series_max(body: Body, keep, i, j, fields, scale: float) -> np.ndarray:
@@ -160,11 +165,10 @@ def _series_max(body: Body, keep, i, j, fields, scale: float) -> np.ndarray:
     return vmax
 
 
-def _top_eigenvalue(x, m, i, j, weight, iterations: int) -> float:
+def _top_eigenvalue(x, m, i, j, d, weight, iterations: int) -> float:
     """The top eigenvalue of M^-1/2 W M^-1/2, W the matrix of pair weights along the pair
     directions (sum over pairs of w_ij n n^T (e_i - e_j)(e_i - e_j)^T), by power iteration."""
     n, dim = x.shape
-    d = x[j] - x[i]
     nv = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
     sm = np.sqrt(m)
     rng = np.random.default_rng(12345)
@@ -189,7 +193,7 @@ def network_damping_rate(body: Body, units: Units, force: BandedForce, walls, it
     the top eigenvalue of M^-1/2 C M^-1/2, C the damping matrix of every pair within
     reach (each with the larger of its series c_c and c_t, band weight 1: an upper bound of
     the banded operator), found by power iteration; plus a wall contact's c / m.  O(n z)."""
-    x, m, keep, i, j = _network_pairs(body, units)
+    x, m, keep, i, j, d = _network_pairs(body, units)
     cmax = _series_max(body, keep, i, j, [f for f in ("c_c", "c_t") if f in force.fields], units.damping)
     wall = 0.0
     if walls:
@@ -197,7 +201,7 @@ def network_damping_rate(body: Body, units: Units, force: BandedForce, walls, it
         wall = float(np.max(c)) / float(np.min(m))
     if i.size == 0:
         return wall
-    return 1.05 * _top_eigenvalue(x, m, i, j, cmax, iterations) + wall  # power iteration approaches from below
+    return 1.05 * _top_eigenvalue(x, m, i, j, d, cmax, iterations) + wall  # power iteration approaches from below
 
 
 def network_frequency(body: Body, units: Units, force: BandedForce, iterations: int = 60) -> float:
@@ -206,10 +210,10 @@ def network_frequency(body: Body, units: Units, force: BandedForce, iterations: 
     larger of its series k_c and k_t plus the contact edge's 0.242 |k_c - k_t| (an upper
     bound of the banded pair stiffness, ``band_slope_bound``).  The undamped explicit step
     is stable below 2 / this."""
-    x, m, keep, i, j = _network_pairs(body, units)
+    x, m, keep, i, j, d = _network_pairs(body, units)
     if i.size == 0:
         return 0.0
     kc = _series_max(body, keep, i, j, ["k_c"], units.stiffness)
     kt = _series_max(body, keep, i, j, ["k_t"], units.stiffness) if "k_t" in force.fields else 0.0 * kc
     k = np.maximum(kc, kt) + 0.242 * np.abs(kc - kt)
-    return math.sqrt(1.05 * _top_eigenvalue(x, m, i, j, k, iterations))
+    return math.sqrt(1.05 * _top_eigenvalue(x, m, i, j, d, k, iterations))

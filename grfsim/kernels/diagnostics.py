@@ -29,7 +29,7 @@ def diagnostics_kernel(spec: KernelSpec, law: PairLaw, walls_law: WallLaw, kerne
         q0 = lists.start[i]
         for q in range(q0, q0 + lists.count[i]):
             j = lists.nbr[q]
-            D = wp.length(X[j] - xi)
+            D = wp.length(wp.static(law.separation)(m, xi, X[j]))
             rs = ri + m.radius[j]
             Rs = wp.static(law.attraction_sum)(m, i, j, rs)
             beta = wp.static(law.beta)(m.beta, m.beta0, i, j)

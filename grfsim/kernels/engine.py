@@ -49,6 +49,8 @@ class EngineKernels:
     fire_sums: wp.Kernel | None = None  # "fire"
     fire_mix: wp.Kernel | None = None
     zero_velocity: wp.Kernel | None = None
+    wrap_to_grid: wp.Kernel | None = None  # a periodic cell
+    gather_ivec: wp.Kernel | None = None
 
 
 def module_name(spec: KernelSpec) -> str:

@@ -29,7 +29,7 @@ def acceleration_func(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
         q0 = lists.start[i]
         for q in range(q0, q0 + lists.count[i]):
             j = lists.nbr[q]
-            d = X[j] - xi
+            d = wp.static(law.separation)(m, xi, X[j])
             D = wp.length(d)
             rs = ri + m.radius[j]
             Rs = wp.static(law.attraction_sum)(m, i, j, rs)

@@ -37,7 +37,7 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
         j = int(0)
         while wp.hash_grid_query_next(query, j):
             if j != i:
-                if wp.length(X[j] - xi) < pair_reach(m, i, j, skin):
+                if wp.length(wp.static(law.separation)(m, xi, X[j])) < pair_reach(m, i, j, skin):
                     c += 1
         counts[i] = c
 
@@ -57,7 +57,7 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
         j = int(0)
         while wp.hash_grid_query_next(query, j):
             if j != i:
-                D = wp.length(X[j] - xi)
+                D = wp.length(wp.static(law.separation)(m, xi, X[j]))
                 if D < pair_reach(m, i, j, skin):
                     if c < room:
                         lists.nbr[q0 + c] = j
@@ -68,8 +68,50 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
         if c > room:
             overflow[0] = 1
 
-    return {"to_grid_points": to_grid_points, "count_neighbours": count_neighbours,
-            "fill_neighbours": fill_neighbours}
+    out = {"to_grid_points": to_grid_points, "count_neighbours": count_neighbours, "fill_neighbours": fill_neighbours}
+    if any(spec.periodic):
+        out["wrap_to_grid"] = wrap_kernel(spec, kernel)
+    return out
+
+
+def wrap_kernel(spec: KernelSpec, kernel):
+    """wrap_to_grid(X, image, lo, L, scale, out): positions moved into the periodic cell
+    (x -= k L, image += k, k = floor((x - lo) / L), on each periodic axis) and the hash
+    grid's points, the periodic axes mapped onto the grid's wrap: p = (x - lo) * scale with
+    dims * cell width = L * scale, so the grid's cells tile the cell exactly."""
+    s, vec, dim = spec.scalar, spec.vec, spec.dim
+    ivec = wp.types.vector(dim, wp.int32)
+    flags = tuple(spec.periodic) + (False,) * 3
+
+    @kernel
+    def wrap_to_grid(X: wp.array(dtype=vec), image: wp.array(dtype=ivec), lo: vec, L: vec, scale: wp.vec3,
+                     out: wp.array(dtype=wp.vec3)):
+        i = wp.tid()
+        x = X[i]
+        im = image[i]
+        p = wp.vec3(0.0, 0.0, 0.0)
+        for a in range(wp.static(dim)):
+            p[a] = float(x[a])
+        if wp.static(flags[0]):
+            k = wp.floor((x[0] - lo[0]) / L[0])
+            x[0] = x[0] - k * L[0]
+            im[0] = im[0] + int(k)
+            p[0] = float((x[0] - lo[0]) * s(scale[0]))
+        if wp.static(flags[1]):
+            k = wp.floor((x[1] - lo[1]) / L[1])
+            x[1] = x[1] - k * L[1]
+            im[1] = im[1] + int(k)
+            p[1] = float((x[1] - lo[1]) * s(scale[1]))
+        if wp.static(dim == 3 and flags[2]):
+            k = wp.floor((x[2] - lo[2]) / L[2])
+            x[2] = x[2] - k * L[2]
+            im[2] = im[2] + int(k)
+            p[2] = float((x[2] - lo[2]) * s(scale[2]))
+        X[i] = x
+        image[i] = im
+        out[i] = p
+
+    return wrap_to_grid
 
 
 def order_kernels(spec: KernelSpec, kernel) -> dict:
@@ -125,5 +167,15 @@ def permute_kernels(spec: KernelSpec, kernel) -> dict:
         i = wp.tid()
         dst[i] = src[perm[i]]
 
-    return {"gather_vec": gather_vec, "scatter_vec": scatter_vec, "gather_scalar": gather_scalar,
-            "gather_int": gather_int}
+    out = {"gather_vec": gather_vec, "scatter_vec": scatter_vec, "gather_scalar": gather_scalar,
+           "gather_int": gather_int}
+    if any(spec.periodic):
+        ivec = wp.types.vector(spec.dim, wp.int32)
+
+        @kernel
+        def gather_ivec(src: wp.array(dtype=ivec), perm: wp.array(dtype=wp.int32), dst: wp.array(dtype=ivec)):
+            i = wp.tid()
+            dst[i] = src[perm[i]]
+
+        out["gather_ivec"] = gather_ivec
+    return out

@@ -43,6 +43,46 @@ def own_func(uniform: bool, s):
     return own
 
 
+@functools.lru_cache(maxsize=None)
+def min_image_func(dim: int, dtype: str, periodic: tuple = ()):
+    """min_image(d, L) -> the minimum image of a pair vector d = x_j - x_i (SPEC section 10):
+    on each periodic axis a, d[a] - L[a] where d[a] > L[a] / 2, d[a] + L[a] where
+    d[a] < -L[a] / 2 (``grfsim.cell.Cell.separation`` does the same operations in numpy).
+    ``L``: a vec3 of edge lengths; ``periodic``: flags per axis, () for free space (d as it
+    is).  Every kernel that forms a pair vector in a periodic cell calls this one function."""
+    s = wp.float64 if dtype == "float64" else wp.float32
+    vec = wp.types.vector(dim, s)
+    v3 = wp.types.vector(3, s)
+    flags = tuple(bool(p) for p in periodic) + (False,) * 3
+    if not any(flags):
+        @wp.func
+        def min_image_free(d: vec, L: v3) -> vec:
+            return d
+        return min_image_free
+
+    @wp.func
+    def image(c: s, L: s) -> s:
+        h = s(0.5) * L
+        out = c
+        if c > h:
+            out = c - L
+        elif c < -h:
+            out = c + L
+        return out
+
+    @wp.func
+    def min_image(d: vec, L: v3) -> vec:
+        out = d
+        if wp.static(flags[0]):
+            out[0] = image(d[0], L[0])
+        if wp.static(flags[1]):
+            out[1] = image(d[1], L[1])
+        if wp.static(dim == 3 and flags[2]):
+            out[2] = image(d[2], L[2])
+        return out
+    return min_image
+
+
 def edge_func(base: str, scale: float, s):
     """Edge distance of a pair from its contact (r_i + r_j) and attraction (R_i + R_j) sums."""
     c = s(scale)
@@ -183,6 +223,8 @@ def H(x: wp.float64, e: wp.float64, rs: wp.float64, beta: wp.float64) -> wp.floa
 class PairLaw:
     """The per-pair Warp functions of one scene (call them through ``wp.static``).
 
+    separation(m, xi, xj) -> x_j - x_i, by the minimum image in a periodic cell (every
+    kernel forms its pair vectors through it);
     material(m, i, j) -> vec4 (k_c, k_t, c_c, c_t) in series; attraction_sum(m, i, j, rs) ->
     R_i + R_j; beta(m.beta, m.beta0, i, j) -> the pair's beta; range(rs, Rs, beta) -> the
     distance beyond which the force is zero to rounding (last edge + BAND_TAIL / beta);
@@ -190,6 +232,7 @@ class PairLaw:
     energy(D, Dc, beta, rs, Rs, pm) -> the pair's elastic energy (float64), 0 at Dc;
     own_mass, own_k_c, own_c_c(arr, v0, i) -> a particle's own value."""
 
+    separation: object
     material: object
     attraction_sum: object
     beta: object
@@ -222,6 +265,15 @@ def pair_law(spec: KernelSpec) -> PairLaw:
     top = edge_func(*spec.edges[-1], s)
     tail = s(BAND_TAIL)
     ratio_mode = spec.attraction == "ratio"
+    vec = spec.vec
+    periodic = any(spec.periodic)
+    min_image = min_image_func(spec.dim, spec.dtype, spec.periodic)
+
+    @wp.func
+    def separation(m: Material, xi: vec, xj: vec) -> vec:
+        if wp.static(periodic):
+            return wp.static(min_image)(xj - xi, m.cell)
+        return xj - xi
 
     @wp.func
     def pair_material(m: Material, i: int, j: int) -> v4:
@@ -246,7 +298,7 @@ def pair_law(spec: KernelSpec) -> PairLaw:
     def pair_range(rs: s, Rs: s, beta: s) -> s:
         return wp.static(top)(rs, Rs) + tail / beta
 
-    return PairLaw(material=pair_material, attraction_sum=attraction_sum, beta=series_func("beta" in U, s),
+    return PairLaw(separation=separation, material=pair_material, attraction_sum=attraction_sum, beta=series_func("beta" in U, s),
                    range=pair_range, chain=band_chain(spec, 0), energy=energy_chain(spec, 0),
                    own_mass=own_func("mass" in U, s), own_k_c=own_func("k_c" in U, s),
                    own_c_c=own_func("c_c" in U, s))

@@ -53,6 +53,9 @@ class KernelSpec:
     # the time integration: "rk2" (Heun), "velocity_verlet", or "fire" (velocity Verlet
     # with FIRE's mixing: a minimiser)
     integrator: str = "rk2"
+    # the periodic axes (grfsim.cell), one flag per axis; () in free space.  Pair vectors take
+    # the minimum image on the periodic axes (``pair.min_image_func``) and the hash grid wraps
+    periodic: tuple = ()
 
     @property
     def damping(self) -> bool:
@@ -91,6 +94,7 @@ def material_struct(dtype_name: str):
         beta0: s
         group: wp.array(dtype=wp.int32)  # wall group of each particle (wall_groups only)
         drag: s  # background drag rate gamma: a -= gamma v (drag only)
+        cell: wp.types.vector(3, s)  # the periodic cell's edge lengths (periodic only; grfsim.cell)
 
     return Material
 

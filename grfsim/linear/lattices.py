@@ -65,3 +65,44 @@ def contact_stiffness(body: Body) -> float:
     b = float(np.atleast_1d(body.beta)[0]) / 2
     kc, kt = float(np.atleast_1d(body.k_c)[0]) / 2, float(np.atleast_1d(body.k_t)[0]) / 2
     return 0.5 * (kc * erf(b * rs) + kt * erf(b * (Rs - rs)))
+
+
+# ---- periodic cells of the same lattices (grfsim.cell) ------------------------------------------
+def hex_cell(nx: int, ny: int, a: float = 1.0):
+    """(positions (nx ny, 2), Cell) of a hexagonal lattice of spacing a tiling a periodic
+    cell of nx x ny nodes (ny even: the rows' offsets repeat): nx a by ny a sqrt(3) / 2."""
+    from ..cell import Cell
+
+    if ny % 2:
+        raise ValueError("ny must be even for the rows to repeat across the seam")
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    x = a * np.column_stack([(i + 0.5 * (j % 2)).ravel() + 0.25, (j * math.sqrt(3) / 2).ravel() + 0.25])
+    return x, Cell((0.0, 0.0), (nx * a, ny * a * math.sqrt(3) / 2))
+
+
+def square_cell(m: int, a: float = 1.0):
+    """(positions (m m, 2), Cell) of an m x m square lattice of spacing a, periodic."""
+    from ..cell import Cell
+
+    return square_patch(m, a) + 0.25 * a, Cell((0.0, 0.0), (m * a, m * a))
+
+
+def honeycomb_cell(nx: int, ny: int, a: float = 1.0):
+    """(positions (2 nx ny, 2), Cell) of a honeycomb lattice of bond length a, periodic: the
+    hexagonal lattice of spacing sqrt(3) a with a two-node basis (0, 0) and (0, a)."""
+    from ..cell import Cell
+
+    s = math.sqrt(3) * a
+    base, cell = hex_cell(nx, ny, s)
+    x = np.vstack([base, base + [0.0, a]])
+    return x, cell
+
+
+def periodic_bonds(x: np.ndarray, cell, length: float, rtol: float = 1e-9) -> np.ndarray:
+    """(m, 2) pairs i < j at minimum-image distance ``length`` (to ``rtol``) in ``cell``."""
+    from ..pairs import contact_pairs
+
+    i, j = contact_pairs(x, np.full(len(x), 0.5 * length * (1 + 10 * rtol)), cell)
+    d = np.linalg.norm(cell.separation(x[j] - x[i]), axis=1)
+    keep = np.abs(d - length) <= rtol * length
+    return np.column_stack([i[keep], j[keep]])
