@@ -1,4 +1,5 @@
-"""Fill regions: disk, rectangle, polygon (2D); sphere, box, cylinder (3D).
+"""Fill regions: disk, rectangle, polygon (2D); sphere, box, cylinder (3D); a periodic box
+(2D or 3D, every axis periodic: SPEC section 10).
 
 A region knows its bounding box, its area (2D) or volume (3D), whether points lie inside
 (numpy, float64, written so that the fill kernel's test is the same sequence of IEEE
@@ -13,11 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
-from .kernels.fill_stream import (REGION_BOX, REGION_CYLINDER, REGION_DISK, REGION_POLYGON, REGION_RECTANGLE,
-                                  REGION_SPHERE)
+from .cell import Cell
+from .kernels.fill_stream import (REGION_BOX, REGION_CYLINDER, REGION_DISK, REGION_PERIODIC, REGION_POLYGON,
+                                  REGION_RECTANGLE, REGION_SPHERE)
 
 KINDS = {"disk": REGION_DISK, "rectangle": REGION_RECTANGLE, "polygon": REGION_POLYGON, "sphere": REGION_SPHERE,
-         "box": REGION_BOX, "cylinder": REGION_CYLINDER}
+         "box": REGION_BOX, "cylinder": REGION_CYLINDER, "periodic_box": REGION_PERIODIC}
 
 
 @dataclass
@@ -34,10 +36,21 @@ class Region:
     def kind(self) -> int:
         return KINDS[self.shape]
 
+    @property
+    def periodic(self) -> bool:
+        return self.shape == "periodic_box"
+
+    @property
+    def cell(self) -> Cell | None:
+        """The periodic cell of a periodic box (None for the other shapes)."""
+        return Cell(tuple(self.lo), tuple(self.hi)) if self.periodic else None
+
     def contains(self, p: np.ndarray) -> np.ndarray:
         """(m, dim) float64 points -> (m,) bool, the same arithmetic as the fill kernel."""
         p = np.asarray(p, dtype=np.float64)
         q = self.params
+        if self.shape == "periodic_box":  # every point is in the cell (up to a wrap)
+            return np.ones(len(p), dtype=bool)
         if self.shape == "disk":
             dx, dy = p[:, 0] - q[0], p[:, 1] - q[1]
             return dx * dx + dy * dy <= q[2] * q[2]
@@ -107,8 +120,11 @@ def make_region(spec: dict, prefix: str = "fill.region") -> Region:
     if shape == "sphere":
         c, r = _vec(f"{prefix}.center", spec.get("center", [0, 0, 0]), 3), _positive(f"{prefix}.radius", spec.get("radius"))
         return Region(shape, 3, c - r, c + r, np.r_[c, r], 4 / 3 * math.pi * r**3, r)
-    if shape in ("rectangle", "box"):
+    if shape in ("rectangle", "box", "periodic_box"):
         d = 2 if shape == "rectangle" else 3
+        if shape == "periodic_box":  # 2D or 3D by its corners
+            m = spec.get("min")
+            d = len(m) if isinstance(m, (list, tuple, np.ndarray)) and len(m) in (2, 3) else 2
         lo, hi = _vec(f"{prefix}.min", spec.get("min"), d), _vec(f"{prefix}.max", spec.get("max"), d)
         if np.any(hi <= lo):
             raise InputError(f"{prefix}.max", f"must exceed min in every axis (min={lo.tolist()}, max={hi.tolist()})")

@@ -45,11 +45,16 @@ def close_pack(region: Region | dict, *, radius: float | None = None, count: int
                max_particles: int | None = None) -> Fill:
     """The CP body: equal particles in a hexagonal packing, of the given radius or with the
     radius chosen (by bisection) to give a particle count as close as possible to ``count``.
+    In a periodic box the lattice tiles the cell (``periodic_close_pack``).
     ``max_particles``: refuse (``LimitError``) a pack that would hold more, before it is built."""
     if isinstance(region, dict):
         region = make_region(region)
     if (radius is None) == (count is None):
         raise InputError("fill", "close_pack needs exactly one of 'radius' and 'count'")
+    if region.periodic:
+        from .close_pack_periodic import periodic_close_pack
+
+        return periodic_close_pack(region, radius=radius, count=count, max_particles=max_particles)
     start = time.perf_counter()
     if radius is not None:
         if not (radius > 0) or radius > region.inradius:

@@ -50,6 +50,8 @@ def _check_params(region: Region, r1, alpha, o_max, max_rejections, rejection_co
     if region.inradius < r1:
         raise InputError("fill.region", f"is too small for the first particle: it holds a ball of radius "
                                         f"{region.inradius:.4g} at most, and r1 = {r1:g}")
+    if region.periodic:  # the overlap test's range, 2 (1 - O_max) r1, below half the cell (SPEC section 10)
+        region.cell.check_range(2.0 * (1.0 - float(o_max)) * r1, "fill.region")
 
 
 @dataclass
@@ -68,7 +70,9 @@ class _Grid:
         ext = region.hi - region.lo
         while np.prod(np.maximum(np.ceil(ext / h), 1)) > MAX_CELLS:
             h *= 2.0
-        dims = [int(max(1, math.ceil(e / h))) for e in ext] + [1] * (3 - region.dim)
+        # a periodic box: floor(L / h) cells tile each axis (the last one wider, none narrower)
+        dims = [int(max(1, math.floor(e / h) if region.periodic else math.ceil(e / h))) for e in ext] + \
+            [1] * (3 - region.dim)
         return cls(dims, 1.0 / h, wp.full(int(np.prod(dims)), -1, dtype=wp.int32, device=device))
 
 
@@ -190,7 +194,17 @@ class _GRF:
         vec = self.k.vec
         self.lo, self.w, self.glo = vec(*region.lo), vec(*(region.hi - region.lo)), vec(*region.lo)
         # the candidate grid: a batch has at most a few thousand candidates (the hash wraps beyond)
-        self.cgrid = wp.HashGrid(*((128, 128, 1) if region.dim == 2 else (32, 32, 32)), device=device)
+        cdims = (128, 128, 1) if region.dim == 2 else (32, 32, 32)
+        self.L = wp.vec3d(0.0, 0.0, 0.0)
+        if region.periodic:
+            # the cell mapped onto the grid's wrap (``_grid_scale``): cells no narrower than the
+            # first batch's query along each axis
+            first = self.keep * 2.0 * r1 * (1.0 + 1e-5) + 4e-7 * float(np.max(np.abs(np.r_[region.lo, region.hi])))
+            ext = region.hi - region.lo
+            cdims = tuple(max(1, min(cdims[a], int(ext[a] // first))) for a in range(region.dim)) + (1,) * (3 - region.dim)
+            self.L = wp.vec3d(*region.cell.kernel_lengths())
+        self.cdims = cdims
+        self.cgrid = wp.HashGrid(*cdims, device=device)
         self.ends = wp.zeros(4, dtype=wp.int32, device=device)
         self.keys = wp.zeros(2 * self.amax, dtype=wp.int32, device=device)
         self.vals = wp.zeros(2 * self.amax, dtype=wp.int32, device=device)
@@ -250,7 +264,7 @@ class _GRF:
         self.launch(k.evaluate_trials, nb, [self.key, wp.int64(self.t0), self.lo, self.w, self.q,
                                             len(self.region.params), self.glo, g.inv_h, wp.vec3i(*g.dims), g.head,
                                             p.nxt, p.pos, p.rad, self.keep, self.n, self.amax, b["need"], b["cand"],
-                                            b["counted"], order, int(self.in_cell_order)])
+                                            b["counted"], order, int(self.in_cell_order), self.L])
         wp.utils.array_scan(b["cand"][:nb], b["slot"][:nb], inclusive=False)
         wp.utils.array_scan(b["counted"][:nb], b["cprefix"][:nb], inclusive=False)
         self.launch(k.compact, nb, [b["cand"], b["slot"], b["list"]])
@@ -262,15 +276,23 @@ class _GRF:
         e = self.ends.numpy()
         return int(e[0] + e[1]), int(e[2] + e[3])
 
+    def _grid_scale(self, query: float) -> wp.vec3d:
+        """A periodic box's axes onto the candidate grid's wrap: dims * query = L * scale
+        (scale <= 1: the grid's query of radius ``query`` still covers every pair within it)."""
+        if not self.region.periodic:
+            return wp.vec3d(1.0, 1.0, 1.0)
+        ext = self.region.hi - self.region.lo
+        return wp.vec3d(*[self.cdims[a] * query / ext[a] if a < self.region.dim else 1.0 for a in range(3)])
+
     def _gather(self, b: dict, cb: dict, ncand: int, query: float, lim: float) -> None:
         if ncand > 0:
             self.launch(self.k.gather_candidates, ncand, [self.key, wp.int64(self.t0), self.lo, self.w, b["list"],
                                                           b["need"], b["cprefix"], cb["x"], cb["pt"], cb["need"],
-                                                          cb["pre"], cb["near"]])
+                                                          cb["pre"], cb["near"], self._grid_scale(query)])
         if ncand > 1:
             self.cgrid.build(cb["pt"][:ncand], query)
             self.launch(self.k.near_candidates, ncand, [self.cgrid.id, cb["x"], cb["pt"], query, lim, cb["near"],
-                                                        cb["nlist"], cb["nd2"], cb["ncount"]])
+                                                        cb["nlist"], cb["nd2"], cb["ncount"], self.L])
 
     def _decide_in_parallel(self, b: dict, cb: dict, nb: int, m: int, query: float) -> None:
         """Decide only the hard candidates serially, the rest in parallel."""
@@ -280,7 +302,7 @@ class _GRF:
         self.launch(k.compact, m, [cb["hard"], cb["hslot"], cb["hlist"]])
         self.launch(k.scan_hard, 1, [m, cb["hard"], cb["hslot"], cb["hlist"], cb["x"], cb["pt"], cb["need"],
                                      cb["near"], self.cgrid.id, query, cb["nlist"], cb["nd2"], cb["ncount"], p.rad,
-                                     self.keep, self.n, cb["hres"], cb["hcum"]])
+                                     self.keep, self.n, cb["hres"], cb["hcum"], self.L])
         self.launch(k.accept_flags, m, [cb["hard"], cb["hslot"], cb["hres"], cb["flag"]])
         wp.utils.array_scan(cb["flag"][:m], cb["before"][:m], inclusive=False)
         self.launch(k.commit, m, [cb["flag"], cb["before"], cb["x"], cb["pre"], self.n, self.st, p.pos, p.rej_at])
@@ -294,7 +316,7 @@ class _GRF:
         self.launch(self.k.scan_candidates, 1, [nb, ncand, b["list"], cb["x"], cb["pt"], cb["need"], cb["pre"],
                                                 cb["near"], self.cgrid.id, query, b["cprefix"], b["counted"], p.pos,
                                                 p.rad, p.rej_at, cb["acc"], self.keep, self.n, self.amax,
-                                                wp.int64(int(self.M)), self.st, self.consumed])
+                                                wp.int64(int(self.M)), self.st, self.consumed, self.L])
 
     def _link(self, accepted: int) -> None:
         """The batch's new particles into the cell lists."""

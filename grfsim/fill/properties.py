@@ -19,7 +19,8 @@ def make_body(fill: Fill, *, density: float = defaults.DENSITY, k_c: float = def
     """Body from a fill (SPEC section 4): mass = density * volume; stiffness the same for all
     (``constant``) or ``proportional_to_mass`` (k_i = k * m_i / m_ref, m_ref the mass of a
     particle of radius ``r_ref``, default the largest); damping given or ``critical_middle``:
-    c = 2 sqrt(k m) for the middle particle (index n/2 in fill order)."""
+    c = 2 sqrt(k m) for the middle particle (index n/2 in fill order).  A periodic box's fill
+    gives a periodic body (``body.cell``)."""
     dim = fill.position.shape[1]
     r = fill.radius
     if not (density > 0):
@@ -43,6 +44,7 @@ def make_body(fill: Fill, *, density: float = defaults.DENSITY, k_c: float = def
             raise InputError(f"material.{name}", f"must be a number >= 0 or 'critical_middle', got {value!r}")
         return float(value)
 
+    region = getattr(fill, "region", None)
     return Body(position=fill.position, radius=r, mass=m, k_c=kc, k_t=kt, c_c=damping("c_c", c_c, kc),
                 c_t=damping("c_t", c_t, kt), beta=beta, attraction_ratio=attraction_ratio,
-                meta={"fill": fill.stats})
+                meta={"fill": fill.stats}, cell=region.cell if region is not None else None)

@@ -21,7 +21,10 @@ class FillStats:
     the parameters (seed, device, rejection_count, sampling, r1, alpha, o_max,
     max_rejections); batches, parallel_batches and rate_log [(draws, trials, n, seconds)]:
     how the batched fill ran; contacts_per_particle: of the body the fill gives (with its
-    material's band width: ``grfsim.contacts``).  Fields that do not apply are None."""
+    material's band width: ``grfsim.contacts``).  A periodic close pack: lattice (nodes per
+    axis) and seam_gap (the largest length by which the lattice falls short of the cell at a
+    seam: 0 where it tiles the cell).  A fill to a size distribution (``fill.distribution``):
+    distribution, the target beside the achieved quantiles.  Fields that do not apply are None."""
 
     method: str
     n: int
@@ -47,6 +50,9 @@ class FillStats:
     parallel_batches: int | None = None
     rate_log: list | None = None
     contacts_per_particle: float | None = None
+    seam_gap: float | None = None  # a periodic close pack: the largest gap its lattice leaves at a seam
+    lattice: list | None = None  # a periodic close pack: its nodes per axis
+    distribution: dict | None = None  # a fill to a size distribution: the target and what was reached
 
     def to_dict(self) -> dict:
         return {k: v for k, v in asdict(self).items() if v is not None}

@@ -17,7 +17,7 @@ import warp as wp
 
 from .fill_cells import cell_funcs, insertion_kernels
 from .fill_scan import commit_kernels, hard_scan_kernels, serial_scan_kernels
-from .fill_stream import NEAR_SLOTS, fill_module, inside_func, stream_kernel, trial_point_func
+from .fill_stream import NEAR_SLOTS, REGION_PERIODIC, fill_module, inside_func, stream_kernel, trial_point_func
 from .fill_trials import candidate_kernels, trial_kernels
 
 __all__ = ["FillKernels", "NEAR_SLOTS", "fill_kernels", "stream_kernel"]
@@ -44,17 +44,19 @@ class FillKernels:
 
 @functools.lru_cache(maxsize=None)
 def fill_kernels(dim: int, kind: int, sampling_region: bool, consecutive: bool) -> FillKernels:
-    """Kernels for one (dimension, region kind, sampling, rejection counting) variant."""
+    """Kernels for one (dimension, region kind, sampling, rejection counting) variant; a
+    periodic box (SPEC section 10) tests overlaps by the minimum image on a grid that wraps."""
     module = fill_module(f"grfsim_fill_{dim}_{kind}_{int(sampling_region)}_{int(consecutive)}")
+    periodic = kind == REGION_PERIODIC
 
     def kernel(f):
         return wp.kernel(f, module=module)
 
-    cell_of, cell_index, clears = cell_funcs(dim)
+    cell_of, cell_index, clears = cell_funcs(dim, periodic)
     trial_point = trial_point_func(dim)
     return FillKernels(**trial_kernels(dim, sampling_region, kernel, trial_point, inside_func(dim, kind), cell_of,
                                        cell_index, clears),
-                       **candidate_kernels(dim, kernel, trial_point),
-                       **serial_scan_kernels(dim, consecutive, kernel),
-                       **hard_scan_kernels(dim, kernel), **commit_kernels(dim, consecutive, kernel),
+                       **candidate_kernels(dim, kernel, trial_point, periodic),
+                       **serial_scan_kernels(dim, consecutive, kernel, periodic),
+                       **hard_scan_kernels(dim, kernel, periodic), **commit_kernels(dim, consecutive, kernel),
                        **insertion_kernels(dim, kernel, cell_of, cell_index), vec=wp.types.vector(dim, wp.float64))

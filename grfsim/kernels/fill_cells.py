@@ -3,11 +3,17 @@ distance, a list per cell running newest first, the overlap test against them, a
 parallel insertion of a batch's new particles."""
 import warp as wp
 
+from .pair import min_image_func
 
-def cell_funcs(dim: int):
-    """(cell_of, cell_index, clears) for one dimension."""
+
+def cell_funcs(dim: int, periodic: bool = False):
+    """(cell_of, cell_index, clears) for one dimension.  ``periodic``: the grid tiles a
+    periodic cell (glo its corner, dims[a] cells of at least the interaction distance along
+    axis a, the last one wider), neighbour cells wrap and distances take the minimum image
+    (``L``: the cell's edge lengths; unused in free space)."""
     d = wp.float64
     vec = wp.types.vector(dim, d)
+    sep = min_image_func(dim, "float64", (True,) * dim if periodic else ())
 
     @wp.func
     def cell_of(x: vec, glo: vec, inv_h: d, dims: wp.vec3i) -> wp.vec3i:
@@ -26,7 +32,7 @@ def cell_funcs(dim: int):
     @wp.func
     def clears(x: vec, r: d, j_from: int, glo: vec, h: d, dims: wp.vec3i, head: wp.array(dtype=wp.int32),
                nxt: wp.array(dtype=wp.int32), pos: wp.array(dtype=vec), rad: wp.array(dtype=d), keep: d,
-               r_lo: d) -> bool:
+               r_lo: d, L: wp.vec3d) -> bool:
         """True if no particle j >= j_from overlaps x (radius r) beyond O_max:
         D^2 >= ((1 - O_max)(r + r_j))^2 for all j (keep = 1 - O_max).  r_lo <= every r_j
         visited: a pair closer than (1 - O_max)(r + r_lo) conflicts without loading r_j (a
@@ -45,11 +51,19 @@ def cell_funcs(dim: int):
                     cx = c[0] + ix - 3 * (ix // 2)
                     cy = c[1] + iy - 3 * (iy // 2)
                     cz = c[2] + iz - 3 * (iz // 2)
-                    if ok and cx >= 0 and cy >= 0 and cz >= 0 and cx < dims[0] and cy < dims[1] and cz < dims[2]:
+                    if wp.static(periodic):
+                        # wrap; an axis of fewer than 3 cells visits each of them once
+                        live = ix < dims[0] and iy < dims[1] and iz < dims[2]
+                        cx = (cx + dims[0]) % dims[0]
+                        cy = (cy + dims[1]) % dims[1]
+                        cz = (cz + dims[2]) % dims[2]
+                    else:
+                        live = cx >= 0 and cy >= 0 and cz >= 0 and cx < dims[0] and cy < dims[1] and cz < dims[2]
+                    if ok and live:
                         # a cell's list runs newest first: stop at the first particle before j_from
                         j = head[cell_index(wp.vec3i(cx, cy, cz), dims)]
                         while j >= j_from:
-                            dv = pos[j] - x
+                            dv = wp.static(sep)(pos[j] - x, L)
                             D2 = wp.dot(dv, dv)
                             hit = D2 < lo2
                             if not hit:

@@ -10,12 +10,15 @@ table: one thread decides only the candidates whose fate depends on others.
 import warp as wp
 
 from .fill_stream import NEAR_SLOTS, N_STATE, ST_K, ST_N, ST_REJECTIONS, ST_STOPPED, ST_TRIALS
+from .pair import min_image_func
 
 
-def serial_scan_kernels(dim: int, consecutive: bool, kernel) -> dict:
-    """The one-at-a-time walk of every candidate of a batch (one that may stop the fill)."""
+def serial_scan_kernels(dim: int, consecutive: bool, kernel, periodic: bool = False) -> dict:
+    """The one-at-a-time walk of every candidate of a batch (one that may stop the fill);
+    ``periodic``: distances by the minimum image (``L`` the cell's edges)."""
     d = wp.float64
     vec = wp.types.vector(dim, d)
+    sep = min_image_func(dim, "float64", (True,) * dim if periodic else ())
 
     stv = wp.types.vector(N_STATE, wp.int64)  # the fill's state (ST_* slots)
 
@@ -44,7 +47,7 @@ def serial_scan_kernels(dim: int, consecutive: bool, kernel) -> dict:
                         query: float, counted_prefix: wp.array(dtype=wp.int32), counted: wp.array(dtype=wp.int32),
                         pos: wp.array(dtype=vec), rad: wp.array(dtype=d), rej_at: wp.array(dtype=wp.int64),
                         acc: wp.array(dtype=wp.int32), keep: d, i0: int, amax: int, max_rej: wp.int64,
-                        st: wp.array(dtype=wp.int64), consumed: wp.array(dtype=wp.int32)):
+                        st: wp.array(dtype=wp.int64), consumed: wp.array(dtype=wp.int32), L: wp.vec3d):
         """One thread walks the candidates in trial order: the one-at-a-time loop's decisions.
         A candidate is accepted when a >= need (a = particles accepted earlier in the batch)
         and, if an earlier candidate is near, it clears the earlier accepted ones (looked up
@@ -81,7 +84,7 @@ def serial_scan_kernels(dim: int, consecutive: bool, kernel) -> dict:
                                 if ok and j < c:
                                     nj = acc[j]
                                     if nj >= 0:
-                                        dv = pos[nj] - x
+                                        dv = wp.static(sep)(pos[nj] - x, L)
                                         D2 = wp.dot(dv, dv)
                                         lim = keep * (r + rad[nj])
                                         if D2 < lim * lim:
@@ -111,7 +114,7 @@ def serial_scan_kernels(dim: int, consecutive: bool, kernel) -> dict:
     return {"scan_candidates": scan_candidates}
 
 
-def hard_scan_kernels(dim: int, kernel) -> dict:
+def hard_scan_kernels(dim: int, kernel, periodic: bool = False) -> dict:
     """The fast path of a batch that can neither stop the fill nor fill its radius table
     (ncand <= amax and k + counted trials <= M, checked on the host).  Every candidate with
     need 0 and no near earlier candidate ("sure") is accepted whatever the others do, so
@@ -121,6 +124,7 @@ def hard_scan_kernels(dim: int, kernel) -> dict:
     candidates before j, hcum[h] the hard ones accepted among the first h."""
     d = wp.float64
     vec = wp.types.vector(dim, d)
+    sep = min_image_func(dim, "float64", (True,) * dim if periodic else ())
 
     @kernel
     def classify(cneed: wp.array(dtype=wp.int32), near: wp.array(dtype=wp.int32), hard: wp.array(dtype=wp.int32)):
@@ -151,7 +155,7 @@ def hard_scan_kernels(dim: int, kernel) -> dict:
                   cneed: wp.array(dtype=wp.int32), near: wp.array(dtype=wp.int32), grid: wp.uint64, query: float,
                   nlist: wp.array(dtype=wp.int32), nd2: wp.array(dtype=d), ncount: wp.array(dtype=wp.int32),
                   rad: wp.array(dtype=d), keep: d, i0: int, hres: wp.array(dtype=wp.int32),
-                  hcum: wp.array(dtype=wp.int32)):
+                  hcum: wp.array(dtype=wp.int32), L: wp.vec3d):
         nhard = hard_slot[ncand - 1] + hard[ncand - 1]
         hacc = int(0)
         for h in range(nhard):
@@ -174,7 +178,7 @@ def hard_scan_kernels(dim: int, kernel) -> dict:
                     j = int(0)
                     while wp.hash_grid_query_next(q, j):
                         if ok and j < c:
-                            dv = cx[j] - x
+                            dv = wp.static(sep)(cx[j] - x, L)
                             if hard_conflict(j, wp.dot(dv, dv), r, hard, hard_slot, hres, hcum, rad, keep, i0):
                                 ok = bool(False)
             hres[h] = 0

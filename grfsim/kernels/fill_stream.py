@@ -9,8 +9,8 @@ import warp as wp
 
 wp.config.log_level = 30
 
-# region kinds (``regions.KINDS``)
-REGION_DISK, REGION_RECTANGLE, REGION_POLYGON, REGION_SPHERE, REGION_BOX, REGION_CYLINDER = range(6)
+# region kinds (``regions.KINDS``); a periodic box holds every trial (SPEC section 10)
+REGION_DISK, REGION_RECTANGLE, REGION_POLYGON, REGION_SPHERE, REGION_BOX, REGION_CYLINDER, REGION_PERIODIC = range(7)
 # the fill's int64 state: particles placed, the rejection count k, rejections in all, stopped, trials
 ST_N, ST_K, ST_REJECTIONS, ST_STOPPED, ST_TRIALS = range(5)
 N_STATE = 5
@@ -57,7 +57,9 @@ def inside_func(dim: int, kind: int):
 
     @wp.func
     def inside(x: vec, q: wp.array(dtype=d), nq: int) -> bool:
-        if wp.static(kind == REGION_DISK):
+        if wp.static(kind == REGION_PERIODIC):
+            return True
+        elif wp.static(kind == REGION_DISK):
             dx = x[0] - q[0]
             dy = x[1] - q[1]
             return dx * dx + dy * dy <= q[2] * q[2]

@@ -3,6 +3,7 @@ batch, the few candidates gathered in order, and those near an earlier candidate
 import warp as wp
 
 from .fill_stream import BIG, NEAR_SLOTS
+from .pair import min_image_func
 
 
 def trial_kernels(dim: int, sampling_region: bool, kernel, trial_point, inside, cell_of, cell_index,
@@ -16,12 +17,13 @@ def trial_kernels(dim: int, sampling_region: bool, kernel, trial_point, inside, 
                         nxt: wp.array(dtype=wp.int32), pos: wp.array(dtype=vec), rad: wp.array(dtype=d),
                         keep: d, i0: int, amax: int,
                         need: wp.array(dtype=wp.int32), cand: wp.array(dtype=wp.int32),
-                        counted: wp.array(dtype=wp.int32), order: wp.array(dtype=wp.int32), use_order: int):
+                        counted: wp.array(dtype=wp.int32), order: wp.array(dtype=wp.int32), use_order: int,
+                        L: wp.vec3d):
         """need[b]: the smallest number a of particles accepted earlier in the batch such that
         trial b, carrying radius r[i0 + a], overlaps no particle placed before the batch by
         more than O_max (radii only shrink, so the test is monotone in a; BIG: none within
         the batch's accept cap); cand[b] = need[b] <= amax; counted[b]: b is a trial (with
-        region sampling, draws outside the region are not)."""
+        region sampling, draws outside the region are not).  ``L``: a periodic cell's edges."""
         # trials are independent here, so any order gives the same need[]; on the CPU the
         # order of their cells (``order``, from trial_cells) keeps the lists in cache
         b = wp.tid()
@@ -34,15 +36,15 @@ def trial_kernels(dim: int, sampling_region: bool, kernel, trial_point, inside, 
             # every particle in the lists (0 .. i0-1) is at least as large as the last one
             r_lo = rad[wp.max(i0 - 1, 0)]
             # fails even with the smallest radius this batch can give it: never accepted here
-            if clears(x, rad[i0 + amax], 0, glo, h, dims, head, nxt, pos, rad, keep, r_lo):
-                if clears(x, rad[i0], 0, glo, h, dims, head, nxt, pos, rad, keep, r_lo):
+            if clears(x, rad[i0 + amax], 0, glo, h, dims, head, nxt, pos, rad, keep, r_lo, L):
+                if clears(x, rad[i0], 0, glo, h, dims, head, nxt, pos, rad, keep, r_lo, L):
                     nd = 0
                 else:
                     lo_a = int(0)  # fails at lo_a, passes at hi_a
                     hi_a = amax
                     while hi_a - lo_a > 1:
                         mid = (lo_a + hi_a) // 2
-                        if clears(x, rad[i0 + mid], 0, glo, h, dims, head, nxt, pos, rad, keep, r_lo):
+                        if clears(x, rad[i0 + mid], 0, glo, h, dims, head, nxt, pos, rad, keep, r_lo, L):
                             hi_a = mid
                         else:
                             lo_a = mid
@@ -67,10 +69,13 @@ def trial_kernels(dim: int, sampling_region: bool, kernel, trial_point, inside, 
     return {"evaluate_trials": evaluate_trials, "trial_cells": trial_cells}
 
 
-def candidate_kernels(dim: int, kernel, trial_point) -> dict:
-    """The batch's candidates laid out in trial order, and the near ones marked."""
+def candidate_kernels(dim: int, kernel, trial_point, periodic: bool = False) -> dict:
+    """The batch's candidates laid out in trial order, and the near ones marked.  In a
+    periodic cell the candidates' grid points are (x - lo) * gscale (the cell mapped onto the
+    grid's wrap, gscale <= 1 per axis) and distances take the minimum image."""
     d = wp.float64
     vec = wp.types.vector(dim, d)
+    sep = min_image_func(dim, "float64", (True,) * dim if periodic else ())
 
     @kernel
     def compact(flag: wp.array(dtype=wp.int32), slot: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int32)):
@@ -82,7 +87,7 @@ def candidate_kernels(dim: int, kernel, trial_point) -> dict:
     def gather_candidates(key: wp.uint64, t0: wp.int64, lo: vec, w: vec, cand_list: wp.array(dtype=wp.int32),
                           need: wp.array(dtype=wp.int32), counted_prefix: wp.array(dtype=wp.int32),
                           cx: wp.array(dtype=vec), cpt: wp.array(dtype=wp.vec3), cneed: wp.array(dtype=wp.int32),
-                          cpre: wp.array(dtype=wp.int32), near: wp.array(dtype=wp.int32)):
+                          cpre: wp.array(dtype=wp.int32), near: wp.array(dtype=wp.int32), gscale: wp.vec3d):
         """Lay the candidates out contiguously (point, float32 grid point, need, counted
         trials before it) so that the serial scan reads them in order."""
         c = wp.tid()
@@ -91,7 +96,10 @@ def candidate_kernels(dim: int, kernel, trial_point) -> dict:
         cx[c] = x
         p = wp.vec3(0.0, 0.0, 0.0)
         for a in range(wp.static(dim)):
-            p[a] = float(x[a])
+            if wp.static(periodic):
+                p[a] = float((x[a] - lo[a]) * gscale[a])
+            else:
+                p[a] = float(x[a])
         cpt[c] = p
         cneed[c] = need[b]
         cpre[c] = counted_prefix[b]
@@ -100,7 +108,7 @@ def candidate_kernels(dim: int, kernel, trial_point) -> dict:
     @kernel
     def near_candidates(grid: wp.uint64, cx: wp.array(dtype=vec), cpt: wp.array(dtype=wp.vec3), query: float,
                         lim: d, near: wp.array(dtype=wp.int32), nlist: wp.array(dtype=wp.int32),
-                        nd2: wp.array(dtype=d), ncount: wp.array(dtype=wp.int32)):
+                        nd2: wp.array(dtype=d), ncount: wp.array(dtype=wp.int32), L: wp.vec3d):
         """near[c] = 1 if an earlier candidate of the batch lies within lim (float64) of
         candidate c: lim = (1 - O_max) * 2 * r_i0 bounds every in-batch overlap distance, so a
         candidate with near = 0 clears the batch's accepted particles without looking.  The
@@ -113,7 +121,7 @@ def candidate_kernels(dim: int, kernel, trial_point) -> dict:
         j = int(0)
         while wp.hash_grid_query_next(q, j):
             if j < c:
-                dv = cx[j] - x
+                dv = wp.static(sep)(cx[j] - x, L)
                 D2 = wp.dot(dv, dv)
                 if D2 < lim * lim:
                     if found < NEAR_SLOTS:
