@@ -32,6 +32,7 @@ import warp.sparse as wsp
 
 from ..bands import BandedForce
 from ..body import Body
+from ..kernels.pair import min_image_func
 from .pairs import EDGE_CODES, edge_at, pair_list, series
 
 LAW_FIELDS = ("k_c", "k_t", "c_c", "c_t")  # a law's k may name any of these (bands.py)
@@ -67,6 +68,7 @@ class PairSystem:
     position: np.ndarray
     stiffness_unit: float
     length_unit: float
+    cell: object = None
 
     @property
     def n_pairs(self) -> int:
@@ -74,9 +76,10 @@ class PairSystem:
 
 
 @functools.lru_cache(maxsize=None)
-def _kernels(dim: int):
+def _kernels(dim: int, periodic: bool = False):
     vec, mat, d = vec_type(dim), block_type(dim), wp.float64
-    module = f"grfsim_linear_hessian_{dim}d"
+    module = f"grfsim_linear_hessian_{dim}d" + ("_periodic" if periodic else "")
+    sep = min_image_func(dim, "float64", (True,) * dim if periodic else ())
 
     @wp.func
     def block(n: vec, D: d, f: d, dfdD: d) -> mat:
@@ -88,12 +91,13 @@ def _kernels(dim: int):
                beta: wp.array(dtype=d), fields: wp.array(dtype=d, ndim=2), edge_base: wp.array(dtype=int),
                edge_scale: wp.array(dtype=d), law_kind: wp.array(dtype=int), law_value: wp.array(dtype=d),
                length: d, pi: wp.array(dtype=wp.int32), pj: wp.array(dtype=wp.int32),
-               K: wp.array(dtype=mat), F: wp.array(dtype=vec)):
-        # X, radius, attraction in D0 (the engine's units, beta per D0); k's in user stiffness
+               K: wp.array(dtype=mat), F: wp.array(dtype=vec), L: wp.vec3d):
+        # X, radius, attraction in D0 (the engine's units, beta per D0); k's in user stiffness;
+        # L: a periodic cell's edges (D0)
         q = wp.tid()
         i = pi[q]
         j = pj[q]
-        dx = X[j] - X[i]
+        dx = wp.static(sep)(X[j] - X[i], L)
         D = wp.length(dx)
         if D <= d(0.0):
             return
@@ -129,11 +133,11 @@ def _kernels(dim: int):
     @wp.kernel(enable_backward=False, module=module)
     def springs(X: wp.array(dtype=vec), k: wp.array(dtype=d), rest: wp.array(dtype=d),
                 pi: wp.array(dtype=wp.int32), pj: wp.array(dtype=wp.int32),
-                K: wp.array(dtype=mat), F: wp.array(dtype=vec)):
+                K: wp.array(dtype=mat), F: wp.array(dtype=vec), L: wp.vec3d):
         q = wp.tid()
         i = pi[q]
         j = pj[q]
-        dx = X[j] - X[i]
+        dx = wp.static(sep)(X[j] - X[i], L)
         D = wp.length(dx)
         n = dx / D
         f = k[q] * (D - rest[q])
@@ -219,40 +223,50 @@ def banded_system(body: Body, *, force: BandedForce | None = None, device: str =
     n, dim = body.n, body.dim
     D0 = units_for(body).D0
     vec = vec_type(dim)
+    cell = body.cell
+    if cell is not None and not all(cell.periodic):
+        raise ValueError("the linear response of a partly periodic cell is not implemented")
+    position = np.array(body.position, dtype=np.float64) if cell is None else cell.wrap(body.position)[0]
 
     def arr(a, dtype=wp.float64):
         return wp.array(np.ascontiguousarray(a, dtype=np.float64), dtype=dtype, device=device)
 
-    X = arr(body.position / D0, vec)
+    X = arr(position / D0, vec)
     radius = arr(body.radius / D0)
     attraction = arr(body.attraction_radii() / D0)
     beta = arr(np.broadcast_to(body.beta, (n,)))
     fields = arr(np.stack([np.broadcast_to(np.asarray(body.material(f), np.float64), (n,)) for f in LAW_FIELDS]))
     kinds, values, bases, scales = _law_arrays(force)
     top = (force.edges[-1].base, force.edges[-1].scale)
-    pi, pj = pair_list(X, radius, attraction, beta, top, device)
+    cell_d0 = cell.scaled(1.0 / D0) if cell is not None else None
+    pi, pj = pair_list(X, radius, attraction, beta, top, device, cell=cell_d0)
     m = pi.shape[0]
     K = wp.zeros(m, dtype=block_type(dim), device=device)
     F = wp.zeros(n, dtype=vec, device=device)
     if m:
-        banded = _kernels(dim)[0]
+        banded = _kernels(dim, cell is not None)[0]
+        L = wp.vec3d(*cell_d0.kernel_lengths()) if cell is not None else wp.vec3d(0.0, 0.0, 0.0)
         wp.launch(banded, m, inputs=[X, radius, attraction, beta, fields, wp.array(bases, dtype=int, device=device),
                                      arr(scales), wp.array(kinds, dtype=int, device=device), arr(values),
-                                     wp.float64(D0), pi, pj, K, F], device=device)
+                                     wp.float64(D0), pi, pj, K, F, L], device=device)
     return PairSystem(dim=dim, n=n, device=device, pi=pi, pj=pj, blocks=K, force=F,
-                      position=np.array(body.position, dtype=np.float64), stiffness_unit=float(np.max(body.k_c)),
-                      length_unit=D0)
+                      position=position, stiffness_unit=float(np.max(body.k_c)), length_unit=D0, cell=cell)
 
 
-def spring_system(position: np.ndarray, pairs: np.ndarray, k, rest=None, *, device: str = "cpu") -> PairSystem:
+def spring_system(position: np.ndarray, pairs: np.ndarray, k, rest=None, *, device: str = "cpu",
+                  cell=None) -> PairSystem:
     """A plain network of linear springs: ``pairs`` (m, 2), stiffness ``k`` and rest length
     ``rest`` (scalars or (m,); rest default: the current lengths).  Units are the caller's;
-    the balance tolerance is measured in the largest k and the shortest rest length."""
+    the balance tolerance is measured in the largest k and the shortest rest length.
+    ``cell``: a periodic cell (pair vectors by its minimum image)."""
     x = np.asarray(position, dtype=np.float64)
+    if cell is not None:
+        x = cell.wrap(x)[0]
     n, dim = x.shape
     pairs = np.asarray(pairs, dtype=np.int64)
     m = pairs.shape[0]
-    L = np.linalg.norm(x[pairs[:, 1]] - x[pairs[:, 0]], axis=1)
+    dx = x[pairs[:, 1]] - x[pairs[:, 0]]
+    L = np.linalg.norm(dx if cell is None else cell.separation(dx), axis=1)
     k = np.broadcast_to(np.asarray(k, np.float64), (m,))
     rest = L if rest is None else np.broadcast_to(np.asarray(rest, np.float64), (m,))
     vec = vec_type(dim)
@@ -261,12 +275,13 @@ def spring_system(position: np.ndarray, pairs: np.ndarray, k, rest=None, *, devi
     pj = wp.array(pairs[:, 1].astype(np.int32), dtype=wp.int32, device=device)
     K = wp.zeros(m, dtype=block_type(dim), device=device)
     F = wp.zeros(n, dtype=vec, device=device)
-    springs = _kernels(dim)[1]
+    springs = _kernels(dim, cell is not None)[1]
+    Lw = wp.vec3d(*cell.kernel_lengths()) if cell is not None else wp.vec3d(0.0, 0.0, 0.0)
     wp.launch(springs, m, inputs=[X, wp.array(np.ascontiguousarray(k), dtype=wp.float64, device=device),
                                   wp.array(np.ascontiguousarray(rest), dtype=wp.float64, device=device),
-                                  pi, pj, K, F], device=device)
+                                  pi, pj, K, F, Lw], device=device)
     return PairSystem(dim=dim, n=n, device=device, pi=pi, pj=pj, blocks=K, force=F, position=x,
-                      stiffness_unit=float(k.max()), length_unit=float(rest.min()))
+                      stiffness_unit=float(k.max()), length_unit=float(rest.min()), cell=cell)
 
 
 def hessian_apply(system: PairSystem, u: wp.array) -> wp.array:

@@ -245,7 +245,9 @@ class ElasticTensor:
     degrees (2D; 3D: None); ``E``: Young's modulus along each (C's unit); ``nu``: Poisson's
     ratio (2D; 3D: nan).  ``isotropy_index``: (max E - min E) / mean E.
     ``distance_to_isotropic``: |C - C_iso| / |C| (Mandel); ``bulk``, ``shear``: the nearest
-    isotropic tensor's moduli.  ``iterations``, ``residuals``: CG per strain mode.
+    isotropic tensor's moduli.  ``iterations``, ``residuals``: CG per strain mode.  A
+    periodic body's bulk tensor: volume the cell's, layer 0, boundary 0, and ``stress``,
+    ``born``, ``rattlers``, ``periodic`` (``grfsim.linear.periodic``).
     ``balance``: the largest residual force on a free particle (k_c D0).  ``seconds``:
     (assembly, solves)."""
 
@@ -266,6 +268,12 @@ class ElasticTensor:
     residuals: list = field(default_factory=list)
     balance: float = float("nan")
     seconds: tuple = ()
+    # a periodic body (grfsim.linear.periodic): the cell's stress sigma0 (dim x dim, user
+    # units, positive in tension), the Born term (Voigt) and the rattlers left out
+    stress: list | None = None
+    born: np.ndarray | None = None
+    rattlers: int = 0
+    periodic: bool = False
 
 
 def outer_layer(position: np.ndarray, depth: float) -> tuple[np.ndarray, float]:
@@ -315,9 +323,16 @@ def linear_response(body: Body, *, layer: float | None = None, balance_tol: floa
     (default one largest diameter) of the convex hull of the centres move affinely with each
     unit strain, the rest relax; the stress is the boundary reactions' virial over the hull's
     area (volume).  The free particles must be at force balance (``balance_tol``, k_c D0;
-    ``check=False`` skips it, for timing only)."""
+    ``check=False`` skips it, for timing only).  A periodic body (``body.cell``) has no
+    surface: its bulk tensor strains the cell itself (``grfsim.linear.periodic``; ``layer``
+    unused)."""
     t0 = time.perf_counter()
     device = resolve_device(device)
+    if body.cell is not None:
+        from .periodic import bulk_tensor
+
+        return bulk_tensor(body, balance_tol=balance_tol, check=check, force=force, tol=tol, maxiter=maxiter,
+                           device=device, method=method)
     depth = 2.0 * float(np.max(body.radius)) if layer is None else float(layer)
     if not (depth > 0 and math.isfinite(depth)):
         raise InputError("layer", f"must be a length > 0, got {layer}")

@@ -131,6 +131,17 @@ class DirichletSolver:
         return Solution(u=x, reaction=reaction, iterations=iters, residual=float(res),
                         seconds=time.perf_counter() - t0)
 
+    def solve_force(self, force: np.ndarray) -> tuple[np.ndarray, int]:
+        """x with A x = P f: the displacements (user length) under the forces ``f`` ((n, dim),
+        user force) on the free degrees of freedom, the prescribed ones held at zero.
+        Returns (x (n, dim), CG iterations)."""
+        b = np.where(self.free, np.asarray(force, dtype=np.float64), 0.0)
+        if self.method == "warp":
+            return self._cg_warp(b)
+        if self.method == "scipy":
+            return self._cg_scipy(b)
+        return self._cg_host(b)
+
     def _check(self, iters: int, rel: float):
         if not rel <= self.tol * 10:  # the recursive residual drifts from the true one by rounding
             raise NotConverged(f"CG stopped after {iters} iterations (maxiter = {self.maxiter}) at a relative "
