@@ -79,7 +79,8 @@ class _Grid:
 @dataclass
 class _Placed:
     """The particles placed so far (room for ``cap``): positions, the cell lists' links,
-    the rejections before each, and the radii table r_i = r1 alpha^(i-1)."""
+    the rejections before each, and the radii table (``table(count)``: the first ``count``
+    radii in fill order, r1 alpha^(i-1) or a given sequence, padded past its end)."""
 
     pos: wp.array
     nxt: wp.array
@@ -87,22 +88,64 @@ class _Placed:
     rad_np: np.ndarray
     rad: wp.array
     cap: int
+    table: object
 
     @classmethod
-    def empty(cls, vec, r1: float, alpha: float, device, cap: int = 4096) -> "_Placed":
-        rad_np = radii_table(r1, alpha, cap)
+    def empty(cls, vec, table, device, cap: int = 4096) -> "_Placed":
+        rad_np = table(cap)
         return cls(wp.zeros(cap, dtype=vec, device=device), wp.zeros(cap, dtype=wp.int32, device=device),
                    wp.zeros(cap, dtype=wp.int64, device=device), rad_np,
-                   wp.array(rad_np, dtype=wp.float64, device=device), cap)
+                   wp.array(rad_np, dtype=wp.float64, device=device), cap, table)
 
-    def ensure(self, need: int, r1: float, alpha: float, device) -> None:
+    def ensure(self, need: int, device) -> None:
         if need <= self.cap:
             return
         new = max(2 * self.cap, need)
         self.pos, self.nxt, self.rej_at = (_grow(a, new, device) for a in (self.pos, self.nxt, self.rej_at))
-        self.rad_np = radii_table(r1, alpha, new)
+        self.rad_np = self.table(new)
         self.rad = wp.array(self.rad_np, dtype=wp.float64, device=device)
         self.cap = new
+
+
+def sequence_table(seq):
+    """table(count) of a radius sequence (``first(count)`` and ``len``, e.g. a
+    ``distribution.RadiusSequence``): its first ``count`` radii, its last one repeated past
+    its end (a lower bound the kernels may read; the fill never places them)."""
+    def table(count: int) -> np.ndarray:
+        head = seq.first(count)
+        if len(head) == count:
+            return head
+        return np.r_[head, np.full(count - len(head), seq.last())]
+    return table
+
+
+class _ArraySequence:
+    """A given array of radii as a sequence."""
+
+    def __init__(self, radii: np.ndarray):
+        self.radii = radii
+
+    def __len__(self) -> int:
+        return len(self.radii)
+
+    def first(self, count: int) -> np.ndarray:
+        return self.radii[:count].copy()
+
+    def last(self) -> float:
+        return float(self.radii[-1])
+
+
+def _check_sequence(radii):
+    if hasattr(radii, "first"):  # a distribution's sequence: non-increasing by construction
+        if len(radii) < 1:
+            raise InputError("fill.radii", "the radius sequence is empty")
+        return radii
+    seq = np.asarray(radii, dtype=np.float64)
+    if seq.ndim != 1 or seq.size == 0 or not np.all(np.isfinite(seq)) or np.any(seq <= 0):
+        raise InputError("fill.radii", "must be a non-empty sequence of finite radii > 0")
+    if np.any(np.diff(seq) > 0):
+        raise InputError("fill.radii", "must not increase: GRF places particles in decreasing size order")
+    return _ArraySequence(seq)
 
 
 def _grow(a: wp.array, new: int, device) -> wp.array:
@@ -147,7 +190,7 @@ class _Buffers:
 def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_rejections: int, seed: int = 0, *,
         rejection_count: str = "total", sampling: str = "bbox", device: str | None = "auto",
         batch: int | None = None, batch_accepts: int | None = None, cell_order: bool | None = None,
-        progress=None, max_particles: int | None = None) -> Fill:
+        progress=None, max_particles: int | None = None, radii: np.ndarray | None = None) -> Fill:
     """Graduated random fill (SPEC section 4): a ``Fill`` that is a deterministic function of
     its parameters and seed, the same on every device and for every batch size.
 
@@ -156,12 +199,19 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     on the CPU, 16384 on a GPU); ``cell_order`` evaluates each batch's trials in the order of
     their cells (default on the CPU).  None of these changes the result.  ``progress(k, M)``
     is called after each batch; ``max_particles`` stops a fill that places more (``LimitError``).
+    ``radii``: a radius sequence to place instead of r1 alpha^(i-1) (non-increasing, e.g. a
+    size distribution's, ``grfsim.fill.distribution``): r1 and alpha are then unused, and the
+    fill also ends when it has placed the whole sequence.
     """
     if isinstance(region, dict):
         region = make_region(region)
+    seq = None
+    if radii is not None:
+        seq = _check_sequence(radii)
+        r1, alpha = float(seq.first(1)[0]), 1.0
     _check_params(region, r1, alpha, o_max, max_rejections, rejection_count, sampling)
     run = _GRF(region, r1, alpha, o_max, max_rejections, seed, rejection_count, sampling, resolve_device(device),
-               batch, batch_accepts, cell_order)
+               batch, batch_accepts, cell_order, seq)
     while not run.batch_step(progress, max_particles):
         pass
     return run.result()
@@ -171,8 +221,10 @@ class _GRF:
     """One fill in progress: its grid, placed particles, buffers and counters."""
 
     def __init__(self, region, r1, alpha, o_max, max_rejections, seed, rejection_count, sampling, device, batch,
-                 batch_accepts, cell_order):
+                 batch_accepts, cell_order, sequence=None):
         self.region, self.r1, self.alpha, self.o_max, self.M, self.seed = region, r1, alpha, o_max, max_rejections, seed
+        self.sequence = sequence  # a given radius sequence (None: r1 alpha^(i-1)); the fill ends at its end
+        self.limit = len(sequence) if sequence is not None else None
         self.rejection_count, self.sampling, self.device, self.batch = rejection_count, sampling, device, batch
         cuda = device.startswith("cuda")
         self.k = fill_kernels(region.dim, region.kind, sampling == "region", rejection_count == "consecutive")
@@ -181,7 +233,8 @@ class _GRF:
         self.amax = int(batch_accepts or (16384 if cuda else 4096))
         if self.amax < 1:
             raise InputError("fill.batch_accepts", f"must be >= 1, got {batch_accepts}")
-        self.placed = _Placed.empty(self.k.vec, r1, alpha, device)
+        table = sequence_table(sequence) if sequence is not None else (lambda c: radii_table(r1, alpha, c))
+        self.placed = _Placed.empty(self.k.vec, table, device)
         # on the CPU a large body's lists outgrow the cache: large batches evaluated in cell
         # order keep them in it (on a GPU the trials run in parallel and the order buys nothing)
         self.in_cell_order = (not cuda) if cell_order is None else bool(cell_order)
@@ -218,7 +271,9 @@ class _GRF:
 
     def batch_step(self, progress, max_particles) -> bool:
         """One batch; True once the fill has stopped."""
-        self.placed.ensure(self.n + self.amax + 1, self.r1, self.alpha, self.device)
+        self.placed.ensure(self.n + self.amax + 1, self.device)
+        # the batch's accept cap: no further than the end of a given radius sequence
+        self.accepts = self.amax if self.limit is None else min(self.amax, self.limit - self.n)
         nb = int(self.bsize)
         b = self.bufs.for_batch(nb)
         ncand, total_counted = self._evaluate(b, nb)
@@ -228,7 +283,7 @@ class _GRF:
         lim = self.keep * 2.0 * float(self.placed.rad_np[self.n])
         query = lim * (1.0 + 1e-5) + 4e-7 * self.span
         self._gather(b, cb, ncand, query, lim)
-        if 0 < ncand <= self.amax and self.k_now + total_counted <= self.M:
+        if 0 < ncand <= self.accepts and self.k_now + total_counted <= self.M:
             self._decide_in_parallel(b, cb, nb, ncand, query)  # cannot stop the fill nor outrun its radii
         else:
             self._decide_in_order(b, cb, nb, ncand, query)
@@ -245,6 +300,9 @@ class _GRF:
         self.log.append((self.t0, self.total_trials, self.n, time.perf_counter() - self.start))
         if progress:
             progress(int(s[ST_K]), int(self.M))
+        if self.limit is not None and self.n == self.limit:
+            self._ended_at_sequence_end()
+            return True
         if s[ST_STOPPED]:
             return True
         if self.batch is None:
@@ -263,7 +321,7 @@ class _GRF:
             order = b["corder"]
         self.launch(k.evaluate_trials, nb, [self.key, wp.int64(self.t0), self.lo, self.w, self.q,
                                             len(self.region.params), self.glo, g.inv_h, wp.vec3i(*g.dims), g.head,
-                                            p.nxt, p.pos, p.rad, self.keep, self.n, self.amax, b["need"], b["cand"],
+                                            p.nxt, p.pos, p.rad, self.keep, self.n, self.accepts, b["need"], b["cand"],
                                             b["counted"], order, int(self.in_cell_order), self.L])
         wp.utils.array_scan(b["cand"][:nb], b["slot"][:nb], inclusive=False)
         wp.utils.array_scan(b["counted"][:nb], b["cprefix"][:nb], inclusive=False)
@@ -315,7 +373,7 @@ class _GRF:
         p = self.placed
         self.launch(self.k.scan_candidates, 1, [nb, ncand, b["list"], cb["x"], cb["pt"], cb["need"], cb["pre"],
                                                 cb["near"], self.cgrid.id, query, b["cprefix"], b["counted"], p.pos,
-                                                p.rad, p.rej_at, cb["acc"], self.keep, self.n, self.amax,
+                                                p.rad, p.rej_at, cb["acc"], self.keep, self.n, self.accepts,
                                                 wp.int64(int(self.M)), self.st, self.consumed, self.L])
 
     def _link(self, accepted: int) -> None:
@@ -328,6 +386,14 @@ class _GRF:
         wp.utils.radix_sort_pairs(self.keys, self.vals, accepted)
         self.launch(k.link_next, accepted, [self.keys, self.vals, g.head, self.placed.nxt])
         self.launch(k.link_head, accepted, [self.keys, self.vals, accepted, g.head])
+
+    def _ended_at_sequence_end(self) -> None:
+        """The one-at-a-time loop stops at the sequence's last particle: the batch may have
+        counted trials past it (as rejections), so the counts are those at that particle."""
+        rej = int(self.placed.rej_at.numpy()[self.n - 1])
+        k = rej if self.rejection_count == "total" else 0
+        self.st.assign(np.array([self.n, k, rej, 1, self.n + rej], dtype=np.int64))
+        self.total_trials, self.k_now = self.n + rej, k
 
     def _next_size(self, accepted: int, used: int) -> None:
         """Aim for about half the accept cap per batch.  A batch that can reach the stop is
@@ -354,7 +420,8 @@ class _GRF:
         stats = replace(fill_stats(self.region, radius, rejections_before, int(s[ST_REJECTIONS]), int(s[ST_K]),
                                    self.total_trials, self.t0, seconds, self.r1),
                         seed=int(self.seed), device=self.device, rejection_count=self.rejection_count,
-                        sampling=self.sampling, r1=float(self.r1), alpha=float(self.alpha),
+                        sampling=self.sampling, r1=float(self.r1),
+                        alpha=float(self.alpha) if self.sequence is None else None,
                         o_max=float(self.o_max), max_rejections=int(self.M), batches=len(self.log),
                         parallel_batches=self.fast_batches, rate_log=[list(x) for x in _thin(self.log, 64)])
         return Fill(position=position, radius=radius, region=self.region, stats=stats,
