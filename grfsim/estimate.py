@@ -147,8 +147,8 @@ def estimate(scene, *, body=None, source=None) -> Estimate:
     flds = {}
     trials, fill_bytes = 0.0, 0.0
     if f.method == "grf":
-        n, trials, fill_bytes = _grf(f, dim, scene.device)
-        radii = _fill_radii(f.r1, f.alpha, n)
+        n, trials, fill_bytes = _grf(f, dim, scene.device) if f.radii is None else _grf_sequence(f, dim, scene.device)
+        radii = _grf_radii(f, dim, n)
         proxy = _proxy(scene, radii, r_ref=f.r1)
         flds["particles"] = "fill.region"
         flds["trials"] = "fill.max_rejections"
@@ -206,6 +206,9 @@ def _measures(region, scale):
         if sh == "disk":
             return pi * a * a, 4 * a * a, lambda r: pi * (a + r) ** 2
         return 4 / 3 * pi * a**3, 8 * a**3, lambda r: 4 / 3 * pi * (a + r) ** 3
+    if sh == "periodic_box":  # a torus: no boundary to grow
+        a = np.prod([max(L(h) - L(l), np.float64(0.0)) for l, h in zip(region.min, region.max)])
+        return a, a, lambda r: a
     if sh in ("rectangle", "box"):
         e = [max(L(h) - L(l), np.float64(0.0)) for l, h in zip(region.min, region.max)]
         if sh == "rectangle":
@@ -292,6 +295,70 @@ def _grf(f, dim: int, device: str) -> tuple[float, float, float]:
     return n, trials, fill_bytes
 
 
+def _grf_sequence(f, dim: int, device: str) -> tuple[float, float, float]:
+    """(particles, trials, fill bytes) of a fill to a size distribution (``fill.radii``): at
+    most the sequence's N; below it, the bounds of ``_grf`` with every radius taken as the
+    sequence's smallest r_min for the zones and the disjoint balls (which makes each bound
+    larger) and its largest r1 for the region's growth."""
+    from .fill.distribution import SizeDistribution  # noqa: F401  (f.distribution() builds one)
+
+    s = 1.0 - f.o_max
+    kappa = math.pi if dim == 2 else 4.0 / 3.0 * math.pi
+    area0, _, _ = region_measures(f.region, 1.0)
+    seq = f.distribution().sequence(area0, dim)
+    N = float(len(seq))
+    rho = seq.last() / f.r1  # r_min in r1 units
+    area, box, grown = region_measures(f.region, f.r1)
+    area, box = _finite_or_inf(area), _finite_or_inf(box)
+    big = _finite_or_inf(grown(2.0 * s))
+    batch = float(1 << 20 if device == "cpu" else 1 << 24)
+    if f.rejection_count == "total":
+        batch = min(batch, f.max_rejections + 64.0)
+    if not (math.isfinite(big) and area > 0 and rho > 0):
+        return min(N, math.inf), math.inf, math.inf
+    nu = min(1.0, area / box) if f.sampling == "bbox" else 1.0
+    n_geom = math.floor(_finite_or_inf(grown(s)) / (kappa * (s * rho) ** dim)) if math.isfinite(grown(s)) else math.inf
+
+    def p(i):
+        with np.errstate(over="ignore", under="ignore"):
+            return nu * np.exp(-kappa * s**dim * np.asarray(i, np.float64) * (2.0 * rho) ** dim / big)
+
+    M = float(f.max_rejections)
+    cap = min(n_geom, N)
+    if f.rejection_count == "total":
+        def rejections(n: float) -> float:
+            edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
+            pi = p(edges[:-1])
+            with np.errstate(divide="ignore", over="ignore"):
+                g = np.where(pi > 0, (1.0 - pi) / pi, np.inf)
+            return float(np.sum(np.diff(edges) * g))
+
+        n = _largest(lambda n: rejections(n) <= M, cap)
+        trials = M + n + 1.0
+    else:
+        threshold = -math.expm1(math.log(0.5) / (M + 1.0))
+        n = min(_largest(lambda n: float(p(n)) > threshold, cap) + 64.0, cap)
+        trials = math.inf
+        if math.isfinite(n):
+            edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
+            with np.errstate(divide="ignore", over="ignore"):
+                per = np.minimum(1.0 / p(edges[1:]), M + 1.0)
+            trials = float(np.sum(np.diff(edges) * per)) + M + 1.0
+    if f.sampling == "region":
+        trials /= min(1.0, area / box) if box > 0 else 0.0
+    cells = min(box / (2.0 * s) ** dim, FILL_CELLS_MAX) if math.isfinite(box) else FILL_CELLS_MAX
+    return n, trials, FILL_BATCH_BYTES * batch + 4.0 * cells + FILL_BYTES * n
+
+
+def _grf_radii(f, dim: int, n: float) -> np.ndarray:
+    """PROXY radii spread over the fill's first n particles (fill order)."""
+    if f.radii is None:
+        return _fill_radii(f.r1, f.alpha, n)
+    seq = f.distribution().sequence(region_measures(f.region, 1.0)[0], dim)
+    last = min(n, float(len(seq))) - 1.0 if math.isfinite(n) else float(len(seq)) - 1.0
+    return seq.at(np.unique(np.linspace(0.0, max(last, 0.0), PROXY).astype(np.int64)))
+
+
 def _grf_geometric(grown: float, kappa: float, s: float, dim: int, lna: float) -> float:
     """The hard bound on n from the disjoint balls of radius s r_i (r1 units)."""
     if not math.isfinite(grown):
@@ -357,6 +424,10 @@ def _close_pack(f, dim: int) -> tuple[float, float, float]:
         area_r, box_r, grown_r = region_measures(f.region, r)
         edge = max(grown_r(circ) - area_r, 0.0) / cell
         n = f.count + 2.0 * edge + 1.0
+        if f.region.shape == "periodic_box":  # the lattice that tiles the cell best, within 2% of the count
+            from .fill.close_pack_periodic import COUNT_TOLERANCE
+
+            n = f.count * (1.0 + COUNT_TOLERANCE) + 3.0
         points = _finite_or_inf(box_r) * 2**dim / cell  # the search tries radii down to half the guess
     return n, r, _finite_or_inf(points) * LATTICE_BYTES
 
@@ -375,7 +446,7 @@ def _source_body(scene, body, source):
     if source is None:
         return math.inf, None
     src_scene, n = source
-    radii = _fill_radii(src_scene.fill.r1, src_scene.fill.alpha, n) if src_scene.fill.method == "grf" else \
+    radii = _grf_radii(src_scene.fill, src_scene.dimension, n) if src_scene.fill.method == "grf" else \
         np.full(PROXY, _close_pack(src_scene.fill, src_scene.dimension)[1])
     return float(n), _proxy(src_scene, radii, r_ref=getattr(src_scene.fill, "r1", None))
 

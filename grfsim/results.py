@@ -39,6 +39,10 @@ def write_body(g: h5py.Group, body: Body) -> None:
             g.attrs[f] = float(v)
         else:
             g.create_dataset(f, data=v)
+    if body.cell is not None:  # a periodic body: its cell (grfsim.cell)
+        g.attrs["cell_min"] = np.asarray(body.cell.lo)
+        g.attrs["cell_max"] = np.asarray(body.cell.hi)
+        g.attrs["cell_periodic"] = np.asarray(body.cell.periodic, dtype=np.int8)
 
 
 def read_body(g: h5py.Group) -> Body:
@@ -47,9 +51,15 @@ def read_body(g: h5py.Group) -> Body:
         mat[f] = g[f][()] if f in g else float(g.attrs[f])
     ratio = g.attrs.get("attraction_ratio")
     mass = g["mass"][()]
+    cell = None
+    if "cell_min" in g.attrs:
+        from .cell import Cell
+
+        cell = Cell(tuple(g.attrs["cell_min"]), tuple(g.attrs["cell_max"]),
+                    tuple(bool(p) for p in g.attrs["cell_periodic"]))
     return Body(position=g["position"][()], velocity=g["velocity"][()], radius=g["radius"][()],
                 mass=mass, attraction_ratio=None if ratio is None else float(ratio),
-                attraction_radius=None if ratio is not None else g["attraction_radius"][()], **mat)
+                attraction_radius=None if ratio is not None else g["attraction_radius"][()], cell=cell, **mat)
 
 
 def load_body(path, group: str | None = None) -> Body:

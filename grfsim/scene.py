@@ -23,7 +23,7 @@ from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator,
-                      model_validator)
+                      model_serializer, model_validator)
 from pydantic_core import PydanticCustomError
 
 from .errors import InputError
@@ -193,6 +193,21 @@ class Box(_Model):
         return _above(v, info)
 
 
+class PeriodicBox(_Model):
+    """A periodic cell (SPEC section 10): 2D or 3D by its corners, every axis periodic."""
+    shape: Literal["periodic_box"]
+    min: Annotated[list[Num], Field(min_length=2, max_length=3)]
+    max: Annotated[list[Num], Field(min_length=2, max_length=3)]
+
+    @field_validator("max")
+    @classmethod
+    def _above_min(cls, v, info):
+        lo = info.data.get("min")
+        if lo is not None and len(lo) != len(v):
+            raise PydanticCustomError("box", "must have as many coordinates as min ({n})", {"n": len(lo)})
+        return _above(v, info)
+
+
 class Cylinder(_Model):
     shape: Literal["cylinder"]
     center: Point2 = (0.0, 0.0)
@@ -209,8 +224,71 @@ def _above(v, info):
     return v
 
 
-RegionSpec = Annotated[Union[Disk, Rectangle, Polygon, Sphere, Box, Cylinder], Field(discriminator="shape")]
+RegionSpec = Annotated[Union[Disk, Rectangle, Polygon, Sphere, Box, Cylinder, PeriodicBox],
+                      Field(discriminator="shape")]
 REGION_DIM = {"disk": 2, "rectangle": 2, "polygon": 2, "sphere": 3, "box": 3, "cylinder": 3}
+
+
+def region_dim(region) -> int:
+    """A region spec's dimension (a periodic box's by its corners)."""
+    return len(region.min) if region.shape == "periodic_box" else REGION_DIM[region.shape]
+
+
+class TableRadii(_Model):
+    """Size classes: ``radii`` and their ``fractions`` (any positive scale), by number or by
+    volume (area in 2D); the sequence holds ``count`` particles or a ``packing_fraction`` of
+    the region's measure (grfsim.fill.distribution)."""
+    distribution: Literal["table"]
+    radii: list[Annotated[float, BeforeValidator(_number), Field(gt=0)]] = Field(min_length=1, max_length=256)
+    fractions: list[Annotated[float, BeforeValidator(_number), Field(ge=0)]] = Field(min_length=1, max_length=256)
+    by: Literal["number", "volume"] = "number"
+    count: Int | None = Field(None, ge=1, le=INT64)
+    packing_fraction: Num | None = Field(None, gt=0, le=1)
+
+    @model_validator(mode="after")
+    def _classes(self):
+        if len(self.fractions) != len(self.radii):
+            raise ValueError(f"fractions must have one share per radius ({len(self.radii)}), got {len(self.fractions)}")
+        if len(set(self.radii)) != len(self.radii):
+            raise ValueError("radii must be distinct")
+        if not sum(self.fractions) > 0:
+            raise ValueError("fractions must not all be 0")
+        return _one_length(self)
+
+
+class LogNormalRadii(_Model):
+    """ln r normal: ``median`` of the number (or volume) law and ``sigma``, optionally
+    truncated to [min_radius, max_radius] (grfsim.fill.distribution)."""
+    distribution: Literal["lognormal"]
+    median: Num = Field(gt=0)
+    sigma: Num = Field(gt=0, le=2)
+    min_radius: Num | None = Field(None, gt=0)
+    max_radius: Num | None = Field(None, gt=0)
+    by: Literal["number", "volume"] = "number"
+    count: Int | None = Field(None, ge=1, le=INT64)
+    packing_fraction: Num | None = Field(None, gt=0, le=1)
+
+    @model_validator(mode="after")
+    def _bounds(self):
+        if self.min_radius is not None and self.max_radius is not None and not self.max_radius > self.min_radius:
+            raise ValueError(f"max_radius must exceed min_radius ({self.min_radius}), got {self.max_radius}")
+        return _one_length(self)
+
+
+def _measure(region) -> float:
+    """A region spec's area (volume): the fill's ``regions.make_region`` figure."""
+    from .regions import make_region
+
+    return make_region(region.model_dump()).measure
+
+
+def _one_length(m):
+    if (m.count is None) == (m.packing_fraction is None):
+        raise ValueError("give exactly one of 'count' and 'packing_fraction'")
+    return m
+
+
+RadiiSpec = Annotated[Union[TableRadii, LogNormalRadii], Field(discriminator="distribution")]
 
 
 class GRFFill(_Model):
@@ -222,6 +300,40 @@ class GRFFill(_Model):
     max_rejections: Int = Field(100_000, ge=0, le=INT64)
     rejection_count: Literal["total", "consecutive"] = "total"
     sampling: Literal["bbox", "region"] = "bbox"
+    radii: RadiiSpec | None = Field(None, description="a target size distribution, placed largest first in place "
+                                                      "of r1 alpha^(i-1) (r1 and alpha are then not given)")
+
+    @model_validator(mode="after")
+    def _radii_or_series(self):
+        if self.radii is not None:
+            given = sorted({"r1", "alpha"} & self.model_fields_set)
+            if given:
+                raise ValueError(f"{given[0]} is not used with fill.radii (the distribution sets the radii)")
+            # r1 reads as the sequence's largest radius (the fill's grid, a mass-proportional
+            # stiffness's reference); alpha has no meaning here and is not written out
+            self.__dict__["r1"] = float(self.distribution().sequence(_measure(self.region), region_dim(self.region))
+                                        .first(1)[0])
+        return self
+
+    @model_serializer(mode="wrap")
+    def _without_series(self, handler):
+        d = handler(self)
+        if self.radii is not None:
+            d.pop("r1", None)
+            d.pop("alpha", None)
+        return d
+
+    def distribution(self):
+        """The ``grfsim.fill.distribution.SizeDistribution`` of ``radii`` (None without)."""
+        if self.radii is None:
+            return None
+        from .fill.distribution import SizeDistribution
+
+        d = self.radii.model_dump()
+        kind = d.pop("distribution")
+        if kind == "table":
+            d["radii"], d["fractions"] = tuple(d["radii"]), tuple(d["fractions"])
+        return SizeDistribution(kind=kind, **d)
 
 
 class ClosePackFill(_Model):
@@ -323,9 +435,11 @@ class Scene(_Model):
 
     @model_validator(mode="after")
     def _consistent(self):
-        if self.fill.method != "body" and REGION_DIM[self.fill.region.shape] != self.dimension:
-            raise ValueError(f"fill.region.shape {self.fill.region.shape!r} is {REGION_DIM[self.fill.region.shape]}D "
+        if self.fill.method != "body" and region_dim(self.fill.region) != self.dimension:
+            raise ValueError(f"fill.region.shape {self.fill.region.shape!r} is {region_dim(self.fill.region)}D "
                              f"but dimension is {self.dimension}")
+        if self.fill.method != "body" and self.fill.region.shape == "periodic_box":
+            _periodic_range(self)
         if self.test is not None and self.cut is None:
             raise ValueError("a test stage needs a cut stage (the specimens it compresses)")
         if self.linear is not None and self.linear.specimens and self.cut is None:
@@ -364,6 +478,25 @@ class Scene(_Model):
 
     def to_dict(self) -> dict:
         return self.model_dump(mode="json", exclude_none=True)
+
+
+def _periodic_range(scene: "Scene") -> None:
+    """A periodic cell must exceed twice every interaction range (SPEC section 10): refuse one
+    not above twice the band's last edge, 2 attraction_ratio r_max (the tail and the skin
+    come on top: the engine checks the whole range when it runs)."""
+    f = scene.fill
+    L = min(b - a for a, b in zip(f.region.min, f.region.max))
+    if f.method == "grf":
+        r_max = f.r1  # with fill.radii, the sequence's largest
+    elif f.radius is not None:
+        r_max = f.radius
+    else:
+        return  # by count: the radius is the pack's to find; the engine checks it
+    edge = 2.0 * scene.material.attraction_ratio * r_max
+    if not edge < 0.5 * L:
+        raise ValueError(f"fill.region: the periodic cell is too small: its shortest edge {L:.6g} must exceed twice "
+                         f"the attraction range 2 attraction_ratio r_max = {edge:.6g} (plus the band's tail and the "
+                         f"skin)")
 
 
 # ---- reading documents ----------------------------------------------------------------------------
@@ -473,7 +606,8 @@ def _input_error(e: ValidationError) -> InputError:
     first = errs[0]
     loc = [str(x) for x in first["loc"] if not (isinstance(x, str) and x in
                                               ("grf", "close_pack", "body", "disk", "rectangle", "polygon", "sphere",
-                                               "box", "cylinder", "function-after[_consistent()]"))]
+                                               "box", "cylinder", "periodic_box", "table", "lognormal",
+                                               "function-after[_consistent()]"))]
     loc = [_shown(x) for x in loc if not x.startswith("function-") and not x.startswith("tagged-union")]
     field = ".".join(loc) or "scene"
     msg = first["msg"]

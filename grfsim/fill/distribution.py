@@ -173,6 +173,10 @@ class RadiusSequence:
     def last(self) -> float:
         return float(self._at(np.array([self.n - 1]))[0])
 
+    def at(self, i: np.ndarray) -> np.ndarray:
+        """The radii at positions i (0-based, < N) of the sequence."""
+        return self._at(np.asarray(i, dtype=np.int64))
+
     def _at(self, i: np.ndarray) -> np.ndarray:
         """The radii of positions i (0-based) of the sequence."""
         if self.dist.kind == "table":

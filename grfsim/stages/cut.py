@@ -15,17 +15,38 @@ def cut(body: Body, spec: Cut) -> list[Body]:
     """Specimens: rotate the body by each angle about its (mass) centroid and keep the
     particles whose centres lie in a width x height rectangle (3D: x depth box) centred there.
     Specimen coordinates are the rotated ones, centred at the origin (load along y); each
-    specimen's ``meta`` holds its ``angle`` and the body indices it came from (``source_index``)."""
-    m = body.masses()
-    c = (body.position * m[:, None]).sum(axis=0) / m.sum()
-    p = body.position - c
+    specimen's ``meta`` holds its ``angle`` and the body indices it came from (``source_index``).
+    A periodic body is cut from its tiling about the cell's centre (``grfsim.cell.tile_body``):
+    a specimen may cross the seams, and must not hold a particle twice."""
     hw, hh = spec.width / 2, spec.height / 2
     reach = 4.0 * float(np.max(body.radius))  # the corner check's: a centre within two diameters
     # every angle's box and corner checks lie inside this circle about the centroid: the
     # rows outside it are left out once, not at every angle
     lim = math.hypot(hw, hh) + 2.0 * reach
+    src = None
+    if body.cell is not None:
+        from ..cell import tile_body
+
+        body, src, c = tile_body(body, lim)
+    else:
+        m = body.masses()
+        c = (body.position * m[:, None]).sum(axis=0) / m.sum()
+    p = body.position - c
     near = np.nonzero(p[:, 0] ** 2 + p[:, 1] ** 2 <= lim * lim)[0]
-    return [_specimen(body, p, near, ang, spec, reach) for ang in spec.angles]
+    specimens = [_specimen(body, p, near, ang, spec, reach) for ang in spec.angles]
+    return specimens if src is None else [_from_tiling(s, src) for s in specimens]
+
+
+def _from_tiling(specimen: Body, src: np.ndarray) -> Body:
+    """A specimen cut from a periodic body's tiling: its source indices those of the body's
+    own particles, each at most once."""
+    idx = src[specimen.meta["source_index"]]
+    if len(np.unique(idx)) < len(idx):
+        raise InputError("cut.width", f"the {specimen.meta['angle']:g} degree specimen is larger than the periodic "
+                                      "cell: it would hold a particle and its image; make cut.width and cut.height "
+                                      "smaller or the cell larger")
+    specimen.meta["source_index"] = idx
+    return specimen
 
 
 def _specimen(body: Body, p: np.ndarray, near: np.ndarray, ang, spec: Cut, reach: float) -> Body:

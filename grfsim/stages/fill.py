@@ -6,6 +6,7 @@ from dataclasses import replace
 from ..body import Body
 from ..contacts import contacts_per_particle
 from ..fill import Fill, close_pack, grf, make_body
+from ..fill.distribution import report as distribution_report
 from ..regions import make_region
 from ..scene import Scene
 from .driver import Ticker
@@ -21,9 +22,14 @@ def fill(scene: Scene, device: str | None = None, progress=None, ticker: Ticker 
     limits = ticker.limits
     region = make_region(spec.region.model_dump())
     if spec.method == "grf":
+        dist = spec.distribution()  # a target size distribution (grfsim.fill.distribution), or None
+        seq = dist.sequence(region.measure, region.dim) if dist is not None else None
         f = grf(region, spec.r1, spec.alpha, spec.o_max, spec.max_rejections, scene.seed,
                 rejection_count=spec.rejection_count, sampling=spec.sampling,
-                device=device or scene.device, progress=ticker.tick, max_particles=limits.max_particles)
+                device=device or scene.device, progress=ticker.tick, max_particles=limits.max_particles, radii=seq)
+        if dist is not None:
+            f.stats = replace(f.stats, distribution=distribution_report(dist, f.radius, len(seq), region.dim,
+                                                                        region.measure))
     else:
         f = close_pack(region, radius=spec.radius, count=spec.count, max_particles=limits.max_particles)
     m = scene.material
