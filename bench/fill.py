@@ -6,6 +6,9 @@ thesis:  r1 = 1, O_max = 0.285, alpha = 0.999925, M = 1e5, in a disk of radius 5
 large2d: ~1e6 disks (alpha = (1 - 1e-5)^(1/100), O_max = 0.285) in a disk sized for them, M = 1e8 (CPU and CUDA).
 large3d: ~1e6 spheres in a sphere, the same way.
 scaling: the 2D case at three sizes (n x M scaled together) to show cost linear in n + M.
+seam2d, seam3d: the periodic box's cost: the thesis fill (2D) or a 3D one in a periodic box
+  and in a rectangle (box) of the same size, by turns, --repeats times each in one process;
+  the ratio of their trials/s (periodic / rectangle), with the machine's load.
 "Early" is the first 10% of trials, "late" the last 50% (the time at each fraction is
 interpolated inside the batch that holds it).
 """
@@ -65,6 +68,37 @@ def case_params(case, device, scale=1.0):
                 o_max=0.285, max_rejections=M)
 
 
+def seam(case, device, repeats, seed=0):
+    """The periodic box against a rectangle (box) of the same size and parameters, by turns:
+    the median ratio of trials/s (the fills differ only where a trial meets a particle
+    across a seam)."""
+    import os
+
+    import numpy as np
+
+    dim = 3 if case == "seam3d" else 2
+    side = 58.0 * math.sqrt(math.pi) if dim == 2 else 24.0
+    params = dict(r1=1.0, alpha=0.999925 if dim == 2 else 0.99995, o_max=0.285, max_rejections=100_000)
+    regions = {"periodic": {"shape": "periodic_box", "min": [0.0] * dim, "max": [side] * dim},
+               "free": {"shape": "rectangle" if dim == 2 else "box", "min": [0.0] * dim, "max": [side] * dim}}
+    for r in regions.values():
+        grf(r, **{**params, "max_rejections": 1000}, seed=seed, device=device)  # compile, warm up
+    rates, n = {k: [] for k in regions}, {}
+    load = [os.getloadavg()[0]]
+    for _ in range(repeats):
+        for k, r in regions.items():
+            f = grf(r, **params, seed=seed, device=device)
+            rates[k].append(f.stats.trials_per_s)
+            n[k] = f.n
+        load.append(os.getloadavg()[0])
+    ratio = np.array(rates["periodic"]) / np.array(rates["free"])
+    return {"case": case, "device": device, "device_name": device_name(device), "dimension": dim, "n": n["periodic"],
+            "n_free": n["free"], "max_rejections": params["max_rejections"], "repeats": repeats,
+            "trials_per_s": float(np.median(rates["periodic"])), "free_trials_per_s": float(np.median(rates["free"])),
+            "ratio": float(np.median(ratio)), "ratio_spread": [float(ratio.min()), float(ratio.max())],
+            "load_average": load, "commit": commit()}
+
+
 def run(case, device, scale=1.0, seed=0, profile=False, batch_accepts=None):
     p = {**case_params(case, device, scale), "batch_accepts": batch_accepts}
     grf(**{**p, "max_rejections": 1000}, seed=seed, device=device)  # compile, warm up
@@ -100,11 +134,19 @@ def main(argv=None):
     ap.add_argument("--profile", action="store_true", help="CUDA kernel seconds over the whole fill")
     ap.add_argument("--batch-accepts", type=int, nargs="+", default=[None],
                     help="accept caps per batch to compare (default: the fill's own; the result is the same)")
+    ap.add_argument("--repeats", type=int, default=5, help="turns of each fill in the seam cases")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
     wp.config.log_level = 30
     wp.init()
     results = []
+    for c in [c for c in a.case if c.startswith("seam")]:
+        r = seam(c, a.device, a.repeats)
+        results.append(r)
+        print(f"{c:>8} {r['dimension']:>3} n {r['n']:>7} (rectangle {r['n_free']}) trials/s {r['trials_per_s']:.3e} "
+              f"against {r['free_trials_per_s']:.3e}: ratio {r['ratio']:.3f} ({r['ratio_spread'][0]:.3f}-"
+              f"{r['ratio_spread'][1]:.3f}), load {max(r['load_average']):.2f}", flush=True)
+    a.case = [c for c in a.case if not c.startswith("seam")]
     print(f"{'case':>8} {'dim':>3} {'n':>9} {'M':>10} {'trials':>11} {'s':>8} {'trials/s':>10} {'early':>10} "
           f"{'late':>10} {'phi':>6}")
     jobs = []

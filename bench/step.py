@@ -9,6 +9,11 @@ issue's "GRF-like dense body", centres in fill order; --body random: random cent
 packing 0.8 (2D) / 0.6 (3D), overlapping, so it explodes (the worst case for rebuilds).
 R = 1.5 r for the banded scene, R = r and no tensile band for Hookean. The body moves for
 a few steps before timing; the time includes neighbour rebuilds (counted in the output).
+
+--seam R: the cost of the periodic cell instead.  The same GRF fill of a periodic box is
+stepped with its cell (minimum image, wrapped grid) and without (its seams open), by turns,
+R times each, in one process; the ratio of their step rates per listed pair (the periodic
+body has the seam's pairs too) and per particle, with the machine's load beside them.
 """
 from __future__ import annotations
 
@@ -25,10 +30,11 @@ from grfsim import Simulation  # noqa: E402
 from grfsim.synthetic import dense_random_body  # noqa: E402
 
 
-def grf_like_body(n, dim, scene, device, ratio=1.5):
+def grf_like_body(n, dim, scene, device, ratio=1.5, periodic=False):
     """A GRF body of about n particles, radii falling from 1 to 0.5 (alpha = 0.5^(1/n)),
     O_max = 0.15 (packing ~0.76 in 2D), with the thesis material: overlaps bounded as a
-    fill leaves them, centres in fill (random) order."""
+    fill leaves them, centres in fill (random) order.  ``periodic``: the fill of a periodic
+    box of the same measure (a periodic body)."""
     import math
 
     from grfsim.fill import grf, make_body
@@ -38,6 +44,9 @@ def grf_like_body(n, dim, scene, device, ratio=1.5):
         region = {"shape": "disk", "center": [0, 0], "radius": math.sqrt(n * math.pi * mean_r2 / (math.pi * 0.76))}
     else:
         region = {"shape": "sphere", "center": [0, 0, 0], "radius": (n * mean_r3 / 0.55) ** (1 / 3)}
+    if periodic:
+        side = (n * (math.pi * mean_r2 / 0.76 if dim == 2 else 4 / 3 * math.pi * mean_r3 / 0.55)) ** (1 / dim)
+        region = {"shape": "periodic_box", "min": [0.0] * dim, "max": [side] * dim}
     f = grf(region, 1.0, 0.5 ** (1.0 / n), 0.15, 30 * n, seed=1, device=device if device.startswith("cuda") else "cpu")
     return make_body(f, attraction_ratio=ratio if scene == "banded" else 1.0,
                      k_t=20.94 if scene == "banded" else 0.0)
@@ -119,6 +128,40 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
     return out
 
 
+def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
+    """Steps of one periodic GRF body with its cell and with its seams open, by turns; the
+    median ratio (periodic / open) of particle-steps/s and of pair-steps/s."""
+    import os
+    from dataclasses import replace
+
+    body = grf_like_body(n, dim, scene, device, periodic=True)
+    sims = {True: Simulation(body, device=device, precision=precision),
+            False: Simulation(replace(body, cell=None), device=device, precision=precision)}
+    rows = {True: [], False: []}
+    for sim in sims.values():
+        sim.step(50)  # compile, warm up
+    load = [os.getloadavg()[0]]
+    for _ in range(repeats):
+        for periodic, sim in sims.items():
+            wp.synchronize_device(device)
+            t0 = time.perf_counter()
+            sim.step(steps)
+            wp.synchronize_device(device)
+            rows[periodic].append(body.n * steps / (time.perf_counter() - t0))
+        load.append(os.getloadavg()[0])
+    import numpy as np
+
+    pairs = {p: sims[p].n_pairs_listed / body.n for p in sims}
+    ratio = np.array(rows[True]) / np.array(rows[False])
+    return {"bench": "seam", "device": device, "device_name": device_name(device), "dimension": dim, "n": body.n,
+            "scene": scene, "precision": precision, "steps": steps, "repeats": repeats,
+            "particle_steps_per_s": float(np.median(rows[True])), "open_particle_steps_per_s": float(np.median(rows[False])),
+            "ratio_per_particle": float(np.median(ratio)), "ratio_spread": [float(ratio.min()), float(ratio.max())],
+            "ratio_per_pair": float(np.median(ratio) * pairs[True] / pairs[False]),
+            "neighbours_per_particle": pairs[True], "open_neighbours_per_particle": pairs[False],
+            "load_average": load, "commit": commit()}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--device", default="cpu")
@@ -147,6 +190,9 @@ def main(argv=None):
                         "several: measure each")
     p.add_argument("--settle", type=int, default=0,
                    help="untimed steps before the warm-up: the fill's overlaps relax, as in a body near rest")
+    p.add_argument("--seam", type=int, default=0, metavar="R",
+                   help="the periodic cell's cost: a periodic body with its cell and with its seams open, by "
+                        "turns, R times each (the ratio of their rates)")
     p.add_argument("--json")
     a = p.parse_args(argv)
     wp.config.log_level = 30
@@ -154,6 +200,23 @@ def main(argv=None):
     cuda = a.device.startswith("cuda")
     sizes = a.n or ([1_000_000, 4_000_000, 16_000_000] if cuda else [10_000, 100_000, 1_000_000])
     results = []
+    if a.seam:
+        print(f"{'dim':>3} {'scene':>8} {'n':>9} {'periodic ps/s':>14} {'open ps/s':>11} {'ratio':>6} {'per pair':>8} "
+              f"{'spread':>13} {'load':>5}")
+        for dim in a.dimension:
+            for scene in a.scene:
+                for n in sizes:
+                    steps = a.steps or max(10, int(1e7 // n))
+                    r = seam_cost(a.device, dim, n, scene, steps, a.seam, a.precision)
+                    results.append(r)
+                    print(f"{dim:>3} {scene:>8} {r['n']:>9} {r['particle_steps_per_s']:>14.3e} "
+                          f"{r['open_particle_steps_per_s']:>11.3e} {r['ratio_per_particle']:>6.3f} "
+                          f"{r['ratio_per_pair']:>8.3f} {r['ratio_spread'][0]:>6.3f}-{r['ratio_spread'][1]:<6.3f} "
+                          f"{max(r['load_average']):>5.2f}", flush=True)
+        if a.json:
+            with open(a.json, "w") as f:
+                json.dump({"results": results}, f, indent=2)
+        return
     print(f"{'dim':>3} {'scene':>8} {'n':>10} {'particle-steps/s':>17} {'step only':>10} {'rebuilds':>8} "
           f"{'rebuild s':>9} {'nbrs':>5} {'B/particle':>10}")
     for dim in a.dimension:

@@ -75,11 +75,19 @@ def _fill(args) -> int:
     print(f"{scene.fill.method} fill on {device}: n = {f.n}, packing fraction {s.packing_fraction:.4f}"
           + (f", r_n/r1 = {s.rn_over_r1:.4f}, {s.trials} trials ({s.rejections} rejections) in "
              f"{s.seconds:.3f} s = {s.trials_per_s:.3g} trials/s" if s.trials is not None else ""))
+    if s.distribution:
+        d = s.distribution
+        q = "; ".join(f"{law} " + ", ".join(f"{k} {v['achieved']:.4g} (target {v['target']:.4g})"
+                                            for k, v in d["quantiles"][law].items()) for law in ("number", "volume"))
+        print(f"size distribution: {d['placed']} of {d['sequence']} placed, Kolmogorov distance "
+              f"{d['ks_number']:.3g}, packing fraction {d['packing_fraction']:.4f} (the sequence's "
+              f"{d['target_packing_fraction']:.4f}); {q}")
     if args.out:
         write_fill_result(args.out, body, s, f.rejections_before, scene.to_dict(), scene.seed, device)
         print(f"wrote {args.out}")
     if args.plot:
-        plot_fill(args.plot, f.position, f.radius, s, title=f"{scene.fill.method}: {f.n} particles")
+        plot_fill(args.plot, f.position, f.radius, s, title=f"{scene.fill.method}: {f.n} particles",
+                  distribution=scene.fill.distribution() if scene.fill.method == "grf" else None)
         print(f"wrote {args.plot}")
     if args.json:
         write_json(args.json, {"command": "fill", "device": device, "stats": s.to_dict()})
@@ -213,7 +221,7 @@ def _paper(args) -> int:
     protocols = ["quasi_static", "thesis"] if args.protocol == "both" else [args.protocol]
     try:
         rep = paper(scale=args.scale, seeds=list(range(args.seeds)), protocols=protocols, device=args.device,
-                    out=args.out, jobs=args.jobs)
+                    out=args.out, jobs=args.jobs, periodic=args.periodic)
     except GrfsimError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -278,6 +286,8 @@ def main(argv=None) -> int:
     q.add_argument("--out", default="out/paper", help="folder for the results")
     q.add_argument("--jobs", type=int, default=None, help="processes (default: 2 on the CPU, 1 on CUDA)")
     q.add_argument("--json", help="also write the report here")
+    q.add_argument("--periodic", action="store_true",
+                   help="also the same GRF and CP bodies as periodic cells, beside the finite ones")
     q.set_defaults(func=_paper)
     _plugins(sub)
     args = p.parse_args(argv)

@@ -119,7 +119,7 @@ def _linear_summary(lin) -> dict:
     return {"stiffness": d["stiffness"], "isotropic_deviation": d["isotropic_deviation"],
             "mean": float(np.mean(list(d["isotropic_deviation"].values()))),
             "tensor": {k: t[k] for k in ("C", "isotropy_index", "distance_to_isotropic", "bulk", "shear", "E_mean",
-                                         "E_min", "E_max", "nu_mean", "angles", "E")}}
+                                         "E_min", "E_max", "nu_mean", "angles", "E", "stress")}}
 
 
 def _protocol_summary(test, iso, h5) -> dict:
@@ -142,10 +142,13 @@ def _plain(d):
 
 
 def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_static",), device: str = "auto",
-          out: str | Path = "out/paper", jobs: int | None = None, log=print, files: bool = True) -> dict:
+          out: str | Path = "out/paper", jobs: int | None = None, log=print, files: bool = True,
+          periodic: bool = False) -> dict:
     """Run the experiment; write every job's HDF5/JSON, the plots and ``paper.json``
     into ``out``; return the report (the ``grfsim paper --json`` document).
-    ``files=False`` writes only ``paper.json`` (benchmarks; no h5py or matplotlib needed)."""
+    ``files=False`` writes only ``paper.json`` (benchmarks; no h5py or matplotlib needed).
+    ``periodic``: also the same bodies as periodic cells (``grfsim.paper_periodic``), in the
+    report's ``periodic`` block beside the finite ones."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     device = resolve_device(device)
@@ -183,8 +186,14 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
         for ext in ("png", "svg"):
             plot_polar_modulus(out / f"young_modulus_polar.{ext}", curves,
                                title=f"Young's modulus E(theta), scale {docs['scale']:g}")
+    periodic_lines = []
+    if periodic:
+        from .paper_periodic import format_comparison, paper_periodic
+
+        report["periodic"] = paper_periodic(docs, protocols, device, out, jobs, files, report, log)
+        periodic_lines = format_comparison(report["periodic"])
     write_json(out / "paper.json", report)
-    for line in format_report(report):
+    for line in format_report(report) + periodic_lines:
         log(line)
     return report
 

@@ -13,13 +13,17 @@ from .io import atomic_path  # noqa: E402
 from .isotropy import stress_at  # noqa: E402
 
 
-def plot_fill(path, position: np.ndarray, radius: np.ndarray, stats=None, title: str = "") -> None:
+def plot_fill(path, position: np.ndarray, radius: np.ndarray, stats=None, title: str = "",
+              distribution=None) -> None:
     """Disks coloured by radius (3D: projected on x-y) beside the acceptance curve (of the
-    fill's ``FillStats``, when it has one)."""
+    fill's ``FillStats``, when it has one) and, for a fill to a size distribution (its
+    ``grfsim.fill.distribution.SizeDistribution``), the placed radii's CDFs against the target's."""
     curve = getattr(stats, "acceptance_curve", None)
     has_curve = bool(curve)
-    fig, axes = plt.subplots(1, 2 if has_curve else 1, figsize=(12 if has_curve else 6.5, 6))
-    ax = axes[0] if has_curve else axes
+    panels = 1 + has_curve + (distribution is not None)
+    fig, axes = plt.subplots(1, panels, figsize=(6.0 * panels + 0.5, 6))
+    axes = np.atleast_1d(axes)
+    ax = axes[0]
     order = np.argsort(-position[:, 2]) if position.shape[1] == 3 else slice(None)
     p, r = position[order, :2], radius[order]
     coll = EllipseCollection(2 * r, 2 * r, np.zeros_like(r), units="xy", offsets=p, offset_transform=ax.transData,
@@ -40,11 +44,37 @@ def plot_fill(path, position: np.ndarray, radius: np.ndarray, stats=None, title:
         ax2.set_ylabel("particles accepted")
         ax2.set_title("acceptance against rejections (thesis fig. 3)")
         ax2.grid(True, which="both", alpha=0.3)
+    if distribution is not None:
+        _distribution_axes(axes[-1], distribution, radius, position.shape[1], getattr(stats, "distribution", None))
     fig.tight_layout()
     suffix = str(path).rsplit(".", 1)[-1]
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=130, format=suffix)
     plt.close(fig)
+
+
+def _distribution_axes(ax, dist, radius: np.ndarray, dim: int, report: dict | None) -> None:
+    """The placed radii's number and volume CDFs (steps) against the target's (lines)."""
+    r = np.sort(np.asarray(radius, np.float64))
+    grid = np.linspace(r.min() * 0.9, r.max() * 1.05, 400)
+    target_n = dist.number_cdf(grid, dim)
+    w = grid**dim * np.gradient(target_n, grid)
+    target_v = np.cumsum(w) / w.sum() if dist.kind != "table" else None
+    ax.step(r, np.arange(1, r.size + 1) / r.size, where="post", color="tab:blue", label="placed, by number")
+    ax.plot(grid, target_n, color="tab:blue", ls="--", lw=1, label="target, by number")
+    vol = np.cumsum(r**dim) / np.sum(r**dim)
+    ax.step(r, vol, where="post", color="tab:orange", label="placed, by volume")
+    if target_v is not None:
+        ax.plot(grid, target_v, color="tab:orange", ls="--", lw=1, label="target, by volume")
+    ax.set_xlabel("radius")
+    ax.set_ylabel("cumulative share")
+    sub = ""
+    if report:
+        sub = (f"\n{report['placed']} of {report['sequence']} placed; Kolmogorov distance {report['ks_number']:.3g}; "
+               f"packing {report['packing_fraction']:.3f}")
+    ax.set_title(f"size distribution ({dist.kind}, by {dist.by}){sub}", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(True, alpha=0.3)
 
 
 ANGLE_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive"]

@@ -90,6 +90,8 @@ def write_fill_stats(g: h5py.Group, stats, rejections_before=None) -> None:
     for k, v in stats.items():
         if isinstance(v, (int, float, str, np.integer, np.floating)):
             g.attrs[k] = v
+        elif k in ("distribution", "lattice"):  # a size distribution's report; a periodic pack's lattice
+            g.attrs[k] = json.dumps(v)
     curve = stats.get("acceptance_curve")
     if curve:
         c = g.create_group("acceptance_curve")

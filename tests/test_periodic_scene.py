@@ -103,3 +103,25 @@ def test_a_specimen_larger_than_the_cell_is_refused():
     with pytest.raises(InputError) as e:
         run(s, device="cpu")
     assert e.value.field == "cut.width"
+
+
+def test_grfsim_fill_reports_and_plots_a_distribution(tmp_path, capsys):
+    """grfsim fill on a size distribution: the quantiles printed beside the target, the HDF5
+    stats with the report, and the plot's third panel."""
+    import json
+
+    import h5py
+
+    from grfsim.cli import main
+
+    doc = {"dimension": 2, "device": "cpu", "fill": {"method": "grf", "region": CELL, "o_max": 0.2,
+                                                     "max_rejections": 3000, "radii": LOGN}}
+    spec = tmp_path / "s.json"
+    spec.write_text(json.dumps(doc))
+    rc = main(["fill", str(spec), "--out", str(tmp_path / "f.h5"), "--plot", str(tmp_path / "f.png")])
+    assert rc == 0 and "size distribution" in capsys.readouterr().out
+    with h5py.File(tmp_path / "f.h5") as f:
+        rep = json.loads(f["fill"].attrs["distribution"])
+        assert rep["kind"] == "lognormal" and "d50" in rep["quantiles"]["number"]
+        assert "cell_min" in f["particles"].attrs
+    assert (tmp_path / "f.png").stat().st_size > 10_000

@@ -45,7 +45,8 @@ def tensor_dict(t: ElasticTensor) -> dict:
             "nu_mean": float(np.nanmean(t.nu)) if np.isfinite(t.nu).any() else float("nan"),
             "angles": None if t.angles is None else np.asarray(t.angles).tolist(),
             "E": np.asarray(t.E).tolist(), "nu": np.asarray(t.nu).tolist(), "volume": t.volume,
-            "boundary": t.boundary, "layer": t.layer, "iterations": list(t.iterations), "balance": t.balance}
+            "boundary": t.boundary, "layer": t.layer, "iterations": list(t.iterations), "balance": t.balance,
+            "periodic": t.periodic, "stress": t.stress, "rattlers": t.rattlers}
 
 
 def _plain(d: dict) -> dict:
