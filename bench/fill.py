@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import time
 
 import common  # noqa: E402,F401  (grfsim on the path)
 
@@ -68,34 +69,42 @@ def case_params(case, device, scale=1.0):
                 o_max=0.285, max_rejections=M)
 
 
-def seam(case, device, repeats, seed=0):
+def seam(case, device, repeats, seed=0, scale=1.0):
     """The periodic box against a rectangle (box) of the same size and parameters, by turns:
     the median ratio of trials/s (the fills differ only where a trial meets a particle
-    across a seam)."""
+    across a seam, or the walls).  The thesis fill (2D; 3D: a cube of side 24) scaled by
+    s = 10 scale as the large cases are (measure and M times s, alpha -> alpha^(1/s))."""
     import os
 
     import numpy as np
 
     dim = 3 if case == "seam3d" else 2
-    side = 58.0 * math.sqrt(math.pi) if dim == 2 else 24.0
-    params = dict(r1=1.0, alpha=0.999925 if dim == 2 else 0.99995, o_max=0.285, max_rejections=100_000)
+    s = 10.0 * scale
+    side = (58.0 * math.sqrt(math.pi) if dim == 2 else 24.0) * s ** (1.0 / dim)
+    params = dict(r1=1.0, alpha=(0.999925 if dim == 2 else 0.99995) ** (1.0 / s), o_max=0.285,
+                  max_rejections=int(round(100_000 * s)))
     regions = {"periodic": {"shape": "periodic_box", "min": [0.0] * dim, "max": [side] * dim},
                "free": {"shape": "rectangle" if dim == 2 else "box", "min": [0.0] * dim, "max": [side] * dim}}
     for r in regions.values():
         grf(r, **{**params, "max_rejections": 1000}, seed=seed, device=device)  # compile, warm up
-    rates, n = {k: [] for k in regions}, {}
+    rates, cpu, n = {k: [] for k in regions}, {k: [] for k in regions}, {}
     load = [os.getloadavg()[0]]
     for _ in range(repeats):
         for k, r in regions.items():
+            c0 = time.process_time()  # this process's CPU time: less sensitive to a shared machine's load
             f = grf(r, **params, seed=seed, device=device)
+            cpu[k].append(f.stats.trials / (time.process_time() - c0))
             rates[k].append(f.stats.trials_per_s)
             n[k] = f.n
         load.append(os.getloadavg()[0])
     ratio = np.array(rates["periodic"]) / np.array(rates["free"])
-    return {"case": case, "device": device, "device_name": device_name(device), "dimension": dim, "n": n["periodic"],
+    cpu_ratio = np.array(cpu["periodic"]) / np.array(cpu["free"])
+    return {"case": case, "scale": scale, "device": device, "device_name": device_name(device), "dimension": dim,
+            "n": n["periodic"],
             "n_free": n["free"], "max_rejections": params["max_rejections"], "repeats": repeats,
             "trials_per_s": float(np.median(rates["periodic"])), "free_trials_per_s": float(np.median(rates["free"])),
             "ratio": float(np.median(ratio)), "ratio_spread": [float(ratio.min()), float(ratio.max())],
+            "cpu_ratio": float(np.median(cpu_ratio)), "cpu_ratio_spread": [float(cpu_ratio.min()), float(cpu_ratio.max())],
             "load_average": load, "commit": commit()}
 
 
@@ -141,11 +150,12 @@ def main(argv=None):
     wp.init()
     results = []
     for c in [c for c in a.case if c.startswith("seam")]:
-        r = seam(c, a.device, a.repeats)
+        r = seam(c, a.device, a.repeats, scale=a.scale)
         results.append(r)
         print(f"{c:>8} {r['dimension']:>3} n {r['n']:>7} (rectangle {r['n_free']}) trials/s {r['trials_per_s']:.3e} "
               f"against {r['free_trials_per_s']:.3e}: ratio {r['ratio']:.3f} ({r['ratio_spread'][0]:.3f}-"
-              f"{r['ratio_spread'][1]:.3f}), load {max(r['load_average']):.2f}", flush=True)
+              f"{r['ratio_spread'][1]:.3f}); per CPU second {r['cpu_ratio']:.3f} ({r['cpu_ratio_spread'][0]:.3f}-"
+              f"{r['cpu_ratio_spread'][1]:.3f}), load {max(r['load_average']):.2f}", flush=True)
     a.case = [c for c in a.case if not c.startswith("seam")]
     print(f"{'case':>8} {'dim':>3} {'n':>9} {'M':>10} {'trials':>11} {'s':>8} {'trials/s':>10} {'early':>10} "
           f"{'late':>10} {'phi':>6}")

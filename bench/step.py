@@ -137,27 +137,32 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
     body = grf_like_body(n, dim, scene, device, periodic=True)
     sims = {True: Simulation(body, device=device, precision=precision),
             False: Simulation(replace(body, cell=None), device=device, precision=precision)}
-    rows = {True: [], False: []}
+    rows, cpu = {True: [], False: []}, {True: [], False: []}
     for sim in sims.values():
         sim.step(50)  # compile, warm up
     load = [os.getloadavg()[0]]
     for _ in range(repeats):
         for periodic, sim in sims.items():
             wp.synchronize_device(device)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             sim.step(steps)
             wp.synchronize_device(device)
             rows[periodic].append(body.n * steps / (time.perf_counter() - t0))
+            cpu[periodic].append(body.n * steps / (time.process_time() - c0))  # less sensitive to the load
         load.append(os.getloadavg()[0])
     import numpy as np
 
     pairs = {p: sims[p].n_pairs_listed / body.n for p in sims}
     ratio = np.array(rows[True]) / np.array(rows[False])
+    cpu_ratio = np.array(cpu[True]) / np.array(cpu[False])
     return {"bench": "seam", "device": device, "device_name": device_name(device), "dimension": dim, "n": body.n,
             "scene": scene, "precision": precision, "steps": steps, "repeats": repeats,
             "particle_steps_per_s": float(np.median(rows[True])), "open_particle_steps_per_s": float(np.median(rows[False])),
             "ratio_per_particle": float(np.median(ratio)), "ratio_spread": [float(ratio.min()), float(ratio.max())],
             "ratio_per_pair": float(np.median(ratio) * pairs[True] / pairs[False]),
+            "cpu_ratio_per_particle": float(np.median(cpu_ratio)),
+            "cpu_ratio_spread": [float(cpu_ratio.min()), float(cpu_ratio.max())],
+            "cpu_ratio_per_pair": float(np.median(cpu_ratio) * pairs[True] / pairs[False]),
             "neighbours_per_particle": pairs[True], "open_neighbours_per_particle": pairs[False],
             "load_average": load, "commit": commit()}
 
@@ -202,7 +207,7 @@ def main(argv=None):
     results = []
     if a.seam:
         print(f"{'dim':>3} {'scene':>8} {'n':>9} {'periodic ps/s':>14} {'open ps/s':>11} {'ratio':>6} {'per pair':>8} "
-              f"{'spread':>13} {'load':>5}")
+              f"{'spread':>13} {'cpu ratio':>9} {'per pair':>8} {'spread':>13} {'load':>5}")
         for dim in a.dimension:
             for scene in a.scene:
                 for n in sizes:
@@ -212,6 +217,8 @@ def main(argv=None):
                     print(f"{dim:>3} {scene:>8} {r['n']:>9} {r['particle_steps_per_s']:>14.3e} "
                           f"{r['open_particle_steps_per_s']:>11.3e} {r['ratio_per_particle']:>6.3f} "
                           f"{r['ratio_per_pair']:>8.3f} {r['ratio_spread'][0]:>6.3f}-{r['ratio_spread'][1]:<6.3f} "
+                          f"{r['cpu_ratio_per_particle']:>9.3f} {r['cpu_ratio_per_pair']:>8.3f} "
+                          f"{r['cpu_ratio_spread'][0]:>6.3f}-{r['cpu_ratio_spread'][1]:<6.3f} "
                           f"{max(r['load_average']):>5.2f}", flush=True)
         if a.json:
             with open(a.json, "w") as f:

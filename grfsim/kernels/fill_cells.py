@@ -26,6 +26,15 @@ def cell_funcs(dim: int, periodic: bool = False):
         return c
 
     @wp.func
+    def wrap_cell(c: int, n: int) -> int:
+        out = c
+        if c < 0:
+            out = c + n
+        elif c >= n:
+            out = c - n
+        return out
+
+    @wp.func
     def cell_index(c: wp.vec3i, dims: wp.vec3i) -> int:
         return (c[2] * dims[1] + c[1]) * dims[0] + c[0]
 
@@ -52,11 +61,11 @@ def cell_funcs(dim: int, periodic: bool = False):
                     cy = c[1] + iy - 3 * (iy // 2)
                     cz = c[2] + iz - 3 * (iz // 2)
                     if wp.static(periodic):
-                        # wrap; an axis of fewer than 3 cells visits each of them once
+                        # wrap (offsets are -1, 0, 1); an axis of fewer than 3 cells visits each once
                         live = ix < dims[0] and iy < dims[1] and iz < dims[2]
-                        cx = (cx + dims[0]) % dims[0]
-                        cy = (cy + dims[1]) % dims[1]
-                        cz = (cz + dims[2]) % dims[2]
+                        cx = wrap_cell(cx, dims[0])
+                        cy = wrap_cell(cy, dims[1])
+                        cz = wrap_cell(cz, dims[2])
                     else:
                         live = cx >= 0 and cy >= 0 and cz >= 0 and cx < dims[0] and cy < dims[1] and cz < dims[2]
                     if ok and live:
