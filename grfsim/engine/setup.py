@@ -66,4 +66,5 @@ def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, gr
                       uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
                       n_walls=len(walls), wall_damping=wall_damped, wall_groups=grouped, drag=drag,
                       erf_tails=erf_tails or ("none" if device.startswith("cuda") else "all"),
-                      module_options=module_options, integrator=method, pair_once=pair_once)
+                      module_options=module_options, integrator=method, pair_once=pair_once,
+                      periodic=tuple(body.cell.periodic) if body.cell is not None else ())

@@ -50,6 +50,8 @@ def _check_params(region: Region, r1, alpha, o_max, max_rejections, rejection_co
     if region.inradius < r1:
         raise InputError("fill.region", f"is too small for the first particle: it holds a ball of radius "
                                         f"{region.inradius:.4g} at most, and r1 = {r1:g}")
+    if region.periodic:  # the overlap test's range, 2 (1 - O_max) r1, below half the cell (SPEC section 10)
+        region.cell.check_range(2.0 * (1.0 - float(o_max)) * r1, "fill.region")
 
 
 @dataclass
@@ -68,14 +70,17 @@ class _Grid:
         ext = region.hi - region.lo
         while np.prod(np.maximum(np.ceil(ext / h), 1)) > MAX_CELLS:
             h *= 2.0
-        dims = [int(max(1, math.ceil(e / h))) for e in ext] + [1] * (3 - region.dim)
+        # a periodic box: floor(L / h) cells tile each axis (the last one wider, none narrower)
+        dims = [int(max(1, math.floor(e / h) if region.periodic else math.ceil(e / h))) for e in ext] + \
+            [1] * (3 - region.dim)
         return cls(dims, 1.0 / h, wp.full(int(np.prod(dims)), -1, dtype=wp.int32, device=device))
 
 
 @dataclass
 class _Placed:
     """The particles placed so far (room for ``cap``): positions, the cell lists' links,
-    the rejections before each, and the radii table r_i = r1 alpha^(i-1)."""
+    the rejections before each, and the radii table (``table(count)``: the first ``count``
+    radii in fill order, r1 alpha^(i-1) or a given sequence, padded past its end)."""
 
     pos: wp.array
     nxt: wp.array
@@ -83,22 +88,64 @@ class _Placed:
     rad_np: np.ndarray
     rad: wp.array
     cap: int
+    table: object
 
     @classmethod
-    def empty(cls, vec, r1: float, alpha: float, device, cap: int = 4096) -> "_Placed":
-        rad_np = radii_table(r1, alpha, cap)
+    def empty(cls, vec, table, device, cap: int = 4096) -> "_Placed":
+        rad_np = table(cap)
         return cls(wp.zeros(cap, dtype=vec, device=device), wp.zeros(cap, dtype=wp.int32, device=device),
                    wp.zeros(cap, dtype=wp.int64, device=device), rad_np,
-                   wp.array(rad_np, dtype=wp.float64, device=device), cap)
+                   wp.array(rad_np, dtype=wp.float64, device=device), cap, table)
 
-    def ensure(self, need: int, r1: float, alpha: float, device) -> None:
+    def ensure(self, need: int, device) -> None:
         if need <= self.cap:
             return
         new = max(2 * self.cap, need)
         self.pos, self.nxt, self.rej_at = (_grow(a, new, device) for a in (self.pos, self.nxt, self.rej_at))
-        self.rad_np = radii_table(r1, alpha, new)
+        self.rad_np = self.table(new)
         self.rad = wp.array(self.rad_np, dtype=wp.float64, device=device)
         self.cap = new
+
+
+def sequence_table(seq):
+    """table(count) of a radius sequence (``first(count)`` and ``len``, e.g. a
+    ``distribution.RadiusSequence``): its first ``count`` radii, its last one repeated past
+    its end (a lower bound the kernels may read; the fill never places them)."""
+    def table(count: int) -> np.ndarray:
+        head = seq.first(count)
+        if len(head) == count:
+            return head
+        return np.r_[head, np.full(count - len(head), seq.last())]
+    return table
+
+
+class _ArraySequence:
+    """A given array of radii as a sequence."""
+
+    def __init__(self, radii: np.ndarray):
+        self.radii = radii
+
+    def __len__(self) -> int:
+        return len(self.radii)
+
+    def first(self, count: int) -> np.ndarray:
+        return self.radii[:count].copy()
+
+    def last(self) -> float:
+        return float(self.radii[-1])
+
+
+def _check_sequence(radii):
+    if hasattr(radii, "first"):  # a distribution's sequence: non-increasing by construction
+        if len(radii) < 1:
+            raise InputError("fill.radii", "the radius sequence is empty")
+        return radii
+    seq = np.asarray(radii, dtype=np.float64)
+    if seq.ndim != 1 or seq.size == 0 or not np.all(np.isfinite(seq)) or np.any(seq <= 0):
+        raise InputError("fill.radii", "must be a non-empty sequence of finite radii > 0")
+    if np.any(np.diff(seq) > 0):
+        raise InputError("fill.radii", "must not increase: GRF places particles in decreasing size order")
+    return _ArraySequence(seq)
 
 
 def _grow(a: wp.array, new: int, device) -> wp.array:
@@ -143,7 +190,7 @@ class _Buffers:
 def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_rejections: int, seed: int = 0, *,
         rejection_count: str = "total", sampling: str = "bbox", device: str | None = "auto",
         batch: int | None = None, batch_accepts: int | None = None, cell_order: bool | None = None,
-        progress=None, max_particles: int | None = None) -> Fill:
+        progress=None, max_particles: int | None = None, radii: np.ndarray | None = None) -> Fill:
     """Graduated random fill (SPEC section 4): a ``Fill`` that is a deterministic function of
     its parameters and seed, the same on every device and for every batch size.
 
@@ -152,12 +199,19 @@ def grf(region: Region | dict, r1: float, alpha: float, o_max: float, max_reject
     on the CPU, 16384 on a GPU); ``cell_order`` evaluates each batch's trials in the order of
     their cells (default on the CPU).  None of these changes the result.  ``progress(k, M)``
     is called after each batch; ``max_particles`` stops a fill that places more (``LimitError``).
+    ``radii``: a radius sequence to place instead of r1 alpha^(i-1) (non-increasing, e.g. a
+    size distribution's, ``grfsim.fill.distribution``): r1 and alpha are then unused, and the
+    fill also ends when it has placed the whole sequence.
     """
     if isinstance(region, dict):
         region = make_region(region)
+    seq = None
+    if radii is not None:
+        seq = _check_sequence(radii)
+        r1, alpha = float(seq.first(1)[0]), 1.0
     _check_params(region, r1, alpha, o_max, max_rejections, rejection_count, sampling)
     run = _GRF(region, r1, alpha, o_max, max_rejections, seed, rejection_count, sampling, resolve_device(device),
-               batch, batch_accepts, cell_order)
+               batch, batch_accepts, cell_order, seq)
     while not run.batch_step(progress, max_particles):
         pass
     return run.result()
@@ -167,8 +221,10 @@ class _GRF:
     """One fill in progress: its grid, placed particles, buffers and counters."""
 
     def __init__(self, region, r1, alpha, o_max, max_rejections, seed, rejection_count, sampling, device, batch,
-                 batch_accepts, cell_order):
+                 batch_accepts, cell_order, sequence=None):
         self.region, self.r1, self.alpha, self.o_max, self.M, self.seed = region, r1, alpha, o_max, max_rejections, seed
+        self.sequence = sequence  # a given radius sequence (None: r1 alpha^(i-1)); the fill ends at its end
+        self.limit = len(sequence) if sequence is not None else None
         self.rejection_count, self.sampling, self.device, self.batch = rejection_count, sampling, device, batch
         cuda = device.startswith("cuda")
         self.k = fill_kernels(region.dim, region.kind, sampling == "region", rejection_count == "consecutive")
@@ -177,7 +233,8 @@ class _GRF:
         self.amax = int(batch_accepts or (16384 if cuda else 4096))
         if self.amax < 1:
             raise InputError("fill.batch_accepts", f"must be >= 1, got {batch_accepts}")
-        self.placed = _Placed.empty(self.k.vec, r1, alpha, device)
+        table = sequence_table(sequence) if sequence is not None else (lambda c: radii_table(r1, alpha, c))
+        self.placed = _Placed.empty(self.k.vec, table, device)
         # on the CPU a large body's lists outgrow the cache: large batches evaluated in cell
         # order keep them in it (on a GPU the trials run in parallel and the order buys nothing)
         self.in_cell_order = (not cuda) if cell_order is None else bool(cell_order)
@@ -190,7 +247,17 @@ class _GRF:
         vec = self.k.vec
         self.lo, self.w, self.glo = vec(*region.lo), vec(*(region.hi - region.lo)), vec(*region.lo)
         # the candidate grid: a batch has at most a few thousand candidates (the hash wraps beyond)
-        self.cgrid = wp.HashGrid(*((128, 128, 1) if region.dim == 2 else (32, 32, 32)), device=device)
+        cdims = (128, 128, 1) if region.dim == 2 else (32, 32, 32)
+        self.L = wp.vec3d(0.0, 0.0, 0.0)
+        if region.periodic:
+            # the cell mapped onto the grid's wrap (``_grid_scale``): cells no narrower than the
+            # first batch's query along each axis
+            first = self.keep * 2.0 * r1 * (1.0 + 1e-5) + 4e-7 * float(np.max(np.abs(np.r_[region.lo, region.hi])))
+            ext = region.hi - region.lo
+            cdims = tuple(max(1, min(cdims[a], int(ext[a] // first))) for a in range(region.dim)) + (1,) * (3 - region.dim)
+            self.L = wp.vec3d(*region.cell.kernel_lengths())
+        self.cdims = cdims
+        self.cgrid = wp.HashGrid(*cdims, device=device)
         self.ends = wp.zeros(4, dtype=wp.int32, device=device)
         self.keys = wp.zeros(2 * self.amax, dtype=wp.int32, device=device)
         self.vals = wp.zeros(2 * self.amax, dtype=wp.int32, device=device)
@@ -204,7 +271,9 @@ class _GRF:
 
     def batch_step(self, progress, max_particles) -> bool:
         """One batch; True once the fill has stopped."""
-        self.placed.ensure(self.n + self.amax + 1, self.r1, self.alpha, self.device)
+        self.placed.ensure(self.n + self.amax + 1, self.device)
+        # the batch's accept cap: no further than the end of a given radius sequence
+        self.accepts = self.amax if self.limit is None else min(self.amax, self.limit - self.n)
         nb = int(self.bsize)
         b = self.bufs.for_batch(nb)
         ncand, total_counted = self._evaluate(b, nb)
@@ -214,7 +283,7 @@ class _GRF:
         lim = self.keep * 2.0 * float(self.placed.rad_np[self.n])
         query = lim * (1.0 + 1e-5) + 4e-7 * self.span
         self._gather(b, cb, ncand, query, lim)
-        if 0 < ncand <= self.amax and self.k_now + total_counted <= self.M:
+        if 0 < ncand <= self.accepts and self.k_now + total_counted <= self.M:
             self._decide_in_parallel(b, cb, nb, ncand, query)  # cannot stop the fill nor outrun its radii
         else:
             self._decide_in_order(b, cb, nb, ncand, query)
@@ -231,6 +300,9 @@ class _GRF:
         self.log.append((self.t0, self.total_trials, self.n, time.perf_counter() - self.start))
         if progress:
             progress(int(s[ST_K]), int(self.M))
+        if self.limit is not None and self.n == self.limit:
+            self._ended_at_sequence_end()
+            return True
         if s[ST_STOPPED]:
             return True
         if self.batch is None:
@@ -249,8 +321,8 @@ class _GRF:
             order = b["corder"]
         self.launch(k.evaluate_trials, nb, [self.key, wp.int64(self.t0), self.lo, self.w, self.q,
                                             len(self.region.params), self.glo, g.inv_h, wp.vec3i(*g.dims), g.head,
-                                            p.nxt, p.pos, p.rad, self.keep, self.n, self.amax, b["need"], b["cand"],
-                                            b["counted"], order, int(self.in_cell_order)])
+                                            p.nxt, p.pos, p.rad, self.keep, self.n, self.accepts, b["need"], b["cand"],
+                                            b["counted"], order, int(self.in_cell_order), self.L])
         wp.utils.array_scan(b["cand"][:nb], b["slot"][:nb], inclusive=False)
         wp.utils.array_scan(b["counted"][:nb], b["cprefix"][:nb], inclusive=False)
         self.launch(k.compact, nb, [b["cand"], b["slot"], b["list"]])
@@ -262,15 +334,23 @@ class _GRF:
         e = self.ends.numpy()
         return int(e[0] + e[1]), int(e[2] + e[3])
 
+    def _grid_scale(self, query: float) -> wp.vec3d:
+        """A periodic box's axes onto the candidate grid's wrap: dims * query = L * scale
+        (scale <= 1: the grid's query of radius ``query`` still covers every pair within it)."""
+        if not self.region.periodic:
+            return wp.vec3d(1.0, 1.0, 1.0)
+        ext = self.region.hi - self.region.lo
+        return wp.vec3d(*[self.cdims[a] * query / ext[a] if a < self.region.dim else 1.0 for a in range(3)])
+
     def _gather(self, b: dict, cb: dict, ncand: int, query: float, lim: float) -> None:
         if ncand > 0:
             self.launch(self.k.gather_candidates, ncand, [self.key, wp.int64(self.t0), self.lo, self.w, b["list"],
                                                           b["need"], b["cprefix"], cb["x"], cb["pt"], cb["need"],
-                                                          cb["pre"], cb["near"]])
+                                                          cb["pre"], cb["near"], self._grid_scale(query)])
         if ncand > 1:
             self.cgrid.build(cb["pt"][:ncand], query)
             self.launch(self.k.near_candidates, ncand, [self.cgrid.id, cb["x"], cb["pt"], query, lim, cb["near"],
-                                                        cb["nlist"], cb["nd2"], cb["ncount"]])
+                                                        cb["nlist"], cb["nd2"], cb["ncount"], self.L])
 
     def _decide_in_parallel(self, b: dict, cb: dict, nb: int, m: int, query: float) -> None:
         """Decide only the hard candidates serially, the rest in parallel."""
@@ -280,7 +360,7 @@ class _GRF:
         self.launch(k.compact, m, [cb["hard"], cb["hslot"], cb["hlist"]])
         self.launch(k.scan_hard, 1, [m, cb["hard"], cb["hslot"], cb["hlist"], cb["x"], cb["pt"], cb["need"],
                                      cb["near"], self.cgrid.id, query, cb["nlist"], cb["nd2"], cb["ncount"], p.rad,
-                                     self.keep, self.n, cb["hres"], cb["hcum"]])
+                                     self.keep, self.n, cb["hres"], cb["hcum"], self.L])
         self.launch(k.accept_flags, m, [cb["hard"], cb["hslot"], cb["hres"], cb["flag"]])
         wp.utils.array_scan(cb["flag"][:m], cb["before"][:m], inclusive=False)
         self.launch(k.commit, m, [cb["flag"], cb["before"], cb["x"], cb["pre"], self.n, self.st, p.pos, p.rej_at])
@@ -293,8 +373,8 @@ class _GRF:
         p = self.placed
         self.launch(self.k.scan_candidates, 1, [nb, ncand, b["list"], cb["x"], cb["pt"], cb["need"], cb["pre"],
                                                 cb["near"], self.cgrid.id, query, b["cprefix"], b["counted"], p.pos,
-                                                p.rad, p.rej_at, cb["acc"], self.keep, self.n, self.amax,
-                                                wp.int64(int(self.M)), self.st, self.consumed])
+                                                p.rad, p.rej_at, cb["acc"], self.keep, self.n, self.accepts,
+                                                wp.int64(int(self.M)), self.st, self.consumed, self.L])
 
     def _link(self, accepted: int) -> None:
         """The batch's new particles into the cell lists."""
@@ -306,6 +386,14 @@ class _GRF:
         wp.utils.radix_sort_pairs(self.keys, self.vals, accepted)
         self.launch(k.link_next, accepted, [self.keys, self.vals, g.head, self.placed.nxt])
         self.launch(k.link_head, accepted, [self.keys, self.vals, accepted, g.head])
+
+    def _ended_at_sequence_end(self) -> None:
+        """The one-at-a-time loop stops at the sequence's last particle: the batch may have
+        counted trials past it (as rejections), so the counts are those at that particle."""
+        rej = int(self.placed.rej_at.numpy()[self.n - 1])
+        k = rej if self.rejection_count == "total" else 0
+        self.st.assign(np.array([self.n, k, rej, 1, self.n + rej], dtype=np.int64))
+        self.total_trials, self.k_now = self.n + rej, k
 
     def _next_size(self, accepted: int, used: int) -> None:
         """Aim for about half the accept cap per batch.  A batch that can reach the stop is
@@ -332,7 +420,8 @@ class _GRF:
         stats = replace(fill_stats(self.region, radius, rejections_before, int(s[ST_REJECTIONS]), int(s[ST_K]),
                                    self.total_trials, self.t0, seconds, self.r1),
                         seed=int(self.seed), device=self.device, rejection_count=self.rejection_count,
-                        sampling=self.sampling, r1=float(self.r1), alpha=float(self.alpha),
+                        sampling=self.sampling, r1=float(self.r1),
+                        alpha=float(self.alpha) if self.sequence is None else None,
                         o_max=float(self.o_max), max_rejections=int(self.M), batches=len(self.log),
                         parallel_batches=self.fast_batches, rate_log=[list(x) for x in _thin(self.log, 64)])
         return Fill(position=position, radius=radius, region=self.region, stats=stats,

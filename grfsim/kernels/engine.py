@@ -59,6 +59,8 @@ class EngineKernels:
     gather_stage2: wp.Kernel | None = None
     gather_kick: wp.Kernel | None = None
     gather_accel: wp.Kernel | None = None
+    wrap_to_grid: wp.Kernel | None = None  # a periodic cell
+    gather_ivec: wp.Kernel | None = None
 
 
 def module_name(spec: KernelSpec) -> str:

@@ -32,7 +32,7 @@ def acceleration_funcs(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
         q0 = lists.start[i]
         for q in range(q0, q0 + lists.count[i]):
             j = lists.nbr[q]
-            d = X[j] - xi
+            d = wp.static(law.separation)(m, xi, X[j])
             D = wp.length(d)
             rs = ri + m.radius[j]
             Rs = wp.static(law.attraction_sum)(m, i, j, rs)
@@ -51,7 +51,7 @@ def acceleration_funcs(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
     def pair_term(i: int, j: int, xi: vec, vi: vec, ri: s, X: wp.array(dtype=vec), V: wp.array(dtype=vec),
                   m: Material) -> vec:
         f = vec()
-        d = X[j] - xi
+        d = wp.static(law.separation)(m, xi, X[j])
         D = wp.length(d)
         rs = ri + m.radius[j]
         Rs = wp.static(law.attraction_sum)(m, i, j, rs)

@@ -56,6 +56,9 @@ class KernelSpec:
     # each pair's band chain evaluated once a force evaluation (a pair buffer gathered per
     # particle) instead of from both sides of the full lists
     pair_once: bool = False
+    # the periodic axes (grfsim.cell), one flag per axis; () in free space.  Pair vectors take
+    # the minimum image on the periodic axes (``pair.min_image_func``) and the hash grid wraps
+    periodic: tuple = ()
 
     @property
     def damping(self) -> bool:
@@ -94,6 +97,7 @@ def material_struct(dtype_name: str):
         beta0: s
         group: wp.array(dtype=wp.int32)  # wall group of each particle (wall_groups only)
         drag: s  # background drag rate gamma: a -= gamma v (drag only)
+        cell: wp.types.vector(3, s)  # the periodic cell's edge lengths (periodic only; grfsim.cell)
 
     return Material
 
