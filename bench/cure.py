@@ -1,11 +1,19 @@
-"""Steps to cure against body size, with and without the cure accelerator (issue 4).
+"""Steps to cure against body size, with and without the cure accelerator; FIRE against
+the damped cure.
 
     python bench/cure.py [--scales 0.05 0.2 1] [--seeds 0] [--damping auto 0.05 ...] [--rest STEPS]
                          [--max-steps 60000] [--json PATH]
+    python bench/cure.py --compare --scales 0.2 1 --seeds 0 1 2 3 4 --out DIR [--reuse DIR2] [--json PATH]
 
 GRF bodies of grfsim paper's scaled thesis fill, cured on the CPU with the default
 tolerances: the background drag (default damping) against none, or at each --damping ratio;
 --rest checks that the cured body is at rest (how far it moves in STEPS more steps).
+
+--compare: each fill cured both ways, the damped cure (the scene's: auto background damping)
+and FIRE (cure.method = "fire", its default force tolerance), each cured body cut and taken
+through the linear stage; one record per body and cure in DIR as it ends (bench/cure_compare.py
+has the record and the paired statistics; --reuse takes damped records of the same fills from
+bench/isotropy_size.py's folder, which runs that cure and stage identically).
 """
 from __future__ import annotations
 
@@ -34,7 +42,13 @@ def main():
                     help="after each cure, run STEPS more (default cure settings, no stop) and report how far the "
                          "cured body still moves (rms, in r1) and how much elastic energy it still gives up")
     ap.add_argument("--json")
+    ap.add_argument("--compare", action="store_true", help="FIRE against the damped cure (see the docstring)")
+    ap.add_argument("--out", help="--compare: one record per body and cure")
+    ap.add_argument("--reuse", nargs="*", default=[], help="--compare: bench/isotropy_size.py record folders")
     a = ap.parse_args()
+    if a.compare:
+        import cure_compare
+        return cure_compare.main(a)
     rows = []
     print(f"{'scale':>6} {'seed':>4} {'n':>6} {'accelerator':>11} {'reason':>14} {'steps':>7} {'periods':>8} {'s':>7}"
           + (f" {'rms move':>9} {'dE_el':>9}" if a.rest else ""))

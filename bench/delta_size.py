@@ -1,129 +1,223 @@
-"""Isotropic deviation against body size (issue 7): GRF (each seed and the mean) and CP,
-for each protocol, from `bench/paper.py` / `grfsim paper` JSON files of several scales.
+"""Isotropic deviation against body size: GRF (each seed, and over seeds) and CP, by every
+measure, with the fits of bench/delta_fits.py; the plot and the table.
 
-    python bench/delta_size.py [FILES...] [--plot docs/delta_size.png] [--json PATH]
+    python bench/delta_size.py [PATHS...] [--plot docs/delta_size.png] [--json bench/data/delta_size.json]
 
-delta is the mean over the four cut angles of each specimen's isotropic deviation (%).  A
-body whose cure stopped at its step limit (not at rest) is marked "not cured": its point is
-drawn hollow and left out of the GRF means, since its deltas are of a body still moving.
+PATHS: files or folders (searched recursively; default bench/data/size_cpu and
+bench/data/device).  Read are bench/isotropy_size.py's records (schema grfsim-size-body/1,
+one per body, or its collection grfsim-size/1) and the older bench/paper.py files (a
+"report" and "results"), of which only the dynamic delta is taken.
+
+Measures (one point per body, measure and protocol): "linear", the linear isotropic
+deviation (glued platens, mean over the four angles, %); "tensor", the elastic tensor's
+isotropy index (max E - min E) / mean E, in %; "dynamic", the compression test's delta
+(20%-particle strain, 0-4%, mean over angles, %) per protocol, with its strain windows and
+the wall-strain delta beside it; "fabric" and "bond_fabric", the anisotropy of the contact
+and bond fabrics (no unit).
+
+Cures: bench/isotropy_size.py's bodies have the scene's cure (the damped cure, background
+damping "auto": "default"); bench/paper.py files whose cure rows give no background damping
+were cured with the fixed ratio 0.05 ("fixed 0.05": docs/findings.md, The cure).  A body is
+"not cured" when its cure did not end at rest (its record says so; older files: it used
+its whole step limit).  Fits use the default-cure, cured bodies of bench/isotropy_size.py
+records only; the rest are drawn (fixed 0.05: triangles; not cured: hollow) and left out.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 
 import numpy as np
 
-HERE = os.path.dirname(__file__)
-# 0.2x and 1x: cured with the auto background damping (session 5, CPU); 10x and 100x: with
-# the old fixed 0.05 (GPU runs of sessions 3-4; the 100x GRF body was not cured)
-DEFAULT = [os.path.join(HERE, "data", f) for f in ("paper_small_cpu.json", "paper_thesis_cpu.json",
-                                                     "device/paper_scale10_cuda.json",
-                                                     "device/s4_h200/paper_scale100_cuda.json")]
-CURE_LIMIT = 200_000  # the cure's default step limit when these files were made
+import delta_fits as fits
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DEFAULT = [os.path.join(HERE, "data", "size_cpu"), os.path.join(HERE, "data", "device")]
+OLD_CURE_LIMIT = 200_000  # the older files' cure step limit: a body that used it all was not cured
+THESIS = {"grf": 3.1575, "cp": 11.65, "n": 4659}  # mean over angles (SPEC section 6; CP 11.6-11.7)
+PROTOCOLS = ("quasi_static", "thesis")
+MEASURES = [("linear", None), ("tensor", None), ("dynamic", "quasi_static"), ("dynamic", "thesis"),
+            ("fabric", None), ("bond_fabric", None)]
 
 
-def points(path: str) -> list[dict]:
-    """One row per body and protocol: scale, body, seed, n, delta, cured, device, commit."""
-    with open(path) as f:
-        doc = json.load(f)
-    rep = doc["report"]
-    # newer files say whether each body was cured; older ones are judged by the step limit
-    cured = {r["body"]: (r["cured"] if r.get("cured") is not None else r["steps"] < CURE_LIMIT)
-             for r in doc["results"] if r["stage"] == "cure"}
-    rows = []
-    protocols = [p for p in ("quasi_static", "thesis") if p in rep["grf"]]
-    for p in protocols:
-        for s in rep["grf"][p]["seeds"]:
-            name = f"grf_seed{s['seed']}"
-            rows.append({"scale": rep["scale"], "body": "GRF", "seed": s["seed"], "n": s["n"], "protocol": p,
-                         "delta": s["mean"], "cured": cured.get(name, True),
-                         "device": doc["device"], "commit": doc["commit"], "file": os.path.relpath(path, HERE)})
-        c = rep["cp"][p]
-        rows.append({"scale": rep["scale"], "body": "CP", "seed": None, "n": c["n"], "protocol": p,
-                     "delta": c["mean_over_angles"], "cured": cured.get("cp", True),
-                     "device": doc["device"], "commit": doc["commit"], "file": os.path.relpath(path, HERE)})
+def _files(paths):
+    for p in paths:
+        if os.path.isdir(p):
+            for root, _, names in sorted(os.walk(p)):
+                for name in sorted(names):
+                    if name.endswith(".json") and not name.startswith("."):
+                        yield os.path.join(root, name)
+        else:
+            yield p
+
+
+def record_points(r: dict, path: str) -> list[dict]:
+    """A bench/isotropy_size.py record's points."""
+    c = r["cure"]
+    base = {"scale": r["scale"], "n": r["n"], "body": r["body"], "seed": r["seed"] if r["body"] == "GRF" else None,
+            "device": r["device"], "commit": r["commit"], "cured": bool(c["cured"]),
+            "cure": "default" if c["method"] == "damped" else c["method"], "cure_steps": c["steps"],
+            "file": os.path.relpath(path, HERE)}
+    base["fit"] = base["cured"] and base["cure"] == "default"
+    lin, fig = r["linear"], r["figures"]
+    rows = [base | {"measure": "linear", "protocol": None, "value": lin["mean"], "per_angle": lin["isotropic_deviation"]},
+            base | {"measure": "tensor", "protocol": None, "value": 100.0 * lin["tensor"]["isotropy_index"]},
+            base | {"measure": "fabric", "protocol": None, "value": fig["fabric_anisotropy"]},
+            base | {"measure": "bond_fabric", "protocol": None, "value": fig["bond_fabric_anisotropy"]}]
+    for p, d in r["protocols"].items():
+        rows.append(base | {"measure": "dynamic", "protocol": p, "value": d["mean"], "per_angle": d["isotropic_deviation"],
+                            "windows": {w: _mean(v) for w, v in d["windows"].items()},
+                            "wall_strain": _mean(d["wall_strain"]["isotropic_deviation"]),
+                            "kinetic_to_elastic_max": d["kinetic_to_elastic_max"]})
     return rows
 
 
-def summary(rows: list[dict]) -> list[dict]:
-    """Per scale and protocol: GRF mean and sd over its cured seeds, CP, and their ratio."""
+def _mean(d: dict) -> float:
+    v = [x for x in d.values() if x is not None and math.isfinite(x)]
+    return float(np.mean(v)) if len(v) == len(d) and v else float("nan")
+
+
+def legacy_points(doc: dict, path: str) -> list[dict]:
+    """An older bench/paper.py file's dynamic deltas."""
+    rep = doc["report"]
+    cures = {r["body"]: r for r in doc["results"] if r["stage"] == "cure"}
+
+    def cure_of(name):
+        r = cures.get(name, {})
+        cured = r["cured"] if r.get("cured") is not None else r.get("steps", 0) < OLD_CURE_LIMIT
+        bg = r.get("background_damping")
+        return bool(cured), "fixed 0.05" if bg is None else f"background {bg:.3g}", r.get("steps")
+
+    rows = []
+    for p in (p for p in PROTOCOLS if p in rep["grf"]):
+        bodies = [(f"grf_seed{s['seed']}", "GRF", s["seed"], s["n"], s["mean"], s["isotropic_deviation"])
+                  for s in rep["grf"][p]["seeds"]]
+        c = rep["cp"][p]
+        bodies.append(("cp", "CP", None, c["n"], c["mean_over_angles"], c["isotropic_deviation"]))
+        for name, body, seed, n, value, per_angle in bodies:
+            cured, label, steps = cure_of(name)
+            rows.append({"scale": rep["scale"], "n": n, "body": body, "seed": seed, "device": doc["device"],
+                         "commit": doc["commit"], "cured": cured, "cure": label, "cure_steps": steps,
+                         "file": os.path.relpath(path, HERE), "fit": False, "measure": "dynamic", "protocol": p,
+                         "value": value, "per_angle": per_angle})
+    return rows
+
+
+def read(paths) -> list[dict]:
+    rows, seen = [], set()
+    for path in _files(paths):
+        try:
+            with open(path) as f:
+                doc = json.load(f)
+        except (OSError, ValueError):
+            continue
+        if not isinstance(doc, dict):
+            continue
+        if doc.get("schema") == "grfsim-size-body/1":
+            new = record_points(doc, path)
+        elif doc.get("schema") == "grfsim-size/1":
+            new = [x for r in doc["bodies"] for x in record_points(r, path)]
+        elif "report" in doc and "results" in doc and "grf" in doc["report"]:
+            new = legacy_points(doc, path)
+        else:
+            continue
+        for x in new:  # a body read twice (its record and a collection) counts once
+            key = (x["scale"], x["body"], x["seed"], x["measure"], x["protocol"], x["device"], x["commit"])
+            if key not in seen:
+                seen.add(key)
+                rows.append(x)
+    return rows
+
+
+def _sel(rows, measure, protocol, body, **kw):
+    return [r for r in rows if r["measure"] == measure and r["protocol"] == protocol and r["body"] == body
+            and all(r[k] == v for k, v in kw.items())]
+
+
+def summary(rows) -> list[dict]:
+    """Per measure, protocol, scale and cure: GRF over its cured seeds (mean, sd), CP."""
     out = []
-    for p in sorted({r["protocol"] for r in rows}):
-        for s in sorted({r["scale"] for r in rows if r["protocol"] == p}):
-            g = [r for r in rows if r["protocol"] == p and r["scale"] == s and r["body"] == "GRF"]
-            c = [r for r in rows if r["protocol"] == p and r["scale"] == s and r["body"] == "CP"]
-            cured = [r["delta"] for r in g if r["cured"]]
-            out.append({"protocol": p, "scale": s, "n": g[0]["n"] if g else None, "seeds": len(g),
-                        "cured_seeds": len(cured),
-                        "grf_mean": float(np.mean(cured)) if cured else None,
-                        "grf_sd": float(np.std(cured, ddof=1)) if len(cured) > 1 else None,
-                        "grf_uncured": [r["delta"] for r in g if not r["cured"]],
-                        "cp": c[0]["delta"] if c else None,
-                        "cp_over_grf": (c[0]["delta"] / np.mean(cured)) if c and cured else None,
-                        "device": g[0]["device"] if g else None, "commit": g[0]["commit"] if g else None})
+    for m, p in MEASURES:
+        groups = sorted({(r["scale"], r["cure"], r["device"]) for r in rows if r["measure"] == m and r["protocol"] == p})
+        for scale, cure, device in groups:
+            g = _sel(rows, m, p, "GRF", scale=scale, cure=cure, device=device)
+            c = _sel(rows, m, p, "CP", scale=scale, cure=cure, device=device)
+            v = [r["value"] for r in g if r["cured"]]
+            out.append({"measure": m, "protocol": p, "scale": scale, "cure": cure, "device": device,
+                        "n": g[0]["n"] if g else (c[0]["n"] if c else None), "seeds": len(g), "cured_seeds": len(v),
+                        "grf_mean": float(np.mean(v)) if v else None,
+                        "grf_sd": float(np.std(v, ddof=1)) if len(v) > 1 else None,
+                        "grf_not_cured": [r["value"] for r in g if not r["cured"]],
+                        "cp": c[0]["value"] if c else None, "cp_cured": c[0]["cured"] if c else None,
+                        "fit": bool(g and g[0]["fit"]), "commits": sorted({r["commit"] for r in g + c})})
     return out
 
 
-def plot(rows: list[dict], path: str) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    protocols = sorted({r["protocol"] for r in rows})
-    fig, axes = plt.subplots(1, len(protocols), figsize=(6 * len(protocols), 4.8), squeeze=False)
-    for ax, p in zip(axes[0], protocols):
-        for body, colour in (("GRF", "tab:blue"), ("CP", "tab:red")):
-            rs = [r for r in rows if r["protocol"] == p and r["body"] == body]
-            for cured in (True, False):
-                sel = [r for r in rs if r["cured"] == cured]
-                if sel:
-                    ax.scatter([r["n"] for r in sel], [r["delta"] for r in sel], s=28,
-                               facecolors=colour if cured else "none", edgecolors=colour,
-                               label=f"{body}{'' if cured else ' (not cured)'}" + (" seeds" if body == "GRF" else ""))
-        sm = [x for x in summary(rows) if x["protocol"] == p]
-        g = [(x["n"], x["grf_mean"]) for x in sm if x["grf_mean"] is not None]
-        c = [(x["n"], x["cp"]) for x in sm if x["cp"] is not None]
-        if g:
-            ax.plot(*zip(*g), color="tab:blue", lw=1.5, label="GRF mean (cured seeds)")
-        if c:
-            ax.plot(*zip(*c), color="tab:red", lw=1.5, ls="--", label="CP")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("particles in the body")
-        ax.set_ylabel("isotropic deviation delta, mean over angles (%)")
-        ax.set_title(f"{p.replace('_', '-')} protocol")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=120)
-    os.replace(tmp, path)
-    plt.close(fig)
+def fit_all(rows) -> dict:
+    """Per measure: the GRF power law, its floor test, CP's power law, the crossing, GRF
+    against CP at each size (fit-eligible points only)."""
+    out = {}
+    for m, p in MEASURES:
+        g = [r for r in _sel(rows, m, p, "GRF") if r["fit"]]
+        c = sorted((r for r in _sel(rows, m, p, "CP") if r["fit"]), key=lambda r: r["n"])
+        if not g:
+            continue
+        key = m if p is None else f"{m}_{p}"
+        pl = fits.power_law([r["n"] for r in g], [r["value"] for r in g])
+        cp_pl = fits.power_law([r["n"] for r in c], [r["value"] for r in c]) if len(c) >= 2 else None
+        if cp_pl:
+            cp_pl.pop("exponent_ci95_boot", None)  # one body per size: no bootstrap over seeds
+        vs = []
+        for cr in c:
+            gs = [r["value"] for r in g if r["scale"] == cr["scale"]]
+            if gs:
+                vs.append({"scale": cr["scale"], "n": cr["n"]} | fits.versus_cp(gs, cr["value"]))
+        out[key] = {"grf_power_law": fits.public(pl), "grf_floor": fits.public(fits.floor([r["n"] for r in g],
+                                                                                        [r["value"] for r in g], pl)),
+                    "cp_power_law": fits.public(cp_pl),
+                    "crossing": fits.crossing(pl, [r["n"] for r in c], [r["value"] for r in c]) if pl else None,
+                    "grf_versus_cp": vs}
+    return out
 
 
-def main(argv=None):
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("files", nargs="*", default=DEFAULT)
+    ap.add_argument("paths", nargs="*", default=DEFAULT)
     ap.add_argument("--plot")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
-    rows = [r for f in a.files for r in points(f)]
-    sm = summary(rows)
-    print(f"{'protocol':>12} {'scale':>6} {'n':>8} {'GRF mean ± sd (cured seeds)':>28} {'not cured':>10} {'CP':>6} "
-          f"{'CP/GRF':>7}  device")
-    for x in sm:
-        g = "-" if x["grf_mean"] is None else f"{x['grf_mean']:.2f} ± {x['grf_sd'] or 0:.2f} ({x['cured_seeds']})"
-        nc = ", ".join(f"{v:.2f}" for v in x["grf_uncured"]) or "-"
-        ratio = "-" if x["cp_over_grf"] is None else f"{x['cp_over_grf']:.2f}"
-        print(f"{x['protocol']:>12} {x['scale']:>6g} {x['n']:>8} {g:>28} {nc:>10} {x['cp']:>6.2f} {ratio:>7}  "
-              f"{x['device']} {x['commit']}")
+    rows = read(a.paths)
+    sm, ft = summary(rows), fit_all(rows)
+    from delta_report import print_fits, print_table
+    print_table(sm)
+    print_fits(ft)
     if a.plot:
-        plot(rows, a.plot)
+        from delta_plot import plot
+        plot(rows, ft, a.plot, THESIS)
     if a.json:
-        with open(a.json, "w") as f:
-            json.dump({"points": rows, "summary": sm}, f, indent=1)
+        _write_json(a.json, {"commit": _commit(), "thesis": THESIS, "points": rows, "summary": sm, "fits": ft})
+    return 0
+
+
+def _commit() -> str:
+    import subprocess
+    try:
+        return subprocess.check_output(["git", "rev-parse", "--short", "HEAD"], text=True, cwd=HERE,
+                                       stderr=subprocess.DEVNULL).strip()
+    except Exception:
+        return "unknown"
+
+
+def _write_json(path: str, doc) -> None:
+    """Atomically (temporary file, then rename); no warp import for a plot."""
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        json.dump(doc, f, indent=1, default=float)
+        f.write("\n")
+    os.replace(tmp, path)
 
 
 if __name__ == "__main__":
