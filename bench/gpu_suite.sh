@@ -14,9 +14,12 @@
 #             sides) and 3D at N = 8e6 (RK2, velocity Verlet), and 2D settled (rebuild share)
 #   paper     grfsim paper at the thesis's scale, both protocols, 3 seeds (bench/paper.py)
 #   linear    the linear response's cost against size to 1e6 (bench/linear.py)
-#   delta10   grfsim paper at 10x the thesis's size: 5 GRF seeds and CP, both protocols
-#   delta100  at 100x: 3 GRF seeds and CP, the linear response only (--protocol none)
-#   delta1000 at 1000x: 1 GRF seed and CP, the linear response only
+#   delta1    the size study's bodies (bench/isotropy_size.py, one record per body) at the
+#             thesis's size: CP and 5 GRF seeds, the linear stage and both protocols
+#   delta10   at 10x: CP and 5 GRF seeds, both protocols
+#   delta100  at 100x: CP and 3 GRF seeds, the linear stage only (--protocol none)
+#   delta1000 at 1000x: CP and 1 GRF seed, the linear stage only
+#   seam      the periodic cell's cost in a step (bench/step.py --seam), 2D and 3D
 #   floors    the device's memory and compute floors of a step (bench/floors.py)
 set -uo pipefail
 OUT=${OUT:-out/gpu}
@@ -26,6 +29,10 @@ export GRFSIM_COMMIT=${GRFSIM_COMMIT:-$(git rev-parse --short HEAD 2>/dev/null |
 export PYTHONUNBUFFERED=1
 quiet() { grep -v "^Module\|^Warp"; }
 nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null
+iso() {  # scale seeds protocol timeout: the size study's records, CP first
+  timeout "$4" python3 bench/isotropy_size.py --scale "$1" --seeds $2 --protocol "$3" --bodies cp grf \
+    --device cuda:0 --out "$W/bodies" --json "$W/size_cuda.json" 2>&1 | quiet
+}
 paper() {  # scale seeds protocol part timeout
   timeout "$5" python3 bench/paper.py --scale "$1" --seeds "$2" --protocol "$3" --device cuda:0 \
     --out "$W/bodies" --json "$W/paper_cuda.json" 2>&1 | quiet
@@ -50,9 +57,13 @@ part() {
     paper) paper thesis 3 both paper 240 ;;
     linear)
       timeout 240 python3 bench/linear.py --device cuda:0 --sizes 1e4 1e5 1e6 --json "$W/linear_cuda.json" 2>&1 | quiet ;;
-    delta10) paper 10 5 both delta10 540 ;;
-    delta100) paper 100 3 none delta100 540 ;;
-    delta1000) paper 1000 1 none delta1000 540 ;;
+    delta1) iso 1 "0 1 2 3 4" both 300 ;;
+    delta10) iso 10 "0 1 2 3 4" both 540 ;;
+    delta100) iso 100 "0 1 2" none 400 ;;
+    delta1000) iso 1000 "0" none 540 ;;
+    seam)
+      timeout 150 python3 bench/step.py --device cuda:0 --dimension 2 3 --scene banded --n 1000000 --seam 5 \
+        --json "$W/seam_cuda.json" 2>&1 | quiet ;;
     floors)
       timeout 120 python3 bench/floors.py --device cuda:0 --json "$W/floors.json" 2>&1 | quiet ;;
     *)

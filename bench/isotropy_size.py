@@ -4,7 +4,7 @@ cut at 0/30/60/90, taken through the linear stage, and tested by each protocol; 
 record per body, written as the body ends (a run cut short keeps its finished bodies, and
 a rerun skips them).
 
-    python bench/isotropy_size.py --scale 1 [--seeds 0 1 2 3 4] [--bodies grf cp]
+    python bench/isotropy_size.py --scale 1 [--seeds 0 1 2 3 4] [--bodies grf cp] (in that order)
         [--protocol quasi_static|thesis|both|none] [--device cpu|cuda:0]
         --out DIR [--json PATH] [--redo]
 
@@ -101,12 +101,15 @@ def main(argv=None) -> int:
     protocols = {"both": ["quasi_static", "thesis"], "none": []}.get(a.protocol, [a.protocol])
     os.makedirs(a.out, exist_ok=True)
     docs = scenes(a.scale, a.seeds, "quasi_static", device)
-    todo = [(f"grf_seed{d['seed']}", d) for d in docs["grf"]] if "grf" in a.bodies else []
-    if "cp" in a.bodies:  # CP takes GRF seed 0's count, as grfsim paper does
-        g0 = scenes(a.scale, [0], "quasi_static", device)["grf"][0]
-        f0, _ = stages.fill(Scene.from_dict({k: v for k, v in g0.items() if k not in ("cure", "cut", "test")}),
-                            device=device)
-        todo.append(("cp", {**docs["cp"], "fill": {**docs["cp"]["fill"], "count": f0.n}}))
+    todo = []
+    for kind in a.bodies:  # in the order asked
+        if kind == "grf":
+            todo += [(f"grf_seed{d['seed']}", d) for d in docs["grf"]]
+        else:  # CP takes GRF seed 0's count, as grfsim paper does
+            g0 = scenes(a.scale, [0], "quasi_static", device)["grf"][0]
+            f0, _ = stages.fill(Scene.from_dict({k: v for k, v in g0.items() if k not in ("cure", "cut", "test")}),
+                                device=device)
+            todo.append(("cp", {**docs["cp"], "fill": {**docs["cp"]["fill"], "count": f0.n}}))
     for name, doc in todo:
         path = os.path.join(a.out, f"s{a.scale:g}_{name}.json")
         if os.path.exists(path) and not a.redo:
