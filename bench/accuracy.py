@@ -18,6 +18,7 @@ Wall time is that of the integration alone (kernels compiled before timing).
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import math
 import os
@@ -35,6 +36,9 @@ from common import commit, device_name  # noqa: E402
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 ZETA, V0, K, MU = 0.1, 0.05, 1.0, 0.5
 REF_SPP = 800
+
+
+EVALUATIONS = {"rk2": 2, "velocity_verlet": 1}  # force evaluations a step: the cost that scales with N
 
 
 def pair(spp: float, precision: str, method: str = "rk2"):
@@ -82,7 +86,8 @@ def collision_table(spps, precisions, methods=("rk2",)):
                      "wall_s": r["wall_s"],
                      "restitution_error": abs(r["restitution"] / e - 1),
                      "contact_time_error": abs(r["contact_time"] / tc - 1),
-                     "trajectory_max_error": float(np.max(np.abs(r["gap"][within] - traj)) / 0.035)})
+                     "trajectory_max_error": float(np.max(np.abs(r["gap"][within] - traj)) / 0.035),
+                     "steps": r["steps"], "force_evaluations": r["steps"] * EVALUATIONS[method]})
     ref_err = {"restitution_error": abs(ref["restitution"] / e - 1), "contact_time_error": abs(ref["contact_time"] / tc - 1)}
     return rows, ref_err
 
@@ -124,6 +129,7 @@ def body_table(spps, precisions, methods=("rk2",)):
         rows.append({"case": "body_test", "method": method, "precision": prec, "steps_per_period": spp,
                      "wall_s": wall,
                      "stress_l2_error": l2, "stress_max_error": mx, "steps": res.steps,
+                     "force_evaluations": res.steps * EVALUATIONS[method],
                      "n": int(sum(s.n for s in specimens))})
     return rows
 
@@ -147,7 +153,8 @@ def main():
     a = ap.parse_args()
     col, ref_err = collision_table(a.spp, a.precision, a.methods)
     body = body_table(a.spp, a.precision, a.methods)
-    out = {"device": device_name("cpu"), "commit": commit(), "reference_steps_per_period": REF_SPP,
+    out = {"device": device_name("cpu"), "commit": commit(), "date": datetime.date.today().isoformat(),
+           "load_average": os.getloadavg(), "reference_steps_per_period": REF_SPP,
            "reference_method": "rk2 float64",
            "reference_model_error": ref_err, "results": col + body, "orders": {}}
     for method, prec in ((m, p) for m in a.methods for p in a.precision):
@@ -176,9 +183,13 @@ def plot(out, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
-    for ax, case, key, title in ((axes[0], "collision", "trajectory_max_error", "two-particle collision: trajectory"),
-                                 (axes[1], "body_test", "stress_l2_error", "cured body, test to 1%: stress (L2)")):
+    fig, axes = plt.subplots(2, 2, figsize=(12, 9.6))
+    panels = [(axes[row, col], case, key, title, x)
+              for row, x in enumerate(("wall_s", "force_evaluations"))
+              for col, (case, key, title) in enumerate((
+                  ("collision", "trajectory_max_error", "two-particle collision: trajectory"),
+                  ("body_test", "stress_l2_error", "cured body, test to 1%: stress (L2)")))]
+    for ax, case, key, title, x in panels:
         for (method, prec), style in ((("rk2", "float64"), "o-C0"), (("rk2", "float32"), "s--C0"),
                                       (("velocity_verlet", "float64"), "o-C3"), (("velocity_verlet", "float32"), "s--C3")):
             rows = [r for r in out["results"] if r["case"] == case and r["precision"] == prec
@@ -186,12 +197,13 @@ def plot(out, path):
             if not rows:
                 continue
             label = {"rk2": "RK2", "velocity_verlet": "velocity Verlet"}[method]
-            ax.loglog([r["wall_s"] for r in rows], [max(r[key], 1e-17) for r in rows], style[:-2], color=style[-2:],
+            ax.loglog([r[x] for r in rows], [max(r[key], 1e-17) for r in rows], style[:-2], color=style[-2:],
                       label=f"{label} {prec}")
             for r in rows:
-                ax.annotate(f"{r['steps_per_period']:g}", (r["wall_s"], max(r[key], 1e-17)), fontsize=7,
+                ax.annotate(f"{r['steps_per_period']:g}", (r[x], max(r[key], 1e-17)), fontsize=7,
                             textcoords="offset points", xytext=(3, 3))
-        ax.set_xlabel("wall time (s, one CPU core)")
+        ax.set_xlabel({"wall_s": "wall time (s, one CPU core)",
+                       "force_evaluations": "force evaluations (steps x 2 for RK2, x 1 for velocity Verlet)"}[x])
         ax.set_ylabel("error (relative; labels: steps per period)")
         ax.set_title(title, fontsize=10)
         ax.grid(True, which="both", alpha=0.3)

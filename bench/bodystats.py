@@ -64,6 +64,11 @@ def body_figures(body) -> dict:
     x = np.asarray(body.position, dtype=np.float64)
     r = np.broadcast_to(np.asarray(body.radius, dtype=np.float64), (body.n,)).copy()
     fab = Fabric.of(body)
+    if body.cell is not None:  # a periodic cell: the particles' measure over the cell's
+        ball = np.pi * r**2 if body.dim == 2 else 4.0 / 3.0 * np.pi * r**3
+        return {"n": int(body.n), "packing_cell": float(np.sum(ball) / np.prod(body.cell.lengths)),
+                "contacts_per_particle": contacts.contacts_per_particle(body), "bonds_per_particle": 2.0 * fab.bonds / body.n,
+                "fabric_anisotropy": fab.anisotropy, "bond_fabric_anisotropy": fab.bond_anisotropy}
     return {"n": int(body.n), "packing_hull": packing_hull(x, r), "packing_interior": packing_interior(x, r),
             "contacts_per_particle": contacts.contacts_per_particle(body),
             "bonds_per_particle": 2.0 * fab.bonds / body.n,
@@ -90,4 +95,4 @@ def linear_summary(lin) -> dict:
             "specimens": [{k: s[k] for k in ("angle", "stiffness", "bottom", "top", "poisson_ratio", "iterations",
                                              "balance")} for s in d["specimens"]],
             "tensor": {k: t[k] for k in ("C", "isotropy_index", "distance_to_isotropic", "bulk", "shear", "E_mean",
-                                         "E_min", "E_max", "nu_mean", "balance") if k in t}}
+                                         "E_min", "E_max", "nu_mean", "balance", "stress", "rattlers", "periodic") if k in t}}

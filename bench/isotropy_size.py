@@ -34,6 +34,7 @@ from common import commit, device_name, write_json
 
 from grfsim import Scene, isotropy, resolve_device, stages
 from grfsim.paper import scenes
+from grfsim.paper_periodic import periodic_scenes
 from grfsim.pipeline import run
 
 SCHEMA = "grfsim-size-body/1"
@@ -58,6 +59,7 @@ def body_record(doc: dict, name: str, protocols: list[str], device: str) -> dict
     rec = {"schema": SCHEMA, "date": datetime.date.today().isoformat(), "device": device_name(device),
            "device_kind": device, "commit": commit(), "command": "python " + " ".join(sys.argv),
            "name": name, "body": "GRF" if doc["fill"]["method"] == "grf" else "CP", "seed": doc["seed"],
+           "periodic": doc["fill"]["region"]["shape"] == "periodic_box",
            "n": base.body.n, "cure": cure_summary(base.cure), "figures": body_figures(base.body),
            "specimen_n": [s.n for s in base.specimens], "linear": linear_summary(base.linear),
            "protocols": {}, "seconds": dict(base.seconds)}
@@ -96,13 +98,24 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, help="one record per body, written as it ends")
     ap.add_argument("--json", help="collect the folder's records at this scale into one file")
     ap.add_argument("--redo", action="store_true", help="run bodies whose record exists")
+    ap.add_argument("--periodic", action="store_true",
+                    help="the bodies as periodic cells (grfsim paper --periodic's): GRF in a square cell of the "
+                         "disk's area, CP in its lattice's cell; records periodic_<name>")
     a = ap.parse_args(argv)
     device = resolve_device(a.device)
     protocols = {"both": ["quasi_static", "thesis"], "none": []}.get(a.protocol, [a.protocol])
     os.makedirs(a.out, exist_ok=True)
     docs = scenes(a.scale, a.seeds, "quasi_static", device)
     todo = []
-    for kind in a.bodies:  # in the order asked
+    if a.periodic:  # grfsim paper --periodic's cells (CP of the first GRF cell's count)
+        pdocs = periodic_scenes({**docs, "grf": scenes(a.scale, [0] + [s for s in a.seeds if s != 0], "quasi_static",
+                                                         device)["grf"]},
+                                device)
+        pdocs["grf"] = [d for d in pdocs["grf"] if d["seed"] in a.seeds]
+        for kind in a.bodies:
+            todo += ([(f"periodic_grf_seed{d['seed']}", d) for d in pdocs["grf"]] if kind == "grf"
+                     else [("periodic_cp", pdocs["cp"])])
+    for kind in [] if a.periodic else a.bodies:  # in the order asked
         if kind == "grf":
             todo += [(f"grf_seed{d['seed']}", d) for d in docs["grf"]]
         else:  # CP takes GRF seed 0's count, as grfsim paper does
