@@ -5,7 +5,8 @@ measure, with the fits of bench/delta_fits.py; the plot and the table.
 
 PATHS: files or folders (searched recursively; default bench/data/size_cpu and
 bench/data/device).  Read are bench/isotropy_size.py's records (schema grfsim-size-body/1,
-one per body, or its collection grfsim-size/1) and the older bench/paper.py files (a
+one per body, or its collection grfsim-size/1; finite bodies only, periodic cells are
+bench/periodic_compare.py's) and the older bench/paper.py files (a
 "report" and "results"), of which only the dynamic delta is taken.
 
 Measures (one point per body, measure and protocol): "linear", the linear isotropic
@@ -117,9 +118,9 @@ def read(paths) -> list[dict]:
         if not isinstance(doc, dict):
             continue
         if doc.get("schema") == "grfsim-size-body/1":
-            new = record_points(doc, path)
-        elif doc.get("schema") == "grfsim-size/1":
-            new = [x for r in doc["bodies"] for x in record_points(r, path)]
+            new = [] if doc.get("periodic") else record_points(doc, path)
+        elif doc.get("schema") == "grfsim-size/1":  # finite bodies only (periodic cells: bench/periodic_compare.py)
+            new = [x for r in doc["bodies"] if not r.get("periodic") for x in record_points(r, path)]
         elif "report" in doc and "results" in doc and "grf" in doc["report"]:
             new = legacy_points(doc, path)
         else:
