@@ -62,11 +62,7 @@ def close_pack(region: Region | dict, *, radius: float | None = None, count: int
         r = float(radius)
         _check_pack_size(region, r, max_particles)
     else:
-        if not (isinstance(count, (int, np.integer)) and count >= 1):
-            raise InputError("fill.count", f"must be an integer >= 1, got {count!r}")
-        if max_particles is not None and count > max_particles:
-            raise LimitError("fill.count", f"{count} particles is over the limit of {max_particles}", count,
-                             max_particles)
+        check_count(count, max_particles)
         # bisection on r: the count falls (not strictly) as r grows
         frac = 0.9069 if region.dim == 2 else 0.7405
         unit = math.pi if region.dim == 2 else 4.0 / 3.0 * math.pi
@@ -105,4 +101,13 @@ def _check_pack_size(region: Region, r: float, max_particles: int | None) -> Non
     if not expected <= max_particles:
         raise LimitError("fill.radius", f"a close pack of radius {r:g} in this region holds about "
                                         f"{expected:.3g} particles, over the limit of {max_particles}", expected,
+                         max_particles)
+
+
+def check_count(count, max_particles: int | None) -> None:
+    """A close pack's particle count: an integer >= 1 within the limit."""
+    if not (isinstance(count, (int, np.integer)) and count >= 1):
+        raise InputError("fill.count", f"must be an integer >= 1, got {count!r}")
+    if max_particles is not None and count > max_particles:
+        raise LimitError("fill.count", f"{count} particles is over the limit of {max_particles}", count,
                          max_particles)

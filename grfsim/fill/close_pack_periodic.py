@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import InputError, LimitError
 from ..regions import Region
+from .close_pack import check_count
 from .stats import Fill, FillStats
 
 ROW = math.sqrt(3.0)  # row spacing per r
@@ -94,11 +95,7 @@ def periodic_close_pack(region: Region, *, radius: float | None = None, count: i
                                  expected, max_particles)
         nodes = _nodes_for_radius(L, r)
     else:
-        if not (isinstance(count, (int, np.integer)) and count >= 1):
-            raise InputError("fill.count", f"must be an integer >= 1, got {count!r}")
-        if max_particles is not None and count > max_particles:
-            raise LimitError("fill.count", f"{count} particles is over the limit of {max_particles}", count,
-                             max_particles)
+        check_count(count, max_particles)
         r, nodes = _best_for_count(L, int(count))
     if min(nodes) < 1 or nodes[1] < 2 or (dim == 3 and nodes[2] < 3):
         raise InputError("fill.radius", f"the cell ({L.tolist()}) holds no whole period of the lattice of radius "

@@ -26,28 +26,6 @@ def acceleration_funcs(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
     NWL = walls_law.per_particle
 
     @wp.func
-    def pair_force(i: int, xi: vec, vi: vec, ri: s, X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists,
-                   m: Material) -> vec:
-        f = vec()
-        q0 = lists.start[i]
-        for q in range(q0, q0 + lists.count[i]):
-            j = lists.nbr[q]
-            d = wp.static(law.separation)(m, xi, X[j])
-            D = wp.length(d)
-            rs = ri + m.radius[j]
-            Rs = wp.static(law.attraction_sum)(m, i, j, rs)
-            beta = wp.static(law.beta)(m.beta, m.beta0, i, j)
-            if D < wp.static(law.range)(rs, Rs, beta) and D > s(0.0):
-                n = d / D
-                gd = s(0.0)
-                if wp.static(damping):
-                    gd = wp.dot(n, V[j] - vi)
-                pm = wp.static(law.material)(m, i, j)
-                fs = wp.static(law.chain)(D, beta, rs, Rs, D - rs, gd, pm)
-                f = f + fs[0] * n
-        return f
-
-    @wp.func
     def pair_term(i: int, j: int, xi: vec, vi: vec, ri: s, X: wp.array(dtype=vec), V: wp.array(dtype=vec),
                   m: Material) -> vec:
         f = vec()
@@ -64,6 +42,15 @@ def acceleration_funcs(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
             pm = wp.static(law.material)(m, i, j)
             fs = wp.static(law.chain)(D, beta, rs, Rs, D - rs, gd, pm)
             f = fs[0] * n
+        return f
+
+    @wp.func
+    def pair_force(i: int, xi: vec, vi: vec, ri: s, X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists,
+                   m: Material) -> vec:
+        f = vec()
+        q0 = lists.start[i]
+        for q in range(q0, q0 + lists.count[i]):
+            f = f + pair_term(i, lists.nbr[q], xi, vi, ri, X, V, m)
         return f
 
     @wp.func
