@@ -77,6 +77,7 @@ class PairSystem:
 
 @functools.lru_cache(maxsize=None)
 def _kernels(dim: int, periodic: bool = False):
+    """(banded, springs): each pair's block K_ij and its force, by the pair law or a spring."""
     vec, mat, d = vec_type(dim), block_type(dim), wp.float64
     module = f"grfsim_linear_hessian_{dim}d" + ("_periodic" if periodic else "")
     sep = min_image_func(dim, "float64", (True,) * dim if periodic else ())
@@ -145,6 +146,15 @@ def _kernels(dim: int, periodic: bool = False):
         wp.atomic_add(F, i, f * n)
         wp.atomic_sub(F, j, f * n)
 
+    return banded, springs
+
+
+@functools.lru_cache(maxsize=None)
+def _product_kernels(dim: int):
+    """(apply, triplets, diag_triplets): H u pair by pair, and H's BSR triplets."""
+    vec, mat, d = vec_type(dim), block_type(dim), wp.float64
+    module = f"grfsim_linear_hessian_{dim}d"
+
     @wp.kernel(enable_backward=False, module=module)
     def apply(pi: wp.array(dtype=wp.int32), pj: wp.array(dtype=wp.int32), K: wp.array(dtype=mat),
               u: wp.array(dtype=vec), out: wp.array(dtype=vec)):
@@ -193,7 +203,7 @@ def _kernels(dim: int, periodic: bool = False):
         cols[offset + i] = i
         vals[offset + i] = wp.diag(one - p + wp.cw_mul(p, W[i]))
 
-    return banded, springs, apply, triplets, diag_triplets
+    return apply, triplets, diag_triplets
 
 
 def _law_arrays(force: BandedForce):
@@ -289,7 +299,7 @@ def hessian_apply(system: PairSystem, u: wp.array) -> wp.array:
     to hold the displacement u (user force), pair by pair (matrix-free)."""
     out = wp.zeros(system.n, dtype=vec_type(system.dim), device=system.device)
     if system.n_pairs:
-        wp.launch(_kernels(system.dim)[2], system.n_pairs, inputs=[system.pi, system.pj, system.blocks, u, out],
+        wp.launch(_product_kernels(system.dim)[0], system.n_pairs, inputs=[system.pi, system.pj, system.blocks, u, out],
                   device=system.device)
     return out
 
@@ -304,7 +314,7 @@ def assemble_triplets(system: PairSystem, free: np.ndarray | None = None, spring
     With neither, the triplets are those of H itself."""
     n, dim, dev = system.n, system.dim, system.device
     vec, mat = vec_type(dim), block_type(dim)
-    _, _, _, triplets, diag_triplets = _kernels(dim)
+    _, triplets, diag_triplets = _product_kernels(dim)
     P = np.ones((n, dim)) if free is None else np.asarray(free, dtype=np.float64)
     W = np.zeros((n, dim)) if springs is None else np.asarray(springs, dtype=np.float64)
     Pw = wp.array(np.ascontiguousarray(P), dtype=vec, device=dev)
