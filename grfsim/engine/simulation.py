@@ -25,9 +25,15 @@ from .walls import Wall, WallSet
 
 
 # each pair's band chain evaluated once a force evaluation (kernels/pair_once.py): the same
-# forces bit for bit as the full lists' two-sided sums, at 1.2-1.5x the CPU's particle-steps
-# (bench/RESULTS.md), for ~130 more bytes per particle
-PAIR_ONCE = True
+# forces bit for bit as the full lists' two-sided sums, chosen per device by measurement
+# (bench/RESULTS.md): 1.3-1.5x the particle-steps on the CPU, 0.75x on an H100 (there the
+# pair buffer's ~130 bytes per particle cost more than the arithmetic they save)
+PAIR_ONCE = {"cpu": True, "cuda": False}
+
+
+def pair_once_default(device: str) -> bool:
+    """Whether a Simulation on ``device`` evaluates each pair once when not told."""
+    return PAIR_ONCE["cuda" if str(device).startswith("cuda") else "cpu"]
 
 
 class Simulation:
@@ -56,8 +62,8 @@ class Simulation:
     threads); ``kernel_options`` (Warp module options for the engine's kernels, e.g.
     ``{"fast_math": True}``: tuning); ``method`` ('rk2', the default and the thesis's;
     'velocity_verlet'; 'fire', the minimiser); ``pair_once`` (each pair evaluated once a
-    force evaluation into a pair buffer; default PAIR_ONCE; False: from both sides of the
-    full lists).
+    force evaluation into a pair buffer; default by device, ``PAIR_ONCE``: on the CPU, not
+    on CUDA; False: from both sides of the full lists).
     """
 
     def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
@@ -82,7 +88,7 @@ class Simulation:
         self.method = method
         self.spec = setup.kernel_spec(body, self.force, u, self.precision, walls, self.wall_groups is not None,
                                       self.drag > 0, erf_tails, self.kernel_options, self.device, method,
-                                      PAIR_ONCE if pair_once is None else bool(pair_once))
+                                      pair_once_default(self.device) if pair_once is None else bool(pair_once))
         self.k = engine_kernels(self.spec)
         self.state = State(body, u, self.k, self.device, precision, self.drag, self.wall_groups)
         self.n = body.n
