@@ -85,7 +85,7 @@ def scene_body(n: int, o_max: float, beta: float, seed: int = 1):
     m = min(n, 5000)
     pilot = grf({"shape": "disk", "center": [0.0, 0.0], "radius": math.sqrt(m * mean_r2 / 0.6)}, 1.0,
                 0.5 ** (1.0 / m), o_max, 30 * m, seed=seed, device="cpu")
-    phi = pilot.stats["packing_fraction"]
+    phi = pilot.stats.packing_fraction
     t = time.perf_counter()
     f = grf({"shape": "disk", "center": [0.0, 0.0], "radius": math.sqrt(n * mean_r2 / phi)}, 1.0, 0.5 ** (1.0 / n),
             o_max, 30 * n, seed=seed, device="cpu")
