@@ -18,10 +18,11 @@ and bond fabrics (no unit).
 
 Cures: bench/isotropy_size.py's bodies have the scene's cure (the damped cure, background
 damping "auto": "default"); bench/paper.py files whose cure rows give no background damping
-were cured with the fixed ratio 0.05 ("fixed 0.05": docs/findings.md, The cure).  A body is
+were cured with the fixed ratio 0.05 ("fixed 0.05": docs/findings.md, The cure), those that
+give it had the default cure.  A body is
 "not cured" when its cure did not end at rest (its record says so; older files: it used
-its whole step limit).  Fits use the default-cure, cured bodies of bench/isotropy_size.py
-records only; the rest are drawn (fixed 0.05: triangles; not cured: hollow) and left out.
+its whole step limit).  Fits use the default-cure, cured bodies (a body read from two files
+counts once); the rest are drawn (fixed 0.05: triangles; not cured: hollow) and left out.
 """
 from __future__ import annotations
 
@@ -89,8 +90,8 @@ def legacy_points(doc: dict, path: str) -> list[dict]:
     def cure_of(name):
         r = cures.get(name, {})
         cured = r["cured"] if r.get("cured") is not None else r.get("steps", 0) < OLD_CURE_LIMIT
-        bg = r.get("background_damping")
-        return bool(cured), "fixed 0.05" if bg is None else f"background {bg:.3g}", r.get("steps")
+        bg = r.get("background_damping")  # given: the default cure (its background damping "auto")
+        return bool(cured), "fixed 0.05" if bg is None else "default", r.get("steps")
 
     rows = []
     for p in (p for p in PROTOCOLS if p in rep["grf"]):
@@ -102,7 +103,8 @@ def legacy_points(doc: dict, path: str) -> list[dict]:
             cured, label, steps = cure_of(name)
             rows.append({"scale": rep["scale"], "n": n, "body": body, "seed": seed, "device": doc["device"],
                          "commit": doc["commit"], "cured": cured, "cure": label, "cure_steps": steps,
-                         "file": os.path.relpath(path, HERE), "fit": False, "measure": "dynamic", "protocol": p,
+                         "file": os.path.relpath(path, HERE), "fit": cured and label == "default",
+                         "measure": "dynamic", "protocol": p,
                          "value": value, "per_angle": per_angle})
     return rows
 
@@ -157,10 +159,23 @@ def summary(rows) -> list[dict]:
     return out
 
 
+def _once(rows) -> list[dict]:
+    """Fit-eligible points, one per body, measure and protocol (a size study record before a
+    paper file: the records are read first when their folder is named first)."""
+    out, seen = [], set()
+    for r in sorted(rows, key=lambda r: not r["file"].startswith("data/size")):
+        key = (r["scale"], r["body"], r["seed"], r["measure"], r["protocol"])
+        if r["fit"] and key not in seen:
+            seen.add(key)
+            out.append(r)
+    return out
+
+
 def fit_all(rows) -> dict:
     """Per measure: the GRF power law, its floor test, CP's power law, the crossing, GRF
     against CP at each size (fit-eligible points only)."""
     out = {}
+    rows = _once(rows)
     for m, p in MEASURES:
         g = [r for r in _sel(rows, m, p, "GRF") if r["fit"]]
         c = sorted((r for r in _sel(rows, m, p, "CP") if r["fit"]), key=lambda r: r["n"])
