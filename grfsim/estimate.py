@@ -47,8 +47,9 @@ the pair rate (the engine finds it by power iteration on the body, which the est
 not have; the factor is measured, and above every body measured).  The body is represented by 65 particles
 with the fill's radii (smallest r_n of the particle estimate) and the scene's material.
 
-**Memory**: the engine's bytes per particle (``ENGINE_BYTES``, measured 133-170 B in 2D and
-174-266 B in 3D by bench/step.py, bench/RESULTS.md), grown with the attraction ratio's share
+**Memory**: the engine's bytes per particle (``ENGINE_BYTES``, measured 176-309 B in 2D and
+253-676 B in 3D by bench/step.py, from both sides of the lists to each pair once,
+bench/RESULTS.md), grown with the attraction ratio's share
 of neighbours; the fill's cell grid, buffers and host copies; the close pack's lattice; the
 test's curves and the cure's history on the host.
 """
@@ -61,24 +62,20 @@ from types import SimpleNamespace
 import numpy as np
 
 from .errors import InputError, LimitError
+from .estimate_fill import (PROXY, _close_pack, _grf, _grf_radii, _grf_sequence,  # noqa: F401
+                            region_measures)
 from .limits import ENV, Limits
 
 # bytes per particle of a simulation (positions, velocities, RK2 stages, neighbour lists, cell
-# sort), at the default attraction ratio 1.5: above the measured 170 (2D) and 266 (3D)
-ENGINE_BYTES = {2: 256, 3: 512}
-FILL_BYTES = 192  # the fill's arrays per particle (device, numpy, the result) with room to grow
-FILL_CELLS_MAX = 1 << 26  # the fill's cell grid is coarsened to at most this many int32 cells
-FILL_BATCH_BYTES = 48  # per trial of its largest batch (2^20 on the CPU, 2^24 on a GPU; total counting: M + 64)
-LATTICE_BYTES = 64  # per lattice point the close pack builds (coordinates, rows, the mask)
+# sort, each pair once's half list and pair buffer), at the default attraction ratio 1.5:
+# above the measured 309 (2D) and 676 (3D) with each pair once, 176 and 253 without
+ENGINE_BYTES = {2: 384, 3: 768}
 CURVE_BYTES = 7 * 32  # per test sample and specimen: seven curves of Python floats
 HISTORY_BYTES = 512  # per cure check: one history record
 # the dashpot network's decay rate over one pair's (the engine's network_damping_rate with a
 # wall, over c_max / m0): measured 4.0-6.6 on GRF and close-pack bodies in 2D and 3D at the
 # default attraction ratio 1.5, 14.7 at 3.0 (tests/test_estimate.py); grown as (ratio / 1.5)^(d/2)
 NETWORK_FACTOR = 8.0
-BLOCKS = 64  # blocks of the rejection sums
-PROXY = 65  # particles that stand for the body in the step estimate
-N_CAP = float(1 << 62)
 
 
 @dataclass(frozen=True)
@@ -174,265 +171,6 @@ def estimate(scene, *, body=None, source=None) -> Estimate:
                     bytes=max(sim, fill_bytes) + sum(host.values()), fields=flds, dt=dt)
 
 
-# ---- regions ------------------------------------------------------------------------------------
-def region_measures(region, scale: float) -> tuple[float, float, callable]:
-    """(measure, bounding-box measure, grown(rho)) of a region spec with lengths divided by
-    ``scale``; grown(rho) is the measure of the region grown by rho (Steiner's formula; for a
-    polygon an upper bound: A + 2 L rho + m pi rho^2, or the grown box if less).  A figure
-    past float64's range is math.inf."""
-    with np.errstate(all="ignore"):
-        area, box, grown = _measures(region, np.float64(scale))
-
-    def grown_by(r):
-        with np.errstate(all="ignore"):
-            return _real(grown(np.float64(r)))
-    return _real(area), _real(box), grown_by
-
-
-def _real(x) -> float:
-    x = float(x)
-    return math.inf if math.isnan(x) else x
-
-
-def _measures(region, scale):
-    sh = region.shape
-    pi = np.float64(math.pi)
-
-    def L(x):
-        return np.float64(x) / scale
-
-    if sh in ("disk", "sphere"):
-        a = L(region.radius)
-        if sh == "disk":
-            return pi * a * a, 4 * a * a, lambda r: pi * (a + r) ** 2
-        return 4 / 3 * pi * a**3, 8 * a**3, lambda r: 4 / 3 * pi * (a + r) ** 3
-    if sh == "periodic_box":  # a torus: no boundary to grow
-        a = np.prod([max(L(h) - L(l), np.float64(0.0)) for l, h in zip(region.min, region.max)])
-        return a, a, lambda r: a
-    if sh in ("rectangle", "box"):
-        e = [max(L(h) - L(l), np.float64(0.0)) for l, h in zip(region.min, region.max)]
-        if sh == "rectangle":
-            w, h = e
-            return w * h, w * h, lambda r: w * h + 2 * (w + h) * r + pi * r * r
-        a, b, c = e
-        return (a * b * c, a * b * c,
-                lambda r: a * b * c + 2 * (a * b + b * c + c * a) * r + pi * (a + b + c) * r * r + 4 / 3 * pi * r**3)
-    if sh == "cylinder":
-        a, h = L(region.radius), L(region.height)
-        return (pi * a * a * h, 4 * a * a * h,
-                lambda r: pi * a * a * h + 2 * pi * a * (a + h) * r + pi * (h + pi * a) * r * r + 4 / 3 * pi * r**3)
-    v = np.asarray(region.vertices, dtype=np.float64) / scale
-    w = np.roll(v, -1, axis=0)
-    area = abs(0.5 * np.sum(v[:, 0] * w[:, 1] - w[:, 0] * v[:, 1]))
-    perim = np.sum(np.hypot(*(w - v).T))
-    bw, bh = np.ptp(v, axis=0)
-    m = len(v)
-    return area, bw * bh, lambda r: min(area + 2 * perim * r + m * pi * r * r, (bw + 2 * r) * (bh + 2 * r))
-
-
-def _finite_or_inf(x: float) -> float:
-    return x if math.isfinite(x) else math.inf
-
-
-# ---- GRF ----------------------------------------------------------------------------------------
-def _grf(f, dim: int, device: str) -> tuple[float, float, float]:
-    """(particles, trials, fill bytes) of a GRF fill (see the module)."""
-    s = 1.0 - f.o_max
-    kappa = math.pi if dim == 2 else 4.0 / 3.0 * math.pi
-    area, box, grown = region_measures(f.region, f.r1)
-    area, box = _finite_or_inf(area), _finite_or_inf(box)
-    big = _finite_or_inf(grown(2.0 * s))
-    lna = math.log(f.alpha)
-    batch = float(1 << 20 if device == "cpu" else 1 << 24)
-    if f.rejection_count == "total":
-        batch = min(batch, f.max_rejections + 64.0)
-    fill_bytes = FILL_BATCH_BYTES * batch
-    if not (math.isfinite(big) and area > 0):
-        return math.inf, math.inf, math.inf
-    nu = min(1.0, area / box) if f.sampling == "bbox" else 1.0
-    n_geom = _grf_geometric(_finite_or_inf(grown(s)), kappa, s, dim, lna)
-
-    def p(i: np.ndarray, rho: np.ndarray) -> np.ndarray:
-        """Acceptance bound with i particles placed and the zones of a particle of radius rho
-        (r1 units; arrays of one shape)."""
-        lam = np.zeros(np.shape(i))
-        for k in range(dim + 1):
-            lam += math.comb(dim, k) * rho ** (dim - k) * _power_sum(i, k, lna)
-        with np.errstate(over="ignore", under="ignore"):
-            return nu * np.exp(-kappa * s**dim * lam / big)
-
-    def radius(i):  # of the particle placed when i are placed (r1 units)
-        with np.errstate(under="ignore"):
-            return np.exp(np.asarray(i, dtype=np.float64) * lna)
-
-    M = float(f.max_rejections)
-    if f.rejection_count == "total":
-        def rejections(n: float) -> float:
-            # steps i in [a, b) place particles of radius r_i >= radius(b - 1) with >= a placed:
-            # their zones hold at least Lambda(a, radius(b - 1)), so g_i >= g of that
-            edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
-            pi = p(edges[:-1], radius(np.maximum(edges[1:] - 1.0, 0.0)))
-            with np.errstate(divide="ignore", over="ignore"):
-                g = np.where(pi > 0, (1.0 - pi) / pi, np.inf)
-            return float(np.sum(np.diff(edges) * g))
-
-        n = _largest(lambda n: rejections(n) <= M, n_geom)
-        trials = M + n + 1.0
-    else:
-        threshold = -math.expm1(math.log(0.5) / (M + 1.0))
-        first = _largest(lambda n: float(p(np.array([n], dtype=np.float64), radius(n))[0]) > threshold, n_geom)
-        n = min(first + 64.0, n_geom)
-        trials = math.inf
-        if math.isfinite(n):
-            edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
-            with np.errstate(divide="ignore", over="ignore"):
-                per = np.minimum(1.0 / p(edges[1:], radius(edges[:-1])), M + 1.0)
-            trials = float(np.sum(np.diff(edges) * per)) + M + 1.0
-    if f.sampling == "region":
-        trials /= min(1.0, area / box) if box > 0 else 0.0
-    cells = min(box / (2.0 * s) ** dim, FILL_CELLS_MAX) if math.isfinite(box) else FILL_CELLS_MAX
-    fill_bytes += 4.0 * cells + FILL_BYTES * n
-    return n, trials, fill_bytes
-
-
-def _grf_sequence(f, dim: int, device: str) -> tuple[float, float, float]:
-    """(particles, trials, fill bytes) of a fill to a size distribution (``fill.radii``): at
-    most the sequence's N; below it, the bounds of ``_grf`` with every radius taken as the
-    sequence's smallest r_min for the zones and the disjoint balls (which makes each bound
-    larger) and its largest r1 for the region's growth."""
-    from .fill.distribution import SizeDistribution  # noqa: F401  (f.distribution() builds one)
-
-    s = 1.0 - f.o_max
-    kappa = math.pi if dim == 2 else 4.0 / 3.0 * math.pi
-    area0, _, _ = region_measures(f.region, 1.0)
-    seq = f.distribution().sequence(area0, dim)
-    N = float(len(seq))
-    rho = seq.last() / f.r1  # r_min in r1 units
-    area, box, grown = region_measures(f.region, f.r1)
-    area, box = _finite_or_inf(area), _finite_or_inf(box)
-    big = _finite_or_inf(grown(2.0 * s))
-    batch = float(1 << 20 if device == "cpu" else 1 << 24)
-    if f.rejection_count == "total":
-        batch = min(batch, f.max_rejections + 64.0)
-    if not (math.isfinite(big) and area > 0 and rho > 0):
-        return min(N, math.inf), math.inf, math.inf
-    nu = min(1.0, area / box) if f.sampling == "bbox" else 1.0
-    n_geom = math.floor(_finite_or_inf(grown(s)) / (kappa * (s * rho) ** dim)) if math.isfinite(grown(s)) else math.inf
-
-    def p(i):
-        with np.errstate(over="ignore", under="ignore"):
-            return nu * np.exp(-kappa * s**dim * np.asarray(i, np.float64) * (2.0 * rho) ** dim / big)
-
-    M = float(f.max_rejections)
-    cap = min(n_geom, N)
-    if f.rejection_count == "total":
-        def rejections(n: float) -> float:
-            edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
-            pi = p(edges[:-1])
-            with np.errstate(divide="ignore", over="ignore"):
-                g = np.where(pi > 0, (1.0 - pi) / pi, np.inf)
-            return float(np.sum(np.diff(edges) * g))
-
-        n = _largest(lambda n: rejections(n) <= M, cap)
-        trials = M + n + 1.0
-    else:
-        threshold = -math.expm1(math.log(0.5) / (M + 1.0))
-        n = min(_largest(lambda n: float(p(n)) > threshold, cap) + 64.0, cap)
-        trials = math.inf
-        if math.isfinite(n):
-            edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
-            with np.errstate(divide="ignore", over="ignore"):
-                per = np.minimum(1.0 / p(edges[1:]), M + 1.0)
-            trials = float(np.sum(np.diff(edges) * per)) + M + 1.0
-    if f.sampling == "region":
-        trials /= min(1.0, area / box) if box > 0 else 0.0
-    cells = min(box / (2.0 * s) ** dim, FILL_CELLS_MAX) if math.isfinite(box) else FILL_CELLS_MAX
-    return n, trials, FILL_BATCH_BYTES * batch + 4.0 * cells + FILL_BYTES * n
-
-
-def _grf_radii(f, dim: int, n: float) -> np.ndarray:
-    """PROXY radii spread over the fill's first n particles (fill order)."""
-    if f.radii is None:
-        return _fill_radii(f.r1, f.alpha, n)
-    seq = f.distribution().sequence(region_measures(f.region, 1.0)[0], dim)
-    last = min(n, float(len(seq))) - 1.0 if math.isfinite(n) else float(len(seq)) - 1.0
-    return seq.at(np.unique(np.linspace(0.0, max(last, 0.0), PROXY).astype(np.int64)))
-
-
-def _grf_geometric(grown: float, kappa: float, s: float, dim: int, lna: float) -> float:
-    """The hard bound on n from the disjoint balls of radius s r_i (r1 units)."""
-    if not math.isfinite(grown):
-        return math.inf
-    unit = kappa * s**dim
-    if lna == 0.0:
-        return math.floor(grown / unit)
-    c = grown * -math.expm1(dim * lna) / unit  # 1 - alpha^(d n) <= c
-    if c >= 1.0:
-        return math.inf
-    return math.floor(math.log1p(-c) / (dim * lna))
-
-
-def _power_sum(i: np.ndarray, k: int, lna: float) -> np.ndarray:
-    """sum_{j < i} alpha^(k j), for an array of counts i."""
-    if k == 0 or lna == 0.0:
-        return i.astype(np.float64)
-    return np.expm1(k * lna * i) / math.expm1(k * lna)
-
-
-def _largest(ok, cap: float) -> float:
-    """The largest integer n in [1, cap] with ok(n) (ok true up to some n, then false), or
-    cap if ok holds throughout (math.inf for no bound below 2^62)."""
-    top = min(cap, N_CAP)
-    if top < 1:
-        return max(cap, 0.0)
-    if ok(top):
-        return cap if top == N_CAP else top
-    lo, hi = 1.0, top  # ok(lo) assumed (one particle needs no rejection budget)
-    for _ in range(128):  # bisection; past 2^53 floats are coarser than 1, so it also stops on no progress
-        mid = math.floor(lo + (hi - lo) / 2)
-        if hi - lo <= 1 or mid in (lo, hi):
-            break
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return lo
-
-
-def _fill_radii(r1: float, alpha: float, n: float) -> np.ndarray:
-    """PROXY radii spread over a GRF fill of n particles, in fill order."""
-    last = (min(n, N_CAP) - 1.0) if math.isfinite(n) else N_CAP
-    idx = np.linspace(0.0, max(last, 0.0), PROXY)
-    with np.errstate(under="ignore"):
-        return r1 * np.exp(idx * math.log(alpha))
-
-
-# ---- close pack ------------------------------------------------------------------------------------
-def _close_pack(f, dim: int) -> tuple[float, float, float]:
-    """(particles, radius, bytes) of a close pack."""
-    cell = 2.0 * math.sqrt(3.0) if dim == 2 else 4.0 * math.sqrt(2.0)  # per r^d
-    circ = 2.0 / math.sqrt(3.0) if dim == 2 else math.sqrt(2.0)  # Voronoi circumradius per r
-    if f.radius is not None:
-        r = f.radius
-        area, box, grown = region_measures(f.region, r)
-        n = _finite_or_inf(grown(circ) / cell)
-        points = _finite_or_inf(box) / cell
-    else:
-        frac = 0.9069 if dim == 2 else 0.7405
-        area, box, grown = region_measures(f.region, 1.0)
-        unit = math.pi if dim == 2 else 4.0 / 3.0 * math.pi
-        r = (frac * area / (f.count * unit)) ** (1.0 / dim)
-        if not (math.isfinite(r) and r > 0):
-            return math.inf, 0.0, math.inf
-        area_r, box_r, grown_r = region_measures(f.region, r)
-        edge = max(grown_r(circ) - area_r, 0.0) / cell
-        n = f.count + 2.0 * edge + 1.0
-        if f.region.shape == "periodic_box":  # the lattice that tiles the cell best, within 2% of the count
-            from .fill.close_pack_periodic import COUNT_TOLERANCE
-
-            n = f.count * (1.0 + COUNT_TOLERANCE) + 3.0
-        points = _finite_or_inf(box_r) * 2**dim / cell  # the search tries radii down to half the guess
-    return n, r, _finite_or_inf(points) * LATTICE_BYTES
-
-
-# ---- a body from an earlier job -------------------------------------------------------------------
 def _source_body(scene, body, source):
     """(particles, proxy body) of a scene that starts from a body."""
     if body is not None:
