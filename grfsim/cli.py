@@ -81,7 +81,7 @@ def _fill(args) -> int:
                                             for k, v in d["quantiles"][law].items()) for law in ("number", "volume"))
         print(f"size distribution: {d['placed']} of {d['sequence']} placed, Kolmogorov distance "
               f"{d['ks_number']:.3g}, packing fraction {d['packing_fraction']:.4f} (the sequence's "
-              f"{d['target_packing_fraction']:.4f}); {q}")
+              f"{d['target_packing_fraction']:.4f}) at O_max {scene.fill.o_max:g}; {q}")
     if args.out:
         write_fill_result(args.out, body, s, f.rejections_before, scene.to_dict(), scene.seed, device)
         print(f"wrote {args.out}")
