@@ -39,6 +39,9 @@ def reach_cutoff(body: Body, force, units: Units, skin: float) -> float:
     return reach + BAND_TAIL / (beta_min / 2.0) + skin
 
 
+PERIODIC_CELL_DIVISIONS = 2  # hash-grid cells per reach in a periodic cell
+
+
 def grid_dims(body: Body, units: Units, cell: float) -> tuple:
     """Hash grid cells of the largest reach; as many as the body's extent needs, at most
     ~2 per particle (beyond that the hash wraps: still correct, a little slower).  On a
@@ -80,7 +83,11 @@ class NeighborList:
         self.cell = state.cell
         if self.cell is not None:
             self.cell.check_range(self.max_reach, "cell")
-        self.grid_dims = grid_dims(body, units, self.max_reach)
+        # a periodic cell's grid cells are half the reach wide: the cell's edge is rarely a whole
+        # number of reaches, and cells a little wider than the reach, 3 a side, scan up to
+        # (1 + 1/dims)^d more candidates; half-width cells, 5 a side, scan fewer
+        self.grid_width = self.max_reach / (PERIODIC_CELL_DIVISIONS if self.cell is not None else 1)
+        self.grid_dims = grid_dims(body, units, self.grid_width)
         self.grid = wp.HashGrid(*self.grid_dims, device=dev)
         self.grid_points = wp.zeros(n, dtype=wp.vec3, device=dev)
         self.counts = wp.zeros(n, dtype=wp.int32, device=dev)  # room to fill (scratch between builds)
@@ -117,9 +124,9 @@ class NeighborList:
         else:  # positions into the cell first (a build is where they wrap: the skin rule's x_build follows)
             c, vec = self.cell, self.k.vec
             wp.launch(self.k.wrap_to_grid, self.n, inputs=[state.x, state.image, vec(*c.lo), vec(*c.lengths),
-                                                           wp.vec3(*grid_scale(c, self.grid_dims, self.max_reach)),
+                                                           wp.vec3(*grid_scale(c, self.grid_dims, self.grid_width)),
                                                            self.grid_points], device=self.device)
-        self.grid.build(self.grid_points, float(self.max_reach))
+        self.grid.build(self.grid_points, float(self.grid_width))
 
     def build(self, state: State, step: int = 0) -> None:
         """Sort the state by grid cell, then list every particle's neighbours (``step``: the
