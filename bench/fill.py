@@ -57,8 +57,8 @@ def case_params(case, device, scale=1.0):
     # The large cases are the same fill scaled up (s = 100 * scale): a base fill of about
     # 1e4 particles with M = 1e6 (found by search on the CPU), region measure and M times s,
     # alpha -> alpha**(1/s); GRF statistics are scale-invariant under that map, so n ~ 1e6 at
-    # M = 1e8 for scale 1 (the issue's case).  (Session 1's cases kept alpha and M apart and
-    # overshot n twenty-fold.)
+    # M = 1e8 for scale 1 (a fill of ~1e6 particles; alpha and M scaled apart would overshoot n
+    # twenty-fold).
     s = 100.0 * scale
     alpha = (1.0 - 1e-5) ** (1.0 / s)
     M = int(round(1e6 * s))
