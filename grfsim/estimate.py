@@ -47,7 +47,7 @@ the pair rate (the engine finds it by power iteration on the body, which the est
 not have; the factor is measured, and above every body measured).  The body is represented by 65 particles
 with the fill's radii (smallest r_n of the particle estimate) and the scene's material.
 
-**Memory**: the engine's bytes per particle (``ENGINE_BYTES``, measured 176-309 B in 2D and
+**Memory**: the engine's bytes per particle (``ENGINE_BYTES``, measured 176-353 B in 2D and
 253-676 B in 3D by bench/step.py, from both sides of the lists to each pair once,
 bench/RESULTS.md), grown with the attraction ratio's share
 of neighbours; the fill's cell grid, buffers and host copies; the close pack's lattice; the
@@ -68,7 +68,7 @@ from .limits import ENV, Limits
 
 # bytes per particle of a simulation (positions, velocities, RK2 stages, neighbour lists, cell
 # sort, each pair once's half list and pair buffer), at the default attraction ratio 1.5:
-# above the measured 309 (2D) and 676 (3D) with each pair once, 176 and 253 without
+# above the measured 309-353 (2D) and 676 (3D) with each pair once, 176 and 253 without
 ENGINE_BYTES = {2: 384, 3: 768}
 CURVE_BYTES = 7 * 32  # per test sample and specimen: seven curves of Python floats
 HISTORY_BYTES = 512  # per cure check: one history record

@@ -88,6 +88,18 @@ def test_network_factor_is_above_real_bodies():
         assert 2.0 < net / pair < NETWORK_FACTOR, net / pair
 
 
+def test_engine_bytes_are_above_a_real_simulation():
+    """ENGINE_BYTES bounds the bytes per particle a simulation allocates, with each pair once
+    (its half list and pair buffer: the CPU's default) and without."""
+    from grfsim import Simulation
+    from grfsim.stages import fill as run_fill
+
+    _, b = run_fill(grf(DISK16, alpha=0.9995, o_max=0.285, max_rejections=10000), device="cpu")
+    for once in (True, False):
+        per = Simulation(b, device="cpu", pair_once=once).bytes_per_particle()
+        assert 100 < per <= ENGINE_BYTES[2], (once, per)
+
+
 TINY = {"dimension": 2, "fill": {"method": "grf", "region": DISK16, "alpha": 0.9995, "max_rejections": 10000},
         "cut": {"angles": [0, 90], "width": 10.0, "height": 20.0}, "test": {"samples": 100}}
 
