@@ -13,6 +13,8 @@
 #   step      the step: 2D at N = 1.6e7 (RK2 and velocity Verlet, each pair once and from both
 #             sides) and 3D at N = 8e6 (RK2, velocity Verlet), and 2D settled (rebuild share)
 #   paper     grfsim paper at the thesis's scale, both protocols, 3 seeds (bench/paper.py)
+#   paper4    the same with its 4 bodies in 4 processes sharing the GPU (--jobs 4; after
+#             paper, whose run fills the kernel cache)
 #   linear    the linear response's cost against size to 1e6 (bench/linear.py)
 #   delta1    the size study's bodies (bench/isotropy_size.py, one record per body) at the
 #             thesis's size: CP and 5 GRF seeds, the linear stage and both protocols
@@ -33,8 +35,8 @@ iso() {  # scale seeds protocol timeout: the size study's records, CP first
   timeout "$4" python3 bench/isotropy_size.py --scale "$1" --seeds $2 --protocol "$3" --bodies cp grf \
     --device cuda:0 --out "$W/bodies" --json "$W/size_cuda.json" 2>&1 | quiet
 }
-paper() {  # scale seeds protocol part timeout
-  timeout "$5" python3 bench/paper.py --scale "$1" --seeds "$2" --protocol "$3" --device cuda:0 \
+paper() {  # scale seeds protocol timeout jobs
+  timeout "$4" python3 bench/paper.py --scale "$1" --seeds "$2" --protocol "$3" --device cuda:0 --jobs "$5" \
     --out "$W/bodies" --json "$W/paper_cuda.json" 2>&1 | quiet
 }
 
@@ -54,7 +56,8 @@ part() {
         --method rk2 velocity_verlet --pair-once on --json "$W/step3d.json" 2>&1 | quiet
       timeout 100 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 16000000 --settle 3000 \
         --pair-once on --json "$W/step2d_settled.json" 2>&1 | quiet ;;
-    paper) paper thesis 3 both paper 240 ;;
+    paper) paper thesis 3 both 240 1 ;;
+    paper4) paper thesis 3 both 240 4 ;;
     linear)
       timeout 240 python3 bench/linear.py --device cuda:0 --sizes 1e4 1e5 1e6 --json "$W/linear_cuda.json" 2>&1 | quiet ;;
     delta1) iso 1 "0 1 2 3 4" both 300 ;;
@@ -72,7 +75,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n '2,22p' "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n '2,24p' "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"

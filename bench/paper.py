@@ -50,7 +50,7 @@ def main() -> int:
     for b in rep["bodies"]:
         print(f"{b['name']:>10} {b['n']:8d} " + " ".join(f"{b['seconds'].get(s, float('nan')):14.2f}" for s in stages))
     print(f"whole experiment: {rep['seconds']:.1f} s on {device_name(device)} ({device})")
-    out = {"results": rows, "total_seconds": rep["seconds"], "device": device_name(device), "commit": commit(),
+    out = {"results": rows, "total_seconds": rep["seconds"], "jobs": a.jobs, "device": device_name(device), "commit": commit(),
            "report": {k: rep[k] for k in ("grf", "cp", "scale", "bodies")}}
     if a.json:
         with open(a.json, "w") as f:

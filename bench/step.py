@@ -13,7 +13,13 @@ a few steps before timing; the time includes neighbour rebuilds (counted in the 
 --seam R: the cost of the periodic cell instead.  The same GRF fill of a periodic box is
 stepped with its cell (minimum image, wrapped grid) and without (its seams open), by turns,
 R times each, in one process; the ratio of their step rates per listed pair (the periodic
-body has the seam's pairs too) and per particle, with the machine's load beside them.
+body has the seam's pairs too) and per particle, with the machine's load beside them.  The
+open body has a free surface (its particles there have fewer candidates and pairs), so the
+ratio is the seam and the surface together; "min image" is the seam's own part: the share of
+the periodic body's step spent on the minimum image, from its pair pass and list build timed
+with and without it on the same state and lists (``minimum_image_cost``); "candidates": the
+points the periodic body's list build looks at over the open body's, "build/cand": their
+builds' speed ratio per candidate.
 """
 from __future__ import annotations
 
@@ -138,6 +144,65 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
     return out
 
 
+def _median_time(fn, device, repeats):
+    out = []
+    for _ in range(repeats):
+        wp.synchronize_device(device)
+        t0 = time.perf_counter()
+        fn()
+        wp.synchronize_device(device)
+        out.append(time.perf_counter() - t0)
+    return sorted(out)[len(out) // 2]
+
+
+@wp.kernel(enable_backward=False)
+def grid_candidates(grid: wp.uint64, G: wp.array(dtype=wp.vec3), radius: float, out: wp.array(dtype=wp.int32)):
+    """How many points particle i's list build looks at (its hash-grid query's candidates)."""
+    i = wp.tid()
+    c = int(0)
+    query = wp.hash_grid_query(grid, G[i], radius)
+    j = int(0)
+    while wp.hash_grid_query_next(query, j):
+        c += 1
+    out[i] = c
+
+
+def build_cost(sim, device, repeats=5):
+    """(seconds of a list build, candidates per particle its grid query looks at)."""
+    nl = sim.lists
+    seconds = _median_time(lambda: nl.build(sim.state), device, repeats)
+    out = wp.zeros(sim.state.n, dtype=wp.int32, device=device)
+    wp.launch(grid_candidates, sim.state.n, inputs=[nl.grid.id, nl.grid_points, float(nl.query_radius), out],
+              device=device)
+    return seconds, float(out.numpy().mean())
+
+
+def minimum_image_cost(sim, device, repeats=5):
+    """The minimum image's own time in a periodic body: its pair pass (the RK2 stage kernel,
+    or each-pair-once's pair kernel) and a list build timed with the seam bands as set and
+    with them shut (the same state, lists and memory traffic, the minimum image skipped: the
+    forces and lists then wrong, the time right); the lists are rebuilt after.  Seconds."""
+    st, nl, k = sim.state, sim.lists, sim.k
+    if nl.pair_once:
+        def pair_pass():
+            wp.launch(k.pair_forces, st.n, inputs=[st.x, st.v, nl.half, st.mat, nl.pair_buffer], device=device)
+    else:
+        def pair_pass():
+            wp.launch(k.rk2_stage1, st.n, inputs=[st.x, st.v, nl.struct, st.mat, sim.wall_set.struct, sim.clock,
+                                                  k.scalar(sim._dt), st.x1, st.v1, st.a1], device=device)
+    m = st.mat
+    bands = (m.seam_lo, m.seam_hi)
+    out = {}
+    for label, (lo, hi) in (("bands", bands), ("no_minimum_image", (type(bands[0])(*[-1e30] * 3),
+                                                                    type(bands[0])(*[1e30] * 3)))):
+        m.seam_lo, m.seam_hi = lo, hi
+        out[label] = {"pair_pass_seconds": _median_time(pair_pass, device, repeats),
+                      "build_seconds": _median_time(lambda: nl.build(st), device, repeats)}
+    m.seam_lo, m.seam_hi = bands
+    sim.rebuild()
+    return out
+
+
 def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
     """Steps of one periodic GRF body with its cell and with its seams open, by turns; the
     median ratio (periodic / open) of particle-steps/s and of pair-steps/s."""
@@ -162,6 +227,18 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
         load.append(os.getloadavg()[0])
     import numpy as np
 
+    builds0 = sims[True].rebuilds
+    t0 = time.perf_counter()
+    sims[True].step(steps)
+    wp.synchronize_device(device)
+    step_seconds = (time.perf_counter() - t0) / steps
+    builds_per_step = (sims[True].rebuilds - builds0) / steps
+    mi = minimum_image_cost(sims[True], device)
+    d_pair = mi["bands"]["pair_pass_seconds"] - mi["no_minimum_image"]["pair_pass_seconds"]
+    d_build = mi["bands"]["build_seconds"] - mi["no_minimum_image"]["build_seconds"]
+    passes = 2  # RK2: two force evaluations a step
+    image_share = (passes * d_pair + builds_per_step * d_build) / step_seconds
+    builds = {p: build_cost(sims[p], device) for p in sims}
     pairs = {p: sims[p].n_pairs_listed / body.n for p in sims}
     ratio = np.array(rows[True]) / np.array(rows[False])
     cpu_ratio = np.array(cpu[True]) / np.array(cpu[False])
@@ -174,6 +251,11 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
             "cpu_ratio_spread": [float(cpu_ratio.min()), float(cpu_ratio.max())],
             "cpu_ratio_per_pair": float(np.median(cpu_ratio) * pairs[True] / pairs[False]),
             "neighbours_per_particle": pairs[True], "open_neighbours_per_particle": pairs[False],
+            "minimum_image": mi, "builds_per_step": builds_per_step, "step_seconds": step_seconds,
+            "minimum_image_share_of_step": image_share,
+            "build_seconds": builds[True][0], "open_build_seconds": builds[False][0],
+            "candidates_per_particle": builds[True][1], "open_candidates_per_particle": builds[False][1],
+            "build_ratio_per_candidate": (builds[False][0] / builds[False][1]) / (builds[True][0] / builds[True][1]),
             "load_average": load, "commit": commit()}
 
 
@@ -222,7 +304,8 @@ def main(argv=None):
     results = []
     if a.seam:
         print(f"{'dim':>3} {'scene':>8} {'n':>9} {'periodic ps/s':>14} {'open ps/s':>11} {'ratio':>6} {'per pair':>8} "
-              f"{'spread':>13} {'cpu ratio':>9} {'per pair':>8} {'spread':>13} {'load':>5}")
+              f"{'spread':>13} {'cpu ratio':>9} {'per pair':>8} {'spread':>13} {'load':>5} {'min image':>9} "
+              f"{'candidates':>10} {'build/cand':>10}")
         for dim in a.dimension:
             for scene in a.scene:
                 for n in sizes:
@@ -234,7 +317,9 @@ def main(argv=None):
                           f"{r['ratio_per_pair']:>8.3f} {r['ratio_spread'][0]:>6.3f}-{r['ratio_spread'][1]:<6.3f} "
                           f"{r['cpu_ratio_per_particle']:>9.3f} {r['cpu_ratio_per_pair']:>8.3f} "
                           f"{r['cpu_ratio_spread'][0]:>6.3f}-{r['cpu_ratio_spread'][1]:<6.3f} "
-                          f"{max(r['load_average']):>5.2f}", flush=True)
+                          f"{max(r['load_average']):>5.2f} {r['minimum_image_share_of_step']:>9.3f} "
+                          f"{r['candidates_per_particle'] / r['open_candidates_per_particle']:>10.3f} "
+                          f"{r['build_ratio_per_candidate']:>10.3f}", flush=True)
         if a.json:
             with open(a.json, "w") as f:
                 json.dump({"results": results}, f, indent=2)

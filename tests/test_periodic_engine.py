@@ -162,3 +162,30 @@ def test_skin_does_not_change_results_across_seams():
     assert np.abs(a.state.images()).max() >= 1
     assert np.abs(a.unwrapped_positions() - b.unwrapped_positions()).max() < 1e-9
     assert math.isclose(a.diagnostics().elastic, b.diagnostics().elastic, rel_tol=1e-9)
+
+
+def test_forces_stay_exact_between_builds_with_the_seam_bands():
+    """The kernels take the minimum image only for particles in a seam band (within the reach
+    plus half the skin of a periodic face).  A body drifting through the cell, stopped between
+    two builds (particles moved since the last one, some out of the cell by up to half the
+    skin): every force still equals the sum over all images.  With the bands shut (no particle
+    in one), the seam's pairs are lost and the same comparison fails: the check can fail."""
+    x, r, cell = periodic_random(150, seed=9, packing=0.7)
+    v = np.tile([0.37, -0.21], (len(r), 1))  # a rigid drift: pair vectors unchanged, the bands crossed
+    body = Body(position=x, velocity=v, radius=r, mass=np.pi * r**2, cell=cell, **KW)
+    sim = Simulation(body, device="cpu", precision="float64")
+    for _ in range(200):  # stop where the last build is some steps back
+        sim.step(7)
+        moved = np.abs(sim.state.x.numpy() - sim.lists.x_build.numpy()).max()  # D0, both in cell order
+        if moved > 0.25 * sim.lists.skin:
+            break
+    assert moved > 0.25 * sim.lists.skin and sim.rebuilds >= 2
+    xs = sim.positions()
+    ref = all_images_force(xs, r, cell, KW["k_c"], KW["k_t"], KW["beta"], 1.5)
+    near = ((sim.state.mat.seam_lo[0] > xs[:, 0]) | (xs[:, 0] > sim.state.mat.seam_hi[0]) |
+            (sim.state.mat.seam_lo[1] > xs[:, 1]) | (xs[:, 1] > sim.state.mat.seam_hi[1]))
+    assert 0.2 < near.mean() < 0.9  # both paths of the kernels are taken
+    assert np.abs(sim.forces() - ref).max() < 1e-13 * np.abs(ref).max()
+    v3 = type(sim.state.mat.seam_lo)
+    sim.state.mat.seam_lo, sim.state.mat.seam_hi = v3(-1e30, -1e30, -1e30), v3(1e30, 1e30, 1e30)
+    assert np.abs(sim.forces() - ref).max() > 0.1 * np.abs(ref).max()

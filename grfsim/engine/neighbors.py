@@ -20,6 +20,7 @@ import numpy as np
 import warp as wp
 
 from ..body import Body
+from ..cell import FREE_LENGTH
 from ..errors import InstabilityError
 from ..kernels.spec import BAND_TAIL, MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, N_MAXIMA
 from ..units import Units
@@ -69,6 +70,20 @@ def grid_scale(cell, dims: tuple, width: float) -> tuple:
     return tuple(out)
 
 
+def set_seam_bands(state: State, cell, band: float) -> None:
+    """mat.seam_lo / seam_hi: a particle's pairs can cross a seam only within ``band`` of a
+    periodic face (a listed pair is within the reach when the lists are built, with positions
+    wrapped into the cell, and each particle moves less than half the skin before the next
+    build), so the kernels take the minimum image only there (``PairLaw.seam``)."""
+    lo, L = np.zeros(3), np.zeros(3)
+    lo[:state.dim], L[:state.dim] = cell.lo, cell.lengths
+    seam_lo, seam_hi = np.full(3, -FREE_LENGTH), np.full(3, FREE_LENGTH)
+    for a in cell.axes:
+        seam_lo[a], seam_hi[a] = lo[a] + band, lo[a] + L[a] - band
+    v3 = wp.types.vector(3, state.k.scalar)
+    state.mat.seam_lo, state.mat.seam_hi = v3(*seam_lo), v3(*seam_hi)
+
+
 class NeighborList:
     """``struct``: the kernels' Lists (start, nbr, count, as above); ``builds``,
     ``one_pass_builds``, ``overflows``: counts of builds; ``steps_to_check``: steps until the
@@ -76,18 +91,23 @@ class NeighborList:
 
     def __init__(self, state: State, body: Body, force, units: Units, skin: float, one_pass: bool = True):
         k, dev, n = state.k, state.device, state.n
-        self.k, self.device, self.n = k, dev, n
+        self.k, self.device, self.n, self.dim = k, dev, n, state.dim
         self.skin = float(skin)
         self.one_pass = bool(one_pass)
         self.max_reach = reach_cutoff(body, force, units, self.skin)
         self.cell = state.cell
         if self.cell is not None:
             self.cell.check_range(self.max_reach, "cell")
+            set_seam_bands(state, self.cell, self.max_reach + 0.5 * self.skin)
         # a periodic cell's grid cells are half the reach wide: the cell's edge is rarely a whole
         # number of reaches, and cells a little wider than the reach, 3 a side, scan up to
         # (1 + 1/dims)^d more candidates; half-width cells, 5 a side, scan fewer
         self.grid_width = self.max_reach / (PERIODIC_CELL_DIVISIONS if self.cell is not None else 1)
         self.grid_dims = grid_dims(body, units, self.grid_width)
+        # the query's radius in the grid's coordinates: a periodic axis is scaled onto the grid
+        self.query_radius = self.max_reach
+        if self.cell is not None:
+            self.query_radius *= max(grid_scale(self.cell, self.grid_dims, self.grid_width)[a] for a in range(self.dim))
         self.grid = wp.HashGrid(*self.grid_dims, device=dev)
         self.grid_points = wp.zeros(n, dtype=wp.vec3, device=dev)
         self.counts = wp.zeros(n, dtype=wp.int32, device=dev)  # room to fill (scratch between builds)
@@ -149,7 +169,7 @@ class NeighborList:
                 self._refill_overflowed(state, step)
         else:
             wp.launch(k.count_neighbours, n, inputs=[self.grid.id, self.grid_points, state.x, state.mat,
-                                                     float(self.max_reach), k.scalar(self.skin), self.counts],
+                                                     float(self.query_radius), k.scalar(self.skin), self.counts],
                       device=dev)
             self._fill(state, step)
         self._counts_known = self.one_pass
@@ -197,7 +217,7 @@ class NeighborList:
         self.overflow.zero_()
         self.coincident.zero_()
         wp.launch(k.fill_neighbours, n, inputs=[self.grid.id, self.grid_points, state.x, state.mat,
-                                                float(self.max_reach), k.scalar(self.skin), lists, self.counts,
+                                                float(self.query_radius), k.scalar(self.skin), lists, self.counts,
                                                 self.perm if only is None else only, use_only, self.overflow,
                                                 self.coincident], device=dev)
         overflow, coincident = int(self.overflow.numpy()[0]), int(self.coincident.numpy()[0])

@@ -26,10 +26,11 @@ def diagnostics_kernel(spec: KernelSpec, law: PairLaw, walls_law: WallLaw, kerne
         closest D / (r_i + r_j) into min_gap."""
         e = d(0.0)
         contacts = int(0)
+        near = wp.static(law.seam)(m, xi)
         q0 = lists.start[i]
         for q in range(q0, q0 + lists.count[i]):
             j = lists.nbr[q]
-            D = wp.length(wp.static(law.separation)(m, xi, X[j]))
+            D = wp.length(wp.static(law.separation)(m, near, xi, X[j]))
             rs = ri + m.radius[j]
             Rs = wp.static(law.attraction_sum)(m, i, j, rs)
             beta = wp.static(law.beta)(m.beta, m.beta0, i, j)

@@ -80,7 +80,7 @@ def engine_kernels(spec: KernelSpec) -> EngineKernels:
     walls = wall_law(spec)
     accel, pair_term, external = acceleration_funcs(spec, law, walls)
     if spec.pair_once:
-        steps = {**half_list_kernels(kernel), **pair_once_kernels(spec, pair_term, external, kernel),
+        steps = {**half_list_kernels(kernel), **pair_once_kernels(spec, law, pair_term, external, kernel),
                  "advance_clock": clock_kernel(kernel)}
         if spec.integrator == "fire":
             steps.update(zip(("fire_sums", "fire_mix", "zero_velocity"), fire_kernels(spec, law, kernel)))

@@ -15,7 +15,8 @@ def acceleration_funcs(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
     accel(i, X, V, lists, m, walls, stage, t) -> particle i's acceleration: the banded pair
     forces over its full list, the wall contacts (their reactions summed into walls.force row
     ``stage``) and the background drag;
-    pair_term(i, j, xi, vi, ri, X, V, m) -> the force on i from j (zero beyond the pair's range);
+    pair_term(i, j, near, xi, vi, ri, X, V, m) -> the force on i from j (zero beyond the pair's
+    range; near: i's seam, law.seam);
     external(i, f, xi, vi, ri, m, walls, stage, t) -> the acceleration from the pair sum f."""
     s, vec = spec.scalar, spec.vec
     Material = material_struct(spec.dtype)
@@ -26,10 +27,10 @@ def acceleration_funcs(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
     NWL = walls_law.per_particle
 
     @wp.func
-    def pair_term(i: int, j: int, xi: vec, vi: vec, ri: s, X: wp.array(dtype=vec), V: wp.array(dtype=vec),
-                  m: Material) -> vec:
+    def pair_term(i: int, j: int, near: int, xi: vec, vi: vec, ri: s, X: wp.array(dtype=vec),
+                  V: wp.array(dtype=vec), m: Material) -> vec:
         f = vec()
-        d = wp.static(law.separation)(m, xi, X[j])
+        d = wp.static(law.separation)(m, near, xi, X[j])
         D = wp.length(d)
         rs = ri + m.radius[j]
         Rs = wp.static(law.attraction_sum)(m, i, j, rs)
@@ -48,9 +49,10 @@ def acceleration_funcs(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
     def pair_force(i: int, xi: vec, vi: vec, ri: s, X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists,
                    m: Material) -> vec:
         f = vec()
+        near = wp.static(law.seam)(m, xi)
         q0 = lists.start[i]
         for q in range(q0, q0 + lists.count[i]):
-            f = f + pair_term(i, lists.nbr[q], xi, vi, ri, X, V, m)
+            f = f + pair_term(i, lists.nbr[q], near, xi, vi, ri, X, V, m)
         return f
 
     @wp.func

@@ -33,11 +33,12 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
         i = wp.tid()
         xi = X[i]
         c = int(0)
+        near = wp.static(law.seam)(m, xi)
         query = wp.hash_grid_query(grid, G[i], query_radius)
         j = int(0)
         while wp.hash_grid_query_next(query, j):
             if j != i:
-                if wp.length(wp.static(law.separation)(m, xi, X[j])) < pair_reach(m, i, j, skin):
+                if wp.length(wp.static(law.separation)(m, near, xi, X[j])) < pair_reach(m, i, j, skin):
                     c += 1
         counts[i] = c
 
@@ -59,11 +60,12 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
         q0 = lists.start[i]
         room = rooms[i]
         c = int(0)
+        near = wp.static(law.seam)(m, xi)
         query = wp.hash_grid_query(grid, G[i], query_radius)
         j = int(0)
         while wp.hash_grid_query_next(query, j):
             if j != i:
-                D = wp.length(wp.static(law.separation)(m, xi, X[j]))
+                D = wp.length(wp.static(law.separation)(m, near, xi, X[j]))
                 if D < pair_reach(m, i, j, skin):
                     if c < room:
                         lists.nbr[q0 + c] = j

@@ -44,12 +44,13 @@ def own_func(uniform: bool, s):
 
 
 @functools.lru_cache(maxsize=None)
-def min_image_func(dim: int, dtype: str, periodic: tuple = ()):
+def min_image_func(dim: int, dtype: str, periodic: tuple = (), with_axes: bool = False):
     """min_image(d, L) -> the minimum image of a pair vector d = x_j - x_i (SPEC section 10):
     on each periodic axis a, d[a] - L[a] where d[a] > L[a] / 2, d[a] + L[a] where
     d[a] < -L[a] / 2 (``grfsim.cell.Cell.separation`` does the same operations in numpy).
     ``L``: a vec3 of edge lengths; ``periodic``: flags per axis, () for free space (d as it
-    is).  Every kernel that forms a pair vector in a periodic cell calls this one function."""
+    is).  Every kernel that forms a pair vector in a periodic cell calls this one function;
+    ``with_axes``: min_image(d, L, axes), only on the axes whose bit is set in ``axes``."""
     s = wp.float64 if dtype == "float64" else wp.float32
     vec = wp.types.vector(dim, s)
     v3 = wp.types.vector(3, s)
@@ -58,7 +59,11 @@ def min_image_func(dim: int, dtype: str, periodic: tuple = ()):
         @wp.func
         def min_image_free(d: vec, L: v3) -> vec:
             return d
-        return min_image_free
+
+        @wp.func
+        def min_image_axes_free(d: vec, L: v3, axes: int) -> vec:
+            return d
+        return min_image_axes_free if with_axes else min_image_free
 
     @wp.func
     def image(c: s, L: s) -> s:
@@ -80,7 +85,22 @@ def min_image_func(dim: int, dtype: str, periodic: tuple = ()):
         if wp.static(dim == 3 and flags[2]):
             out[2] = image(d[2], L[2])
         return out
-    return min_image
+
+    @wp.func
+    def min_image_axes(d: vec, L: v3, axes: int) -> vec:
+        out = d
+        if wp.static(flags[0]):
+            if (axes & 1) != 0:
+                out[0] = image(d[0], L[0])
+        if wp.static(flags[1]):
+            if (axes & 2) != 0:
+                out[1] = image(d[1], L[1])
+        if wp.static(dim == 3 and flags[2]):
+            if (axes & 4) != 0:
+                out[2] = image(d[2], L[2])
+        return out
+
+    return min_image_axes if with_axes else min_image
 
 
 def edge_func(base: str, scale: float, s):
@@ -223,8 +243,11 @@ def H(x: wp.float64, e: wp.float64, rs: wp.float64, beta: wp.float64) -> wp.floa
 class PairLaw:
     """The per-pair Warp functions of one scene (call them through ``wp.static``).
 
-    separation(m, xi, xj) -> x_j - x_i, by the minimum image in a periodic cell (every
-    kernel forms its pair vectors through it);
+    seam(m, xi) -> bit a set where particle i (at xi) lies in the seam band of periodic axis a
+    (its pairs may cross that seam); 0 inside the bands and always in free space;
+    separation(m, near, xi, xj) -> x_j - x_i, by the minimum image on the axes of near (i's
+    seam) (every kernel forms its pair vectors through it: the minimum image costs ~a third of
+    a pair's time on a CPU, so particles inside the bands skip it);
     material(m, i, j) -> vec4 (k_c, k_t, c_c, c_t) in series; attraction_sum(m, i, j, rs) ->
     R_i + R_j; beta(m.beta, m.beta0, i, j) -> the pair's beta; range(rs, Rs, beta) -> the
     distance beyond which the force is zero to rounding (last edge + BAND_TAIL / beta);
@@ -232,6 +255,7 @@ class PairLaw:
     energy(D, Dc, beta, rs, Rs, pm) -> the pair's elastic energy (float64), 0 at Dc;
     own_mass, own_k_c, own_c_c(arr, v0, i) -> a particle's own value."""
 
+    seam: object
     separation: object
     material: object
     attraction_sum: object
@@ -267,13 +291,31 @@ def pair_law(spec: KernelSpec) -> PairLaw:
     ratio_mode = spec.attraction == "ratio"
     vec = spec.vec
     periodic = any(spec.periodic)
-    min_image = min_image_func(spec.dim, spec.dtype, spec.periodic)
+    min_image = min_image_func(spec.dim, spec.dtype, spec.periodic, with_axes=True)
+
+    flags = tuple(bool(p) for p in spec.periodic) + (False,) * 3
 
     @wp.func
-    def separation(m: Material, xi: vec, xj: vec) -> vec:
+    def seam(m: Material, xi: vec) -> int:
+        near = int(0)
+        if wp.static(flags[0]):
+            if xi[0] < m.seam_lo[0] or xi[0] > m.seam_hi[0]:
+                near = near | 1
+        if wp.static(flags[1]):
+            if xi[1] < m.seam_lo[1] or xi[1] > m.seam_hi[1]:
+                near = near | 2
+        if wp.static(spec.dim == 3 and flags[2]):
+            if xi[2] < m.seam_lo[2] or xi[2] > m.seam_hi[2]:
+                near = near | 4
+        return near
+
+    @wp.func
+    def separation(m: Material, near: int, xi: vec, xj: vec) -> vec:
+        d = xj - xi
         if wp.static(periodic):
-            return wp.static(min_image)(xj - xi, m.cell)
-        return xj - xi
+            if near != 0:
+                d = wp.static(min_image)(d, m.cell, near)
+        return d
 
     @wp.func
     def pair_material(m: Material, i: int, j: int) -> v4:
@@ -298,7 +340,7 @@ def pair_law(spec: KernelSpec) -> PairLaw:
     def pair_range(rs: s, Rs: s, beta: s) -> s:
         return wp.static(top)(rs, Rs) + tail / beta
 
-    return PairLaw(separation=separation, material=pair_material, attraction_sum=attraction_sum, beta=series_func("beta" in U, s),
+    return PairLaw(seam=seam, separation=separation, material=pair_material, attraction_sum=attraction_sum, beta=series_func("beta" in U, s),
                    range=pair_range, chain=band_chain(spec, 0), energy=energy_chain(spec, 0),
                    own_mass=own_func("mass" in U, s), own_k_c=own_func("k_c" in U, s),
                    own_c_c=own_func("c_c" in U, s))

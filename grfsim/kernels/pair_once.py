@@ -51,7 +51,7 @@ def half_list_kernels(kernel) -> dict:
     return {"half_counts": half_counts, "half_fill": half_fill}
 
 
-def pair_once_kernels(spec: KernelSpec, pair_term, external, kernel) -> dict:
+def pair_once_kernels(spec: KernelSpec, law, pair_term, external, kernel) -> dict:
     """(pair_forces, gather_stage1, gather_stage2, gather_kick, gather_accel): the pair pass
     and the per-particle passes of RK2's two stages, velocity Verlet's kick and a plain
     force evaluation (their updates as in ``integrate.rk2_kernels`` / ``vv_kernels``)."""
@@ -67,9 +67,10 @@ def pair_once_kernels(spec: KernelSpec, pair_term, external, kernel) -> dict:
         xi = X[i]
         vi = V[i]
         ri = m.radius[i]
+        near = wp.static(law.seam)(m, xi)
         q0 = half.start[i]
         for q in range(q0, q0 + half.count[i]):
-            P[q] = pair_term(i, half.nbr[q], xi, vi, ri, X, V, m)
+            P[q] = pair_term(i, half.nbr[q], near, xi, vi, ri, X, V, m)
 
     @wp.func
     def gathered(i: int, lists: Lists, slots: wp.array(dtype=wp.int32), P: wp.array(dtype=vec)) -> vec:

@@ -98,6 +98,10 @@ def material_struct(dtype_name: str):
         group: wp.array(dtype=wp.int32)  # wall group of each particle (wall_groups only)
         drag: s  # background drag rate gamma: a -= gamma v (drag only)
         cell: wp.types.vector(3, s)  # the periodic cell's edge lengths (periodic only; grfsim.cell)
+        # the seam bands (periodic only): a particle below seam_lo or above seam_hi on a periodic
+        # axis may have a pair across that axis's seam; one inside has none (no minimum image)
+        seam_lo: wp.types.vector(3, s)
+        seam_hi: wp.types.vector(3, s)
 
     return Material
 
