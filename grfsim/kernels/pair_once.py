@@ -43,9 +43,10 @@ def half_list_kernels(kernel) -> dict:
                 p0 = lists.start[j]
                 for p in range(p0, p0 + lists.count[j]):
                     k = lists.nbr[p]
+                    if k == i:
+                        slots[q] = -(h + 1)
+                        break  # i is listed once: the rest of j's list cannot hold it
                     if k > j:
-                        if k == i:
-                            slots[q] = -(h + 1)
                         h += 1
 
     return {"half_counts": half_counts, "half_fill": half_fill}
