@@ -19,7 +19,8 @@ ratio is the seam and the surface together; "min image" is the seam's own part: 
 the periodic body's step spent on the minimum image, from its pair pass and list build timed
 with and without it on the same state and lists (``minimum_image_cost``); "candidates": the
 points the periodic body's list build looks at over the open body's, "build/cand": their
-builds' speed ratio per candidate.
+builds' speed ratio per candidate; "alone": the ratio of the step alone, no rebuild (as a
+cured body steps between its rare rebuilds).
 """
 from __future__ import annotations
 
@@ -203,6 +204,28 @@ def minimum_image_cost(sim, device, repeats=5):
     return out
 
 
+def step_alone_ratio(sims, device, steps, repeats):
+    """The median ratio (periodic / open) of the step alone, no rebuild (as a cured body runs
+    between its rare rebuilds; the skin rule is held off for these few steps, so only their
+    time counts), by turns from the same lists each time."""
+    import numpy as np
+
+    rates = {p: [] for p in sims}
+    for _ in range(repeats):
+        for p, sim in sims.items():
+            saved = wp.clone(sim.state.x), wp.clone(sim.state.v)
+            sim.lists.steps_to_check = 10**9
+            wp.synchronize_device(device)
+            t0 = time.perf_counter()
+            sim.step(steps)
+            wp.synchronize_device(device)
+            rates[p].append(1.0 / (time.perf_counter() - t0))
+            wp.copy(sim.state.x, saved[0])
+            wp.copy(sim.state.v, saved[1])
+            sim.lists.steps_to_check = 0
+    return float(np.median(np.array(rates[True]) / np.array(rates[False])))
+
+
 def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
     """Steps of one periodic GRF body with its cell and with its seams open, by turns; the
     median ratio (periodic / open) of particle-steps/s and of pair-steps/s."""
@@ -239,6 +262,7 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
     passes = 2  # RK2: two force evaluations a step
     image_share = (passes * d_pair + builds_per_step * d_build) / step_seconds
     builds = {p: build_cost(sims[p], device) for p in sims}
+    alone = step_alone_ratio(sims, device, min(steps, 20), repeats)
     pairs = {p: sims[p].n_pairs_listed / body.n for p in sims}
     ratio = np.array(rows[True]) / np.array(rows[False])
     cpu_ratio = np.array(cpu[True]) / np.array(cpu[False])
@@ -255,6 +279,7 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
             "minimum_image_share_of_step": image_share,
             "build_seconds": builds[True][0], "open_build_seconds": builds[False][0],
             "candidates_per_particle": builds[True][1], "open_candidates_per_particle": builds[False][1],
+            "step_alone_ratio_per_particle": alone,
             "build_ratio_per_candidate": (builds[False][0] / builds[False][1]) / (builds[True][0] / builds[True][1]),
             "load_average": load, "commit": commit()}
 
@@ -305,7 +330,7 @@ def main(argv=None):
     if a.seam:
         print(f"{'dim':>3} {'scene':>8} {'n':>9} {'periodic ps/s':>14} {'open ps/s':>11} {'ratio':>6} {'per pair':>8} "
               f"{'spread':>13} {'cpu ratio':>9} {'per pair':>8} {'spread':>13} {'load':>5} {'min image':>9} "
-              f"{'candidates':>10} {'build/cand':>10}")
+              f"{'candidates':>10} {'build/cand':>10} {'alone':>6}")
         for dim in a.dimension:
             for scene in a.scene:
                 for n in sizes:
@@ -319,7 +344,8 @@ def main(argv=None):
                           f"{r['cpu_ratio_spread'][0]:>6.3f}-{r['cpu_ratio_spread'][1]:<6.3f} "
                           f"{max(r['load_average']):>5.2f} {r['minimum_image_share_of_step']:>9.3f} "
                           f"{r['candidates_per_particle'] / r['open_candidates_per_particle']:>10.3f} "
-                          f"{r['build_ratio_per_candidate']:>10.3f}", flush=True)
+                          f"{r['build_ratio_per_candidate']:>10.3f} {r['step_alone_ratio_per_particle']:>6.3f}",
+                          flush=True)
         if a.json:
             with open(a.json, "w") as f:
                 json.dump({"results": results}, f, indent=2)
