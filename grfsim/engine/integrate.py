@@ -2,7 +2,8 @@
 velocity Verlet, and FIRE (velocity Verlet with FIRE's mixing, SPEC section 9: a
 minimiser).  RK2 and velocity Verlet launch a few fused kernels and the device clock a
 step; on a GPU, runs of steps replay captured CUDA graphs (a launch costs more host time
-than a small body's kernel takes)."""
+than a small body's kernel takes), elsewhere one step's launches recorded with their
+arguments packed (``wp.launch(..., record_cmd=True)``)."""
 from __future__ import annotations
 
 import math
@@ -17,25 +18,48 @@ METHODS = ("rk2", "velocity_verlet", "fire")
 
 
 class _Graphs:
-    """Steps launched plainly, or replayed from captured graphs of 64, 32, ..., 1 steps that
-    add up to m; a graph holds the arrays and dt it was captured with, so ``invalidate``
-    must follow any change of them."""
+    """Steps replayed from one recorded step's launches, or from captured graphs of 64, 32,
+    ..., 1 steps that add up to m; both hold the arrays and dt they were made with, so
+    ``invalidate`` must follow any change of them."""
 
     def __init__(self, device: str, graphs: bool):
         self.device, self.graphs = device, bool(graphs)
         self._cache = {}
+        self._recorded = None  # (key, launches) of one step, replayed where there are no graphs
+        self._recording = None
 
     def invalidate(self) -> None:
         self._cache = {}
+        self._recorded = None
 
     @property
     def captured(self) -> int:
         return len(self._cache)
 
-    def run(self, m: int, launch_one) -> None:
+    def launch(self, kernel, dim: int, inputs: list) -> None:
+        """A step's launch: recorded (its arguments packed once) while a step is recorded."""
+        if self._recording is not None:
+            self._recording.append(wp.launch(kernel, dim, inputs=inputs, device=self.device, record_cmd=True))
+        else:
+            wp.launch(kernel, dim, inputs=inputs, device=self.device)
+
+    def run(self, m: int, launch_one, key=None) -> None:
+        """``key``: what the step's arguments hold beyond the arrays (its dt): a recorded step
+        of another key is recorded again."""
         if not self.graphs:
+            # one step's launches recorded and replayed: the arguments are packed once, not
+            # every step (on a CPU a small body's step is otherwise a fifth Python overhead)
+            if self._recorded is None or self._recorded[0] != key:
+                self._recording = []
+                try:
+                    launch_one()
+                finally:
+                    launches, self._recording = self._recording, None
+                self._recorded = (key, launches)
+            launches = self._recorded[1]
             for _ in range(m):
-                launch_one()
+                for cmd in launches:
+                    cmd.launch()
             return
         while m > 0:
             c = 1 << min(GRAPH_SIZES, m.bit_length() - 1)
@@ -69,8 +93,7 @@ class RK2(_Graphs):
 
     def _pairs(self, state, X, V, lists) -> None:
         """The pair pass of ``pair_once``: each pair's force into the pair buffer."""
-        wp.launch(self.k.pair_forces, state.n, inputs=[X, V, lists.half, state.mat, lists.pair_buffer],
-                  device=self.device)
+        self.launch(self.k.pair_forces, state.n, [X, V, lists.half, state.mat, lists.pair_buffer])
 
     def advance(self, m: int, state, lists, walls, clock, dt: float) -> list:
         """``walls``: the kernels' Walls struct.  Returns the steps' dts."""
@@ -81,20 +104,20 @@ class RK2(_Graphs):
 
             def launch_one():
                 self._pairs(state, state.x, state.v, lists)
-                wp.launch(k.gather_stage1, state.n, inputs=ins, device=dev)
+                self.launch(k.gather_stage1, state.n, ins)
                 self._pairs(state, state.x1, state.v1, lists)
-                wp.launch(k.gather_stage2, state.n, inputs=ins, device=dev)
-                wp.launch(k.advance_clock, 1, inputs=[clock, wp.float64(dt)], device=dev)
+                self.launch(k.gather_stage2, state.n, ins)
+                self.launch(k.advance_clock, 1, [clock, wp.float64(dt)])
         else:
             ins = [state.x, state.v, lists.struct, state.mat, walls, clock, k.scalar(dt), state.x1, state.v1,
                    state.a1]
 
             def launch_one():
-                wp.launch(k.rk2_stage1, state.n, inputs=ins, device=dev)
-                wp.launch(k.rk2_stage2, state.n, inputs=ins, device=dev)
-                wp.launch(k.advance_clock, 1, inputs=[clock, wp.float64(dt)], device=dev)
+                self.launch(k.rk2_stage1, state.n, ins)
+                self.launch(k.rk2_stage2, state.n, ins)
+                self.launch(k.advance_clock, 1, [clock, wp.float64(dt)])
 
-        self.run(m, launch_one)
+        self.run(m, launch_one, key=dt)
         return [dt] * m
 
     def accelerations(self, state, lists, walls, clock, out=None) -> wp.array:
@@ -136,18 +159,17 @@ class VelocityVerlet(RK2):
         h = k.scalar(dt)
 
         def launch_one():
-            wp.launch(k.vv_drift, state.n, inputs=[state.x, state.v, state.a1, h, state.v1], device=dev)
+            self.launch(k.vv_drift, state.n, [state.x, state.v, state.a1, h, state.v1])
             if lists.pair_once:
                 self._pairs(state, state.x, state.v1, lists)
-                wp.launch(k.gather_kick, state.n, inputs=[state.x, state.v1, lists.struct, lists.slots,
-                                                          lists.pair_buffer, state.mat, walls, clock, h, state.v,
-                                                          state.a1], device=dev)
+                self.launch(k.gather_kick, state.n, [state.x, state.v1, lists.struct, lists.slots, lists.pair_buffer,
+                                                     state.mat, walls, clock, h, state.v, state.a1])
             else:
-                wp.launch(k.vv_kick, state.n, inputs=[state.x, state.v1, lists.struct, state.mat, walls, clock, h,
-                                                      state.v, state.a1], device=dev)
-            wp.launch(k.advance_clock, 1, inputs=[clock, wp.float64(dt)], device=dev)
+                self.launch(k.vv_kick, state.n, [state.x, state.v1, lists.struct, state.mat, walls, clock, h,
+                                                 state.v, state.a1])
+            self.launch(k.advance_clock, 1, [clock, wp.float64(dt)])
 
-        self.run(m, launch_one)
+        self.run(m, launch_one, key=dt)
         return [dt] * m
 
     def accelerations(self, state, lists, walls, clock, out=None) -> wp.array:
