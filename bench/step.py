@@ -20,7 +20,8 @@ the periodic body's step spent on the minimum image, from its pair pass and list
 with and without it on the same state and lists (``minimum_image_cost``); "candidates": the
 points the periodic body's list build looks at over the open body's, "build/cand": their
 builds' speed ratio per candidate; "alone": the ratio of the step alone, no rebuild (as a
-cured body steps between its rare rebuilds).
+cured body steps between its rare rebuilds); "builds": the periodic body's rebuilds per step
+over the open body's (the skin rule's, from their own motion).
 """
 from __future__ import annotations
 
@@ -250,12 +251,14 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
         load.append(os.getloadavg()[0])
     import numpy as np
 
-    builds0 = sims[True].rebuilds
+    builds0 = {p: sim.rebuilds for p, sim in sims.items()}
     t0 = time.perf_counter()
     sims[True].step(steps)
     wp.synchronize_device(device)
     step_seconds = (time.perf_counter() - t0) / steps
-    builds_per_step = (sims[True].rebuilds - builds0) / steps
+    sims[False].step(steps)
+    builds_per_step = (sims[True].rebuilds - builds0[True]) / steps
+    open_builds_per_step = (sims[False].rebuilds - builds0[False]) / steps
     mi = minimum_image_cost(sims[True], device)
     d_pair = mi["bands"]["pair_pass_seconds"] - mi["no_minimum_image"]["pair_pass_seconds"]
     d_build = mi["bands"]["build_seconds"] - mi["no_minimum_image"]["build_seconds"]
@@ -275,7 +278,8 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
             "cpu_ratio_spread": [float(cpu_ratio.min()), float(cpu_ratio.max())],
             "cpu_ratio_per_pair": float(np.median(cpu_ratio) * pairs[True] / pairs[False]),
             "neighbours_per_particle": pairs[True], "open_neighbours_per_particle": pairs[False],
-            "minimum_image": mi, "builds_per_step": builds_per_step, "step_seconds": step_seconds,
+            "minimum_image": mi, "builds_per_step": builds_per_step, "open_builds_per_step": open_builds_per_step,
+            "step_seconds": step_seconds,
             "minimum_image_share_of_step": image_share,
             "build_seconds": builds[True][0], "open_build_seconds": builds[False][0],
             "candidates_per_particle": builds[True][1], "open_candidates_per_particle": builds[False][1],
@@ -330,7 +334,7 @@ def main(argv=None):
     if a.seam:
         print(f"{'dim':>3} {'scene':>8} {'n':>9} {'periodic ps/s':>14} {'open ps/s':>11} {'ratio':>6} {'per pair':>8} "
               f"{'spread':>13} {'cpu ratio':>9} {'per pair':>8} {'spread':>13} {'load':>5} {'min image':>9} "
-              f"{'candidates':>10} {'build/cand':>10} {'alone':>6}")
+              f"{'candidates':>10} {'build/cand':>10} {'alone':>6} {'builds':>6}")
         for dim in a.dimension:
             for scene in a.scene:
                 for n in sizes:
@@ -344,8 +348,8 @@ def main(argv=None):
                           f"{r['cpu_ratio_spread'][0]:>6.3f}-{r['cpu_ratio_spread'][1]:<6.3f} "
                           f"{max(r['load_average']):>5.2f} {r['minimum_image_share_of_step']:>9.3f} "
                           f"{r['candidates_per_particle'] / r['open_candidates_per_particle']:>10.3f} "
-                          f"{r['build_ratio_per_candidate']:>10.3f} {r['step_alone_ratio_per_particle']:>6.3f}",
-                          flush=True)
+                          f"{r['build_ratio_per_candidate']:>10.3f} {r['step_alone_ratio_per_particle']:>6.3f} "
+                          f"{r['builds_per_step'] / max(r['open_builds_per_step'], 1e-30):>6.2f}", flush=True)
         if a.json:
             with open(a.json, "w") as f:
                 json.dump({"results": results}, f, indent=2)
