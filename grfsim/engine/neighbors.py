@@ -40,7 +40,7 @@ def reach_cutoff(body: Body, force, units: Units, skin: float) -> float:
     return reach + BAND_TAIL / (beta_min / 2.0) + skin
 
 
-PERIODIC_CELL_DIVISIONS = 2  # hash-grid cells per reach in a periodic cell
+PERIODIC_CELL_DIVISIONS = 1  # hash-grid cells per reach in a periodic cell
 
 
 def grid_dims(body: Body, units: Units, cell: float) -> tuple:
@@ -99,9 +99,9 @@ class NeighborList:
         if self.cell is not None:
             self.cell.check_range(self.max_reach, "cell")
             set_seam_bands(state, self.cell, self.max_reach + 0.5 * self.skin)
-        # a periodic cell's grid cells are half the reach wide: the cell's edge is rarely a whole
-        # number of reaches, and cells a little wider than the reach, 3 a side, scan up to
-        # (1 + 1/dims)^d more candidates; half-width cells, 5 a side, scan fewer
+        # a periodic cell's grid cells are at least the reach wide (floor(L / reach) a side);
+        # cells half the reach wide look at 0.55x the candidates, but visit 4-5 cells a side
+        # instead of 3, and a 3D build took as long (bench/RESULTS.md, the periodic seam)
         self.grid_width = self.max_reach / (PERIODIC_CELL_DIVISIONS if self.cell is not None else 1)
         self.grid_dims = grid_dims(body, units, self.grid_width)
         # the query's radius in the grid's coordinates: a periodic axis is scaled onto the grid
