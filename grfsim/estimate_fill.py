@@ -108,29 +108,13 @@ def _grf(f, dim: int, device: str) -> tuple[float, float, float]:
         with np.errstate(under="ignore"):
             return np.exp(np.asarray(i, dtype=np.float64) * lna)
 
-    M = float(f.max_rejections)
-    if f.rejection_count == "total":
-        def rejections(n: float) -> float:
-            # steps i in [a, b) place particles of radius r_i >= radius(b - 1) with >= a placed:
-            # their zones hold at least Lambda(a, radius(b - 1)), so g_i >= g of that
-            edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
-            pi = p(edges[:-1], radius(np.maximum(edges[1:] - 1.0, 0.0)))
-            with np.errstate(divide="ignore", over="ignore"):
-                g = np.where(pi > 0, (1.0 - pi) / pi, np.inf)
-            return float(np.sum(np.diff(edges) * g))
-
-        n = _largest(lambda n: rejections(n) <= M, n_geom)
-        trials = M + n + 1.0
-    else:
-        threshold = -math.expm1(math.log(0.5) / (M + 1.0))
-        first = _largest(lambda n: float(p(np.array([n], dtype=np.float64), radius(n))[0]) > threshold, n_geom)
-        n = min(first + 64.0, n_geom)
-        trials = math.inf
-        if math.isfinite(n):
-            edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
-            with np.errstate(divide="ignore", over="ignore"):
-                per = np.minimum(1.0 / p(edges[1:], radius(edges[:-1])), M + 1.0)
-            trials = float(np.sum(np.diff(edges) * per)) + M + 1.0
+    # steps i in [a, b) place particles of radius r_i >= radius(b - 1) with >= a placed: their
+    # zones hold at least Lambda(a, radius(b - 1)), so g_i >= g of that
+    n, trials = _steps_and_trials(
+        f, n_geom,
+        low=lambda e: p(e[:-1], radius(np.maximum(e[1:] - 1.0, 0.0))),
+        at=lambda n: float(p(np.array([n], dtype=np.float64), radius(n))[0]),
+        high=lambda e: p(e[1:], radius(e[:-1])))
     if f.sampling == "region":
         trials /= min(1.0, area / box) if box > 0 else 0.0
     cells = min(box / (2.0 * s) ** dim, FILL_CELLS_MAX) if math.isfinite(box) else FILL_CELLS_MAX
@@ -166,31 +150,40 @@ def _grf_sequence(f, dim: int, device: str) -> tuple[float, float, float]:
         with np.errstate(over="ignore", under="ignore"):
             return nu * np.exp(-kappa * s**dim * np.asarray(i, np.float64) * (2.0 * rho) ** dim / big)
 
+    n, trials = _steps_and_trials(f, min(n_geom, N), low=lambda e: p(e[:-1]), at=lambda n: float(p(n)),
+                                  high=lambda e: p(e[1:]))
+    if f.sampling == "region":
+        trials /= min(1.0, area / box) if box > 0 else 0.0
+    cells = min(box / (2.0 * s) ** dim, FILL_CELLS_MAX) if math.isfinite(box) else FILL_CELLS_MAX
+    return n, trials, FILL_BATCH_BYTES * batch + 4.0 * cells + FILL_BYTES * n
+
+
+def _steps_and_trials(f, cap: float, low, at, high) -> tuple[float, float]:
+    """(particles, trials) of a GRF fill from its acceptance bounds, at most ``cap`` particles:
+    ``low(edges)`` and ``high(edges)`` bound each block's acceptance from below and above
+    (edges: (BLOCKS + 1,) step counts), ``at(n)`` is the acceptance at step n.  A "total"
+    count stops once the expected rejections, summed, pass M; a per-step count once a step's
+    chance of M + 1 rejections in a row passes one half (and 64 steps more)."""
     M = float(f.max_rejections)
-    cap = min(n_geom, N)
     if f.rejection_count == "total":
         def rejections(n: float) -> float:
             edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
-            pi = p(edges[:-1])
+            pi = low(edges)
             with np.errstate(divide="ignore", over="ignore"):
                 g = np.where(pi > 0, (1.0 - pi) / pi, np.inf)
             return float(np.sum(np.diff(edges) * g))
 
         n = _largest(lambda n: rejections(n) <= M, cap)
-        trials = M + n + 1.0
-    else:
-        threshold = -math.expm1(math.log(0.5) / (M + 1.0))
-        n = min(_largest(lambda n: float(p(n)) > threshold, cap) + 64.0, cap)
-        trials = math.inf
-        if math.isfinite(n):
-            edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
-            with np.errstate(divide="ignore", over="ignore"):
-                per = np.minimum(1.0 / p(edges[1:]), M + 1.0)
-            trials = float(np.sum(np.diff(edges) * per)) + M + 1.0
-    if f.sampling == "region":
-        trials /= min(1.0, area / box) if box > 0 else 0.0
-    cells = min(box / (2.0 * s) ** dim, FILL_CELLS_MAX) if math.isfinite(box) else FILL_CELLS_MAX
-    return n, trials, FILL_BATCH_BYTES * batch + 4.0 * cells + FILL_BYTES * n
+        return n, M + n + 1.0
+    threshold = -math.expm1(math.log(0.5) / (M + 1.0))
+    n = min(_largest(lambda n: at(n) > threshold, cap) + 64.0, cap)
+    trials = math.inf
+    if math.isfinite(n):
+        edges = np.floor(np.linspace(0.0, n, BLOCKS + 1))
+        with np.errstate(divide="ignore", over="ignore"):
+            per = np.minimum(1.0 / high(edges), M + 1.0)
+        trials = float(np.sum(np.diff(edges) * per)) + M + 1.0
+    return n, trials
 
 
 def _grf_radii(f, dim: int, n: float) -> np.ndarray:

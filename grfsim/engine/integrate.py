@@ -48,7 +48,7 @@ class _Graphs:
         of another key is recorded again."""
         if not self.graphs:
             # one step's launches recorded and replayed: the arguments are packed once, not
-            # every step (on a CPU a small body's step is otherwise a fifth Python overhead)
+            # every step (a small body's CPU step otherwise spends ~13% packing them)
             if self._recorded is None or self._recorded[0] != key:
                 self._recording = []
                 try:

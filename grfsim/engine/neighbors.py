@@ -40,9 +40,6 @@ def reach_cutoff(body: Body, force, units: Units, skin: float) -> float:
     return reach + BAND_TAIL / (beta_min / 2.0) + skin
 
 
-PERIODIC_CELL_DIVISIONS = 1  # hash-grid cells per reach in a periodic cell
-
-
 def grid_dims(body: Body, units: Units, cell: float) -> tuple:
     """Hash grid cells of the largest reach; as many as the body's extent needs, at most
     ~2 per particle (beyond that the hash wraps: still correct, a little slower).  On a
@@ -99,15 +96,14 @@ class NeighborList:
         if self.cell is not None:
             self.cell.check_range(self.max_reach, "cell")
             set_seam_bands(state, self.cell, self.max_reach + 0.5 * self.skin)
-        # a periodic cell's grid cells are at least the reach wide (floor(L / reach) a side);
-        # cells half the reach wide look at 0.55x the candidates, but visit 4-5 cells a side
+        # grid cells the reach wide (a periodic cell's floor(L / reach) a side, a little wider):
+        # cells half the reach wide looked at 0.55x the candidates but visited 4-5 cells a side
         # instead of 3, and a 3D build took as long (bench/RESULTS.md, the periodic seam)
-        self.grid_width = self.max_reach / (PERIODIC_CELL_DIVISIONS if self.cell is not None else 1)
-        self.grid_dims = grid_dims(body, units, self.grid_width)
+        self.grid_dims = grid_dims(body, units, self.max_reach)
         # the query's radius in the grid's coordinates: a periodic axis is scaled onto the grid
         self.query_radius = self.max_reach
         if self.cell is not None:
-            self.query_radius *= max(grid_scale(self.cell, self.grid_dims, self.grid_width)[a] for a in range(self.dim))
+            self.query_radius *= max(grid_scale(self.cell, self.grid_dims, self.max_reach)[a] for a in range(self.dim))
         self.grid = wp.HashGrid(*self.grid_dims, device=dev)
         self.grid_points = wp.zeros(n, dtype=wp.vec3, device=dev)
         self.counts = wp.zeros(n, dtype=wp.int32, device=dev)  # room to fill (scratch between builds)
@@ -144,9 +140,9 @@ class NeighborList:
         else:  # positions into the cell first (a build is where they wrap: the skin rule's x_build follows)
             c, vec = self.cell, self.k.vec
             wp.launch(self.k.wrap_to_grid, self.n, inputs=[state.x, state.image, vec(*c.lo), vec(*c.lengths),
-                                                           wp.vec3(*grid_scale(c, self.grid_dims, self.grid_width)),
+                                                           wp.vec3(*grid_scale(c, self.grid_dims, self.max_reach)),
                                                            self.grid_points], device=self.device)
-        self.grid.build(self.grid_points, float(self.grid_width))
+        self.grid.build(self.grid_points, float(self.max_reach))
 
     def build(self, state: State, step: int = 0) -> None:
         """Sort the state by grid cell, then list every particle's neighbours (``step``: the
