@@ -21,7 +21,11 @@ with and without it on the same state and lists (``minimum_image_cost``); "candi
 points the periodic body's list build looks at over the open body's, "build/cand": their
 builds' speed ratio per candidate; "alone": the ratio of the step alone, no rebuild (as a
 cured body steps between its rare rebuilds); "builds": the periodic body's rebuilds per step
-over the open body's (the skin rule's, from their own motion).
+over the open body's (the skin rule's, from their own motion).  The bodies' own motion
+differs (the open one's surface draws in), so "equal" and "work" start both from one saved
+state, on one rebuild schedule (``equal_schedule``): "equal" the ratio per particle, "work"
+with the open body's time scaled to the periodic body's pairs and candidates, the seam's cost
+per unit of work.
 """
 from __future__ import annotations
 
@@ -227,6 +231,71 @@ def step_alone_ratio(sims, device, steps, repeats):
     return float(np.median(np.array(rates[True]) / np.array(rates[False])))
 
 
+def snapshot(sim) -> list:
+    """Copies of every per-particle array a build's sort moves (state, ids, images, material),
+    to start a body again from the same state (``restore``)."""
+    st = sim.state
+    arrays = [st.x, st.v, st.a1, st.ids] + ([st.image] if st.image is not None else []) + \
+        ([st.mat.group] if st.has_groups else []) + [getattr(st.mat, name) for name in st.per_particle]
+    return [(a, wp.clone(a)) for a in arrays]
+
+
+def restore(sim, snap) -> None:
+    for a, saved in snap:
+        wp.copy(a, saved)
+    sim.rebuild()
+
+
+def equal_schedule(sims, device, every, cycles, repeats):
+    """Both bodies from one state, on one rebuild schedule: ``every`` steps then a rebuild,
+    ``cycles`` times (the skin rule held off; ``every`` the faster-rebuilding body's own
+    interval, so both stay within their skins), by turns, each turn from the same saved state.
+    The steps and the builds are timed apart, so the bodies' work can be taken out: the
+    periodic body lists more pairs and its builds look at more candidates (a cell has no free
+    surface).  ``work_ratio``: the open body's time scaled to the periodic body's work (its
+    steps by the pairs, its builds by the candidates) over the periodic body's time, the
+    seam's own cost per unit of work (1: none)."""
+    import numpy as np
+
+    snaps = {p: snapshot(sim) for p, sim in sims.items()}
+    cand = {p: build_cost(sim, device, repeats=1)[1] for p, sim in sims.items()}
+    t = {p: {"steps": [], "builds": [], "pairs": []} for p in sims}
+    for _ in range(repeats):
+        for p, sim in sims.items():
+            restore(sim, snaps[p])
+            sim.lists.steps_to_check = 10**9
+            ts = tb = 0.0
+            pairs = 0
+            for _ in range(cycles):
+                wp.synchronize_device(device)
+                t0 = time.perf_counter()
+                sim.step(every)
+                wp.synchronize_device(device)
+                t1 = time.perf_counter()
+                sim.rebuild()
+                wp.synchronize_device(device)
+                ts, tb = ts + t1 - t0, tb + time.perf_counter() - t1
+                pairs += sim.n_pairs_listed
+            t[p]["steps"].append(ts)
+            t[p]["builds"].append(tb)
+            t[p]["pairs"].append(pairs / cycles)
+            sim.lists.steps_to_check = 0
+    a = {p: {k: np.array(v) for k, v in t[p].items()} for p in t}
+    P, O = a[True], a[False]
+    whole = (O["steps"] + O["builds"]) / (P["steps"] + P["builds"])
+    steps_per_pair = O["steps"] * (P["pairs"] / O["pairs"]) / P["steps"]
+    builds_per_cand = O["builds"] * (cand[True] / cand[False]) / P["builds"]
+    work = (O["steps"] * (P["pairs"] / O["pairs"]) + O["builds"] * (cand[True] / cand[False])) / \
+        (P["steps"] + P["builds"])
+    med = lambda x: float(np.median(x))  # noqa: E731
+    return {"every": every, "cycles": cycles, "ratio_per_particle": med(whole),
+            "ratio_spread": [float(whole.min()), float(whole.max())], "steps_ratio_per_pair": med(steps_per_pair),
+            "builds_ratio_per_candidate": med(builds_per_cand), "work_ratio": med(work),
+            "work_spread": [float(work.min()), float(work.max())],
+            "pairs_ratio": med(P["pairs"] / O["pairs"]), "candidates_ratio": cand[True] / cand[False],
+            "build_share": med(P["builds"] / (P["steps"] + P["builds"]))}
+
+
 def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
     """Steps of one periodic GRF body with its cell and with its seams open, by turns; the
     median ratio (periodic / open) of particle-steps/s and of pair-steps/s."""
@@ -266,6 +335,8 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
     image_share = (passes * d_pair + builds_per_step * d_build) / step_seconds
     builds = {p: build_cost(sims[p], device) for p in sims}
     alone = step_alone_ratio(sims, device, min(steps, 20), repeats)
+    every = max(1, int(1.0 / max(builds_per_step, open_builds_per_step, 1e-9)))
+    equal = equal_schedule(sims, device, min(every, 50), max(2, steps // min(every, 50)), repeats)
     pairs = {p: sims[p].n_pairs_listed / body.n for p in sims}
     ratio = np.array(rows[True]) / np.array(rows[False])
     cpu_ratio = np.array(cpu[True]) / np.array(cpu[False])
@@ -283,7 +354,7 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
             "minimum_image_share_of_step": image_share,
             "build_seconds": builds[True][0], "open_build_seconds": builds[False][0],
             "candidates_per_particle": builds[True][1], "open_candidates_per_particle": builds[False][1],
-            "step_alone_ratio_per_particle": alone,
+            "step_alone_ratio_per_particle": alone, "equal_schedule": equal,
             "build_ratio_per_candidate": (builds[False][0] / builds[False][1]) / (builds[True][0] / builds[True][1]),
             "load_average": load, "commit": commit()}
 
@@ -334,7 +405,7 @@ def main(argv=None):
     if a.seam:
         print(f"{'dim':>3} {'scene':>8} {'n':>9} {'periodic ps/s':>14} {'open ps/s':>11} {'ratio':>6} {'per pair':>8} "
               f"{'spread':>13} {'cpu ratio':>9} {'per pair':>8} {'spread':>13} {'load':>5} {'min image':>9} "
-              f"{'candidates':>10} {'build/cand':>10} {'alone':>6} {'builds':>6}")
+              f"{'candidates':>10} {'build/cand':>10} {'alone':>6} {'builds':>6} {'equal':>6} {'work':>6}")
         for dim in a.dimension:
             for scene in a.scene:
                 for n in sizes:
@@ -349,7 +420,9 @@ def main(argv=None):
                           f"{max(r['load_average']):>5.2f} {r['minimum_image_share_of_step']:>9.3f} "
                           f"{r['candidates_per_particle'] / r['open_candidates_per_particle']:>10.3f} "
                           f"{r['build_ratio_per_candidate']:>10.3f} {r['step_alone_ratio_per_particle']:>6.3f} "
-                          f"{r['builds_per_step'] / max(r['open_builds_per_step'], 1e-30):>6.2f}", flush=True)
+                          f"{r['builds_per_step'] / max(r['open_builds_per_step'], 1e-30):>6.2f} "
+                          f"{r['equal_schedule']['ratio_per_particle']:>6.3f} {r['equal_schedule']['work_ratio']:>6.3f}",
+                          flush=True)
         if a.json:
             with open(a.json, "w") as f:
                 json.dump({"results": results}, f, indent=2)

@@ -147,3 +147,17 @@ def test_each_pair_once_gives_the_two_sided_sums_bit_for_bit(method):
     for other in runs[1:]:
         assert all(np.array_equal(a, b) for a, b in zip(runs[0], other))
     assert runs[0][4] > 2 and abs(runs[0][2][0][1]) > 0
+
+
+def test_each_pair_once_is_chosen_by_device_and_edge_sharpness():
+    """On the CPU each pair once, except where every edge is sharp (erf cut to +-1 for nearly
+    every pair: cheap pairs, the two-sided sums faster) unless the erf is not cut; never on
+    CUDA."""
+    from grfsim.engine.simulation import SHARP_EDGES_BETA_D0, pair_once_default
+    assert pair_once_default("cpu", 50.0) and pair_once_default("cpu")
+    assert not pair_once_default("cpu", SHARP_EDGES_BETA_D0)
+    assert pair_once_default("cpu", 1e7, erf_tails="none") and pair_once_default("cpu", 1e7, erf_tails="zero")
+    assert not pair_once_default("cuda:0", 50.0) and not pair_once_default("cuda:0", 1e7)
+    body = Body(position=np.array([[0.0, 0.0], [1.9, 0.0]]), velocity=np.zeros((2, 2)), radius=np.ones(2), mass=1.0,
+                k_c=62.8, k_t=0.0, c_c=0.0, c_t=0.0, beta=1e7)
+    assert not Simulation(body, device="cpu").lists.pair_once

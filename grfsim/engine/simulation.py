@@ -29,11 +29,22 @@ from .walls import Wall, WallSet
 # (bench/RESULTS.md): 1.3-1.5x the particle-steps on the CPU, 0.75x on an H100 (there the
 # pair buffer's ~130 bytes per particle cost more than the arithmetic they save)
 PAIR_ONCE = {"cpu": True, "cuda": False}
+# ... except where every band edge is sharp (beta D0 at least this, the Hookean limit): the
+# erf of nearly every pair is then cut to +-1, a pair costs a few multiplies, and evaluating
+# it from both sides beats the buffer (CPU, 2D, 9,575 particles of a compression-only body:
+# 1.25-1.30x the particle-steps at beta D0 = 1e7, 0.91x at 1e3, where a body at rest holds
+# its contacts within the erf's width of the edge; bench/RESULTS.md)
+SHARP_EDGES_BETA_D0 = 1e5
 
 
-def pair_once_default(device: str) -> bool:
-    """Whether a Simulation on ``device`` evaluates each pair once when not told."""
-    return PAIR_ONCE["cuda" if str(device).startswith("cuda") else "cpu"]
+def pair_once_default(device: str, beta_d0_min: float | None = None, erf_tails: str | None = None) -> bool:
+    """Whether a Simulation on ``device`` evaluates each pair once when not told
+    (``beta_d0_min``: the body's least band sharpness, per D0; ``erf_tails``: as given to
+    the Simulation, the sharp edges' erf cut unless 'none' or 'zero')."""
+    if str(device).startswith("cuda"):
+        return PAIR_ONCE["cuda"]
+    sharp = beta_d0_min is not None and beta_d0_min >= SHARP_EDGES_BETA_D0 and erf_tails in (None, "all")
+    return PAIR_ONCE["cpu"] and not sharp
 
 
 class Simulation:
@@ -63,7 +74,8 @@ class Simulation:
     ``{"fast_math": True}``: tuning); ``method`` ('rk2', the default and the thesis's;
     'velocity_verlet'; 'fire', the minimiser); ``pair_once`` (each pair evaluated once a
     force evaluation into a pair buffer; default by device, ``PAIR_ONCE``: on the CPU, not
-    on CUDA; False: from both sides of the full lists).
+    on CUDA, nor where every band edge is sharp, ``SHARP_EDGES_BETA_D0``; False: from both
+    sides of the full lists).
     """
 
     def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
@@ -88,7 +100,8 @@ class Simulation:
         self.method = method
         self.spec = setup.kernel_spec(body, self.force, u, self.precision, walls, self.wall_groups is not None,
                                       self.drag > 0, erf_tails, self.kernel_options, self.device, method,
-                                      pair_once_default(self.device) if pair_once is None else bool(pair_once))
+                                      pair_once_default(self.device, setup.least_beta(body, u), erf_tails) if pair_once is None
+                                      else bool(pair_once))
         self.k = engine_kernels(self.spec)
         self.state = State(body, u, self.k, self.device, precision, self.drag, self.wall_groups)
         self.n = body.n
