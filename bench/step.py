@@ -273,6 +273,7 @@ def equal_schedule(sims, device, every, cycles, repeats):
                 wp.synchronize_device(device)
                 t1 = time.perf_counter()
                 sim.rebuild()
+                sim.lists.steps_to_check = 10**9  # (a build starts the skin rule's looks again)
                 wp.synchronize_device(device)
                 ts, tb = ts + t1 - t0, tb + time.perf_counter() - t1
                 pairs += sim.n_pairs_listed
