@@ -65,7 +65,7 @@ part() {
     delta100) iso 100 "0 1 2" none 400 ;;
     delta1000) iso 1000 "0" none 540 ;;
     seam)
-      timeout 150 python3 bench/step.py --device cuda:0 --dimension 2 3 --scene banded --n 1000000 --seam 5 \
+      timeout 270 python3 bench/step.py --device cuda:0 --dimension 2 3 --scene banded --n 1000000 --seam 5 \
         --json "$W/seam_cuda.json" 2>&1 | quiet ;;
     floors)
       timeout 120 python3 bench/floors.py --device cuda:0 --json "$W/floors.json" 2>&1 | quiet ;;

@@ -43,11 +43,12 @@ from grfsim import Simulation  # noqa: E402
 from grfsim.synthetic import dense_random_body  # noqa: E402
 
 
-def grf_like_body(n, dim, scene, device, ratio=1.5, periodic=False):
+def grf_like_body(n, dim, scene, device, ratio=1.5, periodic=False, beta=None):
     """A GRF body of about n particles, radii falling from 1 to 0.5 (alpha = 0.5^(1/n)),
     O_max = 0.15 (packing ~0.76 in 2D), with the thesis material: overlaps bounded as a
     fill leaves them, centres in fill (random) order.  ``periodic``: the fill of a periodic
-    box of the same measure (a periodic body)."""
+    box of the same measure (a periodic body); ``beta``: the band sharpness per D0 (default
+    the material's)."""
     import math
 
     from grfsim.fill import grf, make_body
@@ -62,7 +63,7 @@ def grf_like_body(n, dim, scene, device, ratio=1.5, periodic=False):
         region = {"shape": "periodic_box", "min": [0.0] * dim, "max": [side] * dim}
     f = grf(region, 1.0, 0.5 ** (1.0 / n), 0.15, 30 * n, seed=1, device=device if device.startswith("cuda") else "cpu")
     return make_body(f, attraction_ratio=ratio if scene == "banded" else 1.0,
-                     k_t=20.94 if scene == "banded" else 0.0)
+                     k_t=20.94 if scene == "banded" else 0.0, **({} if beta is None else {"beta": beta}))
 
 
 def kernel_profile(sim, steps):
@@ -89,11 +90,11 @@ def kernel_profile(sim, steps):
 
 def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind="grf", skin=0.3, graphs=None,
             profile=False, ratio=1.5, one_pass=None, erf_tails=None, settle=0, kernel_options=None, method="rk2",
-            pair_once=False, cured=False):
+            pair_once=False, cured=False, beta=None):
     packing = 0.8 if dim == 2 else 0.6
     t_body = time.perf_counter()
     if body_kind == "grf":
-        body = grf_like_body(n, dim, scene, device, ratio)
+        body = grf_like_body(n, dim, scene, device, ratio, beta=beta)
         n = body.n
     else:
         body = dense_random_body(n, dim, packing=packing, tension=(scene == "banded"), seed=1)
@@ -143,7 +144,7 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
            "bytes_per_particle": sim.bytes_per_particle(), "body_seconds": t_body, "setup_seconds": t_setup,
            "settle_steps": settle, "settle_seconds": t_settle, "erf_tails": sim.spec.erf_tails,
            "kernel_options": dict(sim.spec.module_options), "method": method, "pair_once": bool(pair_once),
-           "cured": bool(cured),
+           "cured": bool(cured), "beta_D0": beta,
            "commit": commit()}
     if profile and device.startswith("cuda"):
         out["profile"] = kernel_profile(sim, 10)
@@ -392,6 +393,9 @@ def main(argv=None):
     p.add_argument("--pair-once", choices=["off", "on", "both"], default="off",
                    help="each pair evaluated once (a pair buffer) instead of from both sides of full lists")
     p.add_argument("--cured", action="store_true", help="cure the body (the default cure) before timing it")
+    p.add_argument("--beta", type=float, nargs="+", default=[None],
+                   help="band sharpness beta D0 of the GRF body (default the material's, 50); several: measure each "
+                        "(1e5 and up: sharp edges, a Hookean contact)")
     p.add_argument("--seam", type=int, default=0, metavar="R",
                    help="the periodic cell's cost: a periodic body with its cell and with its seams open, by "
                         "turns, R times each (the ratio of their rates)")
@@ -437,17 +441,17 @@ def main(argv=None):
                 modes = {"auto": [None], "on": [True], "off": [False], "both": [False, True]}[a.graphs]
                 lists = {"auto": [None], "one-pass": [True], "two-pass": [False], "both": [False, True]}[a.lists]
                 once = {"off": [False], "on": [True], "both": [False, True]}[a.pair_once]
-                for g, op, et, ko, me, po in itertools.product(modes, lists, a.erf_tails, a.kernel_options, a.method,
-                                                               once):
+                for g, op, et, ko, me, po, be in itertools.product(modes, lists, a.erf_tails, a.kernel_options,
+                                                                   a.method, once, a.beta):
                     r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision, a.body, a.skin, g,
-                                a.profile, a.attraction_ratio, op, et, a.settle, ko, me, po, a.cured)
+                                a.profile, a.attraction_ratio, op, et, a.settle, ko, me, po, a.cured, be)
                     results.append(r)
                     print(f"{dim:>3} {scene:>8} {n:>10} {r['particle_steps_per_s']:>17.3e} "
                           f"{r['step_only_particle_steps_per_s']:>10.3e} {r['rebuilds']:>8} "
                           f"{r['rebuild_seconds']:>9.4f} {r['neighbours_per_particle']:>5.1f} "
                           f"{r['bytes_per_particle']:>10.1f} graphs={r['graphs']} one_pass={r['one_pass']} "
                           f"erf_tails={r['erf_tails']} settle={r['settle_steps']} {r['method']} "
-                          f"pair_once={r['pair_once']} {r['kernel_options'] or ''}",
+                          f"pair_once={r['pair_once']} beta_D0={r['beta_D0'] or 'material'} {r['kernel_options'] or ''}",
                           flush=True)
                     if "profile" in r:
                         print("   ms/step:", r["profile"]["ms_per_step"], flush=True)
