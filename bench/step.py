@@ -248,9 +248,9 @@ def restore(sim, snap) -> None:
 
 
 def equal_schedule(sims, device, every, cycles, repeats):
-    """Both bodies from one state, on one rebuild schedule: ``every`` steps then a rebuild,
+    """Both bodies (``sims``: built from one state), on one rebuild schedule: ``every`` steps then a rebuild,
     ``cycles`` times (the skin rule held off; ``every`` the faster-rebuilding body's own
-    interval, so both stay within their skins), by turns, each turn from the same saved state.
+    interval, so both stay within their skins), by turns, each turn from its body's saved state.
     The steps and the builds are timed apart, so the bodies' work can be taken out: the
     periodic body lists more pairs and its builds look at more candidates (a cell has no free
     surface).  ``work_ratio``: the open body's time scaled to the periodic body's work (its
@@ -338,7 +338,10 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
     builds = {p: build_cost(sims[p], device) for p in sims}
     alone = step_alone_ratio(sims, device, min(steps, 20), repeats)
     every = max(1, int(1.0 / max(builds_per_step, open_builds_per_step, 1e-9)))
-    equal = equal_schedule(sims, device, min(every, 50), max(2, steps // min(every, 50)), repeats)
+    # one state for both: the open body anew from the periodic body's state as it stands
+    same = {True: sims[True], False: Simulation(replace(sims[True].to_body(), cell=None), device=device,
+                                                precision=precision)}
+    equal = equal_schedule(same, device, min(every, 50), max(2, steps // min(every, 50)), repeats)
     pairs = {p: sims[p].n_pairs_listed / body.n for p in sims}
     ratio = np.array(rows[True]) / np.array(rows[False])
     cpu_ratio = np.array(cpu[True]) / np.array(cpu[False])
