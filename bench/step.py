@@ -198,7 +198,10 @@ def minimum_image_cost(sim, device, repeats=5):
             wp.launch(k.rk2_stage1, st.n, inputs=[st.x, st.v, nl.struct, st.mat, sim.wall_set.struct, sim.clock,
                                                   k.scalar(sim._dt), st.x1, st.v1, st.a1], device=device)
     m = st.mat
-    bands = (m.seam_lo, m.seam_hi)
+    v3 = type(m.seam_lo)
+    bands = (v3(*m.seam_lo), v3(*m.seam_hi))  # copies: a struct's vector field reads as a view of it
+    sim.rebuild()
+    pairs = sim.n_pairs_listed  # of this state, checked again once the bands are back
     out = {}
     for label, (lo, hi) in (("bands", bands), ("no_minimum_image", (type(bands[0])(*[-1e30] * 3),
                                                                     type(bands[0])(*[1e30] * 3)))):
@@ -207,6 +210,7 @@ def minimum_image_cost(sim, device, repeats=5):
                       "build_seconds": _median_time(lambda: nl.build(st), device, repeats)}
     m.seam_lo, m.seam_hi = bands
     sim.rebuild()
+    assert sim.n_pairs_listed == pairs, "the seam bands were not restored"
     return out
 
 

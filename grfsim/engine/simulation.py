@@ -31,9 +31,10 @@ from .walls import Wall, WallSet
 PAIR_ONCE = {"cpu": True, "cuda": False}
 # ... except where every band edge is sharp (beta D0 at least this, the Hookean limit): the
 # erf of nearly every pair is then cut to +-1, a pair costs a few multiplies, and evaluating
-# it from both sides beats the buffer (CPU, 2D, 9,575 particles of a compression-only body:
-# 1.25-1.30x the particle-steps at beta D0 = 1e7, 0.91x at 1e3, where a body at rest holds
-# its contacts within the erf's width of the edge; bench/RESULTS.md)
+# it from both sides beats the buffer (bench/step.py --scene hookean, CPU, 2D, 10,000
+# particles: the two-sided sums 1.10-1.11x each pair once at beta D0 = 1e5 and 1.23-1.27x at
+# 1e7; each pair once 1.03-1.11x at 50 and 1e3, where a body at rest holds its contacts
+# within the erf's width of the edge; bench/RESULTS.md)
 SHARP_EDGES_BETA_D0 = 1e5
 
 
