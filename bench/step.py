@@ -143,7 +143,7 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
            "rebuilds": rebuilt, "neighbours_per_particle": sim.n_pairs_listed / n,
            "bytes_per_particle": sim.bytes_per_particle(), "body_seconds": t_body, "setup_seconds": t_setup,
            "settle_steps": settle, "settle_seconds": t_settle, "erf_tails": sim.spec.erf_tails,
-           "kernel_options": dict(sim.spec.module_options), "method": method, "pair_once": bool(pair_once),
+           "kernel_options": dict(sim.spec.module_options), "method": method, "pair_once": bool(sim.lists.pair_once),
            "cured": bool(cured), "beta_D0": beta,
            "commit": commit()}
     if profile and device.startswith("cuda"):
@@ -397,8 +397,9 @@ def main(argv=None):
     p.add_argument("--settle", type=int, default=0,
                    help="untimed steps before the warm-up: the fill's overlaps relax, as in a body near rest")
     p.add_argument("--method", nargs="+", default=["rk2"], choices=["rk2", "velocity_verlet"])
-    p.add_argument("--pair-once", choices=["off", "on", "both"], default="off",
-                   help="each pair evaluated once (a pair buffer) instead of from both sides of full lists")
+    p.add_argument("--pair-once", choices=["auto", "off", "on", "both"], default="auto",
+                   help="each pair evaluated once (a pair buffer) instead of from both sides of full lists "
+                        "(auto: the engine's choice for the device and the band's sharpness)")
     p.add_argument("--cured", action="store_true", help="cure the body (the default cure) before timing it")
     p.add_argument("--beta", type=float, nargs="+", default=[None],
                    help="band sharpness beta D0 of the GRF body (default the material's, 50); several: measure each "
@@ -447,7 +448,7 @@ def main(argv=None):
                 steps = a.steps or (200 if cuda else max(10, int(3e7 // n)))
                 modes = {"auto": [None], "on": [True], "off": [False], "both": [False, True]}[a.graphs]
                 lists = {"auto": [None], "one-pass": [True], "two-pass": [False], "both": [False, True]}[a.lists]
-                once = {"off": [False], "on": [True], "both": [False, True]}[a.pair_once]
+                once = {"auto": [None], "off": [False], "on": [True], "both": [False, True]}[a.pair_once]
                 for g, op, et, ko, me, po, be in itertools.product(modes, lists, a.erf_tails, a.kernel_options,
                                                                    a.method, once, a.beta):
                     r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision, a.body, a.skin, g,
