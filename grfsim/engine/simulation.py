@@ -99,10 +99,11 @@ class Simulation:
         self.dt_limited_by, self.band_slope_ratio = choice.limited_by, choice.band_slope_ratio
         self.network_damping_rate, self.damping_refreshes, self._refresh_pairs = choice.network_damping_rate, 0, None
         self.method = method
+        if pair_once is None:
+            pair_once = pair_once_default(self.device, setup.least_beta(body, u), erf_tails)
         self.spec = setup.kernel_spec(body, self.force, u, self.precision, walls, self.wall_groups is not None,
                                       self.drag > 0, erf_tails, self.kernel_options, self.device, method,
-                                      pair_once_default(self.device, setup.least_beta(body, u), erf_tails) if pair_once is None
-                                      else bool(pair_once))
+                                      bool(pair_once))
         self.k = engine_kernels(self.spec)
         self.state = State(body, u, self.k, self.device, precision, self.drag, self.wall_groups)
         self.n = body.n
