@@ -97,7 +97,7 @@ class RK2(_Graphs):
 
     def advance(self, m: int, state, lists, walls, clock, dt: float) -> list:
         """``walls``: the kernels' Walls struct.  Returns the steps' dts."""
-        k, dev = self.k, self.device
+        k = self.k
         if lists.pair_once:
             ins = [state.x, state.v, lists.struct, lists.slots, lists.pair_buffer, state.mat, walls, clock,
                    k.scalar(dt), state.x1, state.v1, state.a1]
@@ -155,7 +155,7 @@ class VelocityVerlet(RK2):
                                                       state.a1], device=self.device)
 
     def advance(self, m: int, state, lists, walls, clock, dt: float) -> list:
-        k, dev = self.k, self.device
+        k = self.k
         h = k.scalar(dt)
 
         def launch_one():

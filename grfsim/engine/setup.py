@@ -11,7 +11,6 @@ from ..body import MATERIAL_FIELDS, Body
 from ..errors import InputError
 from ..kernels import KernelSpec
 from .integrate import METHODS
-from .state import nondim
 
 
 def validate(precision, steps_per_period, skin, erf_tails, method: str = "rk2") -> None:
@@ -40,11 +39,6 @@ def wall_groups(groups, n: int, n_walls: int):
     if g.shape != (n,) or g.min() < 0 or 2 * (int(g.max()) + 1) > n_walls:
         raise InputError("wall_groups", "need one group per particle, and walls 2g and 2g+1 for each group g")
     return g
-
-
-def least_beta(body: Body, units) -> float:
-    """The body's least band sharpness beta, per D0."""
-    return float(np.min(nondim("beta", body.beta, units)))
 
 
 def default_force(body: Body) -> BandedForce:
