@@ -13,104 +13,20 @@ crash.  Whether the work a valid scene asks for is affordable is ``grfsim.estima
 """
 from __future__ import annotations
 
-import math
-import numbers
-import re
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Literal, Union
 
 import numpy as np
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator,
-                      model_serializer, model_validator)
+from pydantic import BeforeValidator, Field, ValidationError, field_validator, model_serializer, model_validator
 from pydantic_core import PydanticCustomError
 
 from .documents import (MAX_DEPTH, MAX_DOCUMENT_BYTES, MAX_INT_DIGITS, MAX_POLYGON_VERTICES,  # noqa: F401
                         _check_depth, parse, polygon_problem)
 from .errors import InputError
+from .scene_values import (INT64, Bool, Device, Int, Num, Point2, Point3, Text, _integer, _literal_or_number, _Model,
+                           _number, _text)
 
 MAX_ANGLES = 64  # specimens per test (they run side by side in one simulation)
-MAX_TEXT = 4096  # characters of a text field (a path)
-INT64 = (1 << 62)  # bound of the counts the engine keeps in int64 (with room to add)
-DEVICE = re.compile(r"^(auto|cpu|cuda|cuda:[0-9]{1,3})$")
-
-
-# ---- strict values ------------------------------------------------------------------------------
-def _number(v: Any) -> float:
-    """A JSON/TOML number (int or float, not bool, not str), finite, as a float."""
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
-        raise PydanticCustomError("number", "must be a number, got {kind}", {"kind": _kind(v)})
-    try:
-        x = float(v)
-    except (OverflowError, ValueError):
-        x = math.inf
-    if not math.isfinite(x):
-        raise PydanticCustomError("finite_number", "must be a finite number")
-    return x
-
-
-def _integer(v: Any) -> int:
-    """An integer (not a float, not bool, not str)."""
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
-        if isinstance(v, float) and not math.isfinite(v):
-            raise PydanticCustomError("finite_number", "must be a finite number")
-        raise PydanticCustomError("integer", "must be an integer, got {kind}", {"kind": _kind(v)})
-    return int(v)
-
-
-def _boolean(v: Any) -> bool:
-    if not isinstance(v, (bool, np.bool_)):
-        raise PydanticCustomError("boolean", "must be true or false, got {kind}", {"kind": _kind(v)})
-    return bool(v)
-
-
-def _text(v: Any) -> str:
-    if not isinstance(v, str):
-        raise PydanticCustomError("text", "must be a string, got {kind}", {"kind": _kind(v)})
-    if len(v) > MAX_TEXT:
-        raise PydanticCustomError("text", "must be at most {n} characters", {"n": MAX_TEXT})
-    if not v.isprintable():
-        raise PydanticCustomError("text", "must hold printable characters only")
-    return v
-
-
-def _kind(v: Any) -> str:
-    if isinstance(v, (bool, np.bool_)):
-        return "a boolean"
-    if isinstance(v, str):
-        return "a string"
-    if isinstance(v, float):
-        return f"the float {v!r}" if math.isfinite(v) else "a non-finite number"
-    if isinstance(v, numbers.Number):
-        return "a number"
-    if v is None:
-        return "null"
-    return {dict: "a table", list: "an array", tuple: "an array"}.get(type(v), type(v).__name__)
-
-
-def _device(v: Any) -> str:
-    v = _text(v)
-    if not DEVICE.match(v):
-        raise PydanticCustomError("device", "must be 'auto', 'cpu', 'cuda' or 'cuda:N'")
-    return v
-
-
-def _literal_or_number(word: str):
-    def check(v: Any):
-        return v if v == word and isinstance(v, str) else _number(v)
-    return check
-
-
-Num = Annotated[float, BeforeValidator(_number)]
-Int = Annotated[int, BeforeValidator(_integer)]
-Bool = Annotated[bool, BeforeValidator(_boolean)]
-Text = Annotated[str, BeforeValidator(_text)]
-Device = Annotated[str, BeforeValidator(_device)]
-Point2 = tuple[Num, Num]
-Point3 = tuple[Num, Num, Num]
-
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
 
 Critical = Literal["critical_middle"]
