@@ -43,15 +43,16 @@ def reach_cutoff(body: Body, force, units: Units, skin: float) -> float:
 def grid_dims(body: Body, units: Units, cell: float) -> tuple:
     """Hash grid cells of the largest reach; as many as the body's extent needs, at most
     ~2 per particle (beyond that the hash wraps: still correct, a little slower).  On a
-    periodic axis of edge L, floor(L / cell) cells at most (each then at least ``cell`` wide
-    once the axis is scaled onto the grid: ``grid_scale``)."""
+    periodic axis of edge L, the whole number of cells nearest L / cell (``grid_scale`` maps
+    the axis onto them; a cell then within 1 / (2 floor(L / cell)) of ``cell`` wide, where
+    floor's cells were up to 1 / floor(L / cell) wider and looked at more candidates)."""
     n, dim = body.n, body.dim
     extent = np.ptp(body.position, axis=0) / units.D0 if n > 1 else np.zeros(dim)
     dims = [max(1, int(math.ceil(e / cell)) + 1) for e in extent]
     if body.cell is not None:
         L = body.cell.lengths / units.D0
         for a in body.cell.axes:
-            dims[a] = max(1, int(math.floor(L[a] / cell)))
+            dims[a] = max(1, int(round(L[a] / cell)))
     while np.prod(dims) > max(2 * n, 8):
         dims = [max(1, (d + 1) // 2) for d in dims]
     return tuple(dims + [1] * (3 - dim))
@@ -59,8 +60,9 @@ def grid_dims(body: Body, units: Units, cell: float) -> tuple:
 
 def grid_scale(cell, dims: tuple, width: float) -> tuple:
     """(3,) factors mapping a periodic axis of the cell (D0 units) onto the hash grid's wrap:
-    dims[a] * width / L[a] (at most 1, so the grid's query of radius ``width`` still covers
-    every pair within reach); 1 on the other axes."""
+    dims[a] * width / L[a]; 1 on the other axes.  A factor above 1 stretches the axis, so the
+    query's radius is the reach times the largest factor (``NeighborList.query_radius``);
+    Warp's query visits each cell of an axis at most once however wide it is."""
     out = [1.0, 1.0, 1.0]
     for a in cell.axes:
         out[a] = dims[a] * width / float(cell.lengths[a])
@@ -96,7 +98,7 @@ class NeighborList:
         if self.cell is not None:
             self.cell.check_range(self.max_reach, "cell")
             set_seam_bands(state, self.cell, self.max_reach + 0.5 * self.skin)
-        # grid cells the reach wide (a periodic cell's floor(L / reach) a side, a little wider):
+        # grid cells the reach wide (a periodic cell's nearest whole number a side):
         # cells half the reach wide looked at 0.55x the candidates but visited 4-5 cells a side
         # instead of 3, and a 3D build took as long (bench/RESULTS.md, the periodic seam)
         self.grid_dims = grid_dims(body, units, self.max_reach)
