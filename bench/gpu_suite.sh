@@ -23,6 +23,8 @@
 #   delta1000 at 1000x: CP and 1 GRF seed, the linear stage only
 #   seam      the periodic cell's cost in a step (bench/step.py --seam), 2D and 3D
 #   floors    the device's memory and compute floors of a step (bench/floors.py)
+#   cured     a cured body's rebuild share: 2D GRF at N = 1e6 after the default cure, RK2 and
+#             velocity Verlet, 3,000 timed steps (bench/step.py --cured)
 set -uo pipefail
 OUT=${OUT:-out/gpu}
 WORK=${WORK:-$HOME/gpu_work}
@@ -67,6 +69,9 @@ part() {
     seam)
       timeout 270 python3 bench/step.py --device cuda:0 --dimension 2 3 --scene banded --n 1000000 --seam 5 \
         --json "$W/seam_cuda.json" 2>&1 | quiet ;;
+    cured)
+      timeout 200 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 1000000 --cured \
+        --method rk2 velocity_verlet --steps 3000 --json "$W/step2d_cured.json" 2>&1 | quiet ;;
     floors)
       timeout 120 python3 bench/floors.py --device cuda:0 --json "$W/floors.json" 2>&1 | quiet ;;
     *)
@@ -75,7 +80,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n '2,24p' "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n '2,26p' "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"
