@@ -124,6 +124,10 @@ class Body:
             return self.attraction_radius
         return self.attraction_ratio * self.radius
 
+    def least_beta(self) -> float:
+        """The least band sharpness beta, per D0 (its unit already): the widest band tail."""
+        return float(np.min(np.asarray(self.beta, dtype=np.float64)))
+
     def masses(self) -> np.ndarray:
         return np.broadcast_to(np.asarray(self.mass, dtype=np.float64), (self.n,))
 

@@ -153,7 +153,7 @@ class Guard:
             causes.append(f"a stiffness ratio of {float(k.max() / k.min()):.3g} between particles (pairs take the "
                           f"series stiffness, so stiff particles attract strongly but soft ones barely resist)")
             advice.append("narrow the stiffness range between particles")
-        beta_d0 = float(np.min(b.beta))  # beta is per D0 already
+        beta_d0 = b.least_beta()
         if beta_d0 < 20:
             causes.append(f"smooth band edges (beta D0 = {beta_d0:.3g}: the bands' tails attract well beyond contact)")
             advice.append("raise material.beta (50 / D0 is the default)")

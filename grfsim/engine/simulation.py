@@ -20,7 +20,7 @@ from .guard import Guard
 from .integrate import make_integrator
 from .neighbors import NeighborList
 from .sampling import sampled_run
-from .state import State, least_beta
+from .state import State
 from .walls import Wall, WallSet
 
 
@@ -100,7 +100,7 @@ class Simulation:
         self.network_damping_rate, self.damping_refreshes, self._refresh_pairs = choice.network_damping_rate, 0, None
         self.method = method
         if pair_once is None:
-            pair_once = pair_once_default(self.device, least_beta(body), erf_tails)
+            pair_once = pair_once_default(self.device, body.least_beta(), erf_tails)
         self.spec = setup.kernel_spec(body, self.force, u, self.precision, walls, self.wall_groups is not None,
                                       self.drag > 0, erf_tails, self.kernel_options, self.device, method,
                                       bool(pair_once))

@@ -22,11 +22,6 @@ def nondim(name: str, value, units: Units) -> np.ndarray:
     return np.asarray(value, dtype=np.float64) / scale
 
 
-def least_beta(body: Body) -> float:
-    """The body's least band sharpness beta, per D0 (its unit already)."""
-    return float(np.min(np.asarray(body.beta, dtype=np.float64)))
-
-
 class State:
     """Device arrays of one simulation.
 

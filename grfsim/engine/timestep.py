@@ -144,7 +144,7 @@ def _network_pairs(body: Body, units: Units):
         keep = np.argpartition(d2, SAMPLE_LIMIT)[:SAMPLE_LIMIT]
         x = x[keep]
     m = np.broadcast_to(np.asarray(body.masses(), np.float64) / u.m0, (body.n,))[keep]
-    beta_min = float(np.min(np.asarray(body.beta, np.float64)))
+    beta_min = body.least_beta()
     reach = (np.asarray(body.attraction_radii(), np.float64) / u.D0 + BAND_TAIL / beta_min)[keep]
     cell = body.cell.scaled(1.0 / u.D0) if body.cell is not None else None
     if cell is not None and x.shape[0] < body.n:  # a sample of a periodic body is a piece: its own pairs
