@@ -40,6 +40,25 @@ def serial_scan_kernels(dim: int, consecutive: bool, kernel, periodic: bool = Fa
                 out[ST_STOPPED] = wp.int64(1)
         return out
 
+    @wp.func
+    def clears_accepted(grid: wp.uint64, pt: wp.vec3, query: float, c: int, x: vec, r: d, keep: d,
+                        acc: wp.array(dtype=wp.int32), pos: wp.array(dtype=vec), rad: wp.array(dtype=d),
+                        L: wp.vec3d) -> bool:
+        """Candidate c (at x, radius r) clears every candidate accepted before it in the batch
+        (looked up among the candidates on the hash grid: the same float64 test as ``clears``)."""
+        ok = bool(True)
+        q = wp.hash_grid_query(grid, pt, query)
+        j = int(0)
+        while wp.hash_grid_query_next(q, j):
+            if ok and j < c:
+                nj = acc[j]
+                if nj >= 0:
+                    dv = wp.static(sep)(pos[nj] - x, L)
+                    lim = keep * (r + rad[nj])
+                    if wp.dot(dv, dv) < lim * lim:
+                        ok = bool(False)
+        return ok
+
     @kernel
     def scan_candidates(nb: int, ncand: int, cand_list: wp.array(dtype=wp.int32), cx: wp.array(dtype=vec),
                         cpt: wp.array(dtype=wp.vec3), cneed: wp.array(dtype=wp.int32),
@@ -50,8 +69,7 @@ def serial_scan_kernels(dim: int, consecutive: bool, kernel, periodic: bool = Fa
                         st: wp.array(dtype=wp.int64), consumed: wp.array(dtype=wp.int32), L: wp.vec3d):
         """One thread walks the candidates in trial order: the one-at-a-time loop's decisions.
         A candidate is accepted when a >= need (a = particles accepted earlier in the batch)
-        and, if an earlier candidate is near, it clears the earlier accepted ones (looked up
-        among the candidates on the hash grid: the same float64 test as ``clears``)."""
+        and, if an earlier candidate is near, it clears the earlier accepted ones."""
         total_counted = counted_prefix[nb - 1] + counted[nb - 1]
         s = stv(st[ST_N], st[ST_K], st[ST_REJECTIONS], st[ST_STOPPED], st[ST_TRIALS])
         prev_counted = int(0)  # counted trials before the current position
@@ -77,18 +95,7 @@ def serial_scan_kernels(dim: int, consecutive: bool, kernel, periodic: bool = Fa
                         x = cx[c]
                         ok = cneed[c] <= a
                         if ok and near[c] != 0:
-                            r = rad[n]
-                            q = wp.hash_grid_query(grid, cpt[c], query)
-                            j = int(0)
-                            while wp.hash_grid_query_next(q, j):
-                                if ok and j < c:
-                                    nj = acc[j]
-                                    if nj >= 0:
-                                        dv = wp.static(sep)(pos[nj] - x, L)
-                                        D2 = wp.dot(dv, dv)
-                                        lim = keep * (r + rad[nj])
-                                        if D2 < lim * lim:
-                                            ok = bool(False)
+                            ok = clears_accepted(grid, cpt[c], query, c, x, rad[n], keep, acc, pos, rad, L)
                         if ok:
                             pos[n] = x
                             rej_at[n] = s[ST_REJECTIONS]
