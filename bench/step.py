@@ -302,6 +302,34 @@ def equal_schedule(sims, device, every, cycles, repeats):
             "build_share": med(P["builds"] / (P["steps"] + P["builds"]))}
 
 
+def interior_candidates(sims, device) -> dict:
+    """Grid candidates per particle of the interior particles, more than two reaches from
+    every periodic face (full stencils in both grids; ``sims``: built from one state):
+    periodic over open.  Apart from the open body's surface, this is the seam's own excess
+    of candidates: 1 where the cell's grid cells are the reach wide, as the open body's are."""
+    import numpy as np
+
+    counts = {}
+    for p, sim in sims.items():
+        sim.rebuild()
+        nl, st = sim.lists, sim.state
+        out = wp.zeros(st.n, dtype=wp.int32, device=device)
+        wp.launch(grid_candidates, st.n, inputs=[nl.grid.id, nl.grid_points, float(nl.query_radius), out],
+                  device=device)
+        c = np.empty(st.n)
+        c[st.ids.numpy()] = out.numpy()  # in the body's particle order
+        counts[p] = c
+    per = sims[True]
+    cell, x = per.body.cell, per.positions()
+    margin = 2 * per.lists.max_reach * per.units.D0
+    inside = np.ones(len(x), dtype=bool)
+    for a in cell.axes:
+        inside &= (x[:, a] > cell.lo[a] + margin) & (x[:, a] < cell.lo[a] + cell.lengths[a] - margin)
+    return {"share": float(inside.mean()), "ratio": float(counts[True][inside].mean() / counts[False][inside].mean()),
+            "grid_cell_over_reach": [float(cell.lengths[a]) / per.units.D0 / per.lists.grid_dims[a] / per.lists.max_reach
+                                     for a in cell.axes]}
+
+
 def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
     """Steps of one periodic GRF body with its cell and with its seams open, by turns; the
     median ratio (periodic / open) of particle-steps/s and of pair-steps/s."""
@@ -345,6 +373,7 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
     # one state for both: the open body anew from the periodic body's state as it stands
     same = {True: sims[True], False: Simulation(replace(sims[True].to_body(), cell=None), device=device,
                                                 precision=precision)}
+    interior = interior_candidates(same, device)
     equal = equal_schedule(same, device, min(every, 50), max(2, steps // min(every, 50)), repeats)
     pairs = {p: sims[p].n_pairs_listed / body.n for p in sims}
     ratio = np.array(rows[True]) / np.array(rows[False])
@@ -363,7 +392,7 @@ def seam_cost(device, dim, n, scene, steps, repeats, precision="float32"):
             "minimum_image_share_of_step": image_share,
             "build_seconds": builds[True][0], "open_build_seconds": builds[False][0],
             "candidates_per_particle": builds[True][1], "open_candidates_per_particle": builds[False][1],
-            "step_alone_ratio_per_particle": alone, "equal_schedule": equal,
+            "step_alone_ratio_per_particle": alone, "equal_schedule": equal, "interior_candidates": interior,
             "build_ratio_per_candidate": (builds[False][0] / builds[False][1]) / (builds[True][0] / builds[True][1]),
             "load_average": load, "commit": commit()}
 
