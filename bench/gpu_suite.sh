@@ -11,7 +11,7 @@
 #             (bench/cross_device.py against bench/data/cross_device_cpu.npz)
 #   fill      the 1e6-particle GRF fills, 2D and 3D, M = 1e8 (bench/fill.py)
 #   step      the step: 2D at N = 1.6e7 (RK2 and velocity Verlet, each pair once and from both
-#             sides) and 3D at N = 8e6 (RK2, velocity Verlet), and 2D settled (rebuild share)
+#             sides) and 3D at N = 8e6 (RK2, velocity Verlet)
 #   paper     grfsim paper at the thesis's scale, both protocols, 3 seeds (bench/paper.py)
 #   paper4    the same with its 4 bodies in 4 processes sharing the GPU (--jobs 4; after
 #             paper, whose run fills the kernel cache)
@@ -55,9 +55,7 @@ part() {
       timeout 200 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 16000000 \
         --method rk2 velocity_verlet --pair-once both --json "$W/step2d.json" 2>&1 | quiet
       timeout 120 python3 bench/step.py --device cuda:0 --dimension 3 --scene banded --n 8000000 \
-        --method rk2 velocity_verlet --pair-once on --json "$W/step3d.json" 2>&1 | quiet
-      timeout 100 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 16000000 --settle 3000 \
-        --pair-once on --json "$W/step2d_settled.json" 2>&1 | quiet ;;
+        --method rk2 velocity_verlet --pair-once on --json "$W/step3d.json" 2>&1 | quiet ;;
     paper) paper thesis 3 both 240 1 ;;
     paper4) paper thesis 3 both 240 4 ;;
     linear)
@@ -70,7 +68,7 @@ part() {
       timeout 270 python3 bench/step.py --device cuda:0 --dimension 2 3 --scene banded --n 1000000 --seam 5 \
         --json "$W/seam_cuda.json" 2>&1 | quiet ;;
     cured)
-      timeout 200 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 1000000 --cured \
+      timeout 150 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 1000000 --cured \
         --method rk2 velocity_verlet --steps 3000 --json "$W/step2d_cured.json" 2>&1 | quiet ;;
     floors)
       timeout 120 python3 bench/floors.py --device cuda:0 --json "$W/floors.json" 2>&1 | quiet ;;
