@@ -47,9 +47,13 @@ def grf_like_body(n, dim, scene, device, ratio=1.5, periodic=False, beta=None):
     """A GRF body of about n particles, radii falling from 1 to 0.5 (alpha = 0.5^(1/n)),
     O_max = 0.15 (packing ~0.76 in 2D), with the thesis material: overlaps bounded as a
     fill leaves them, centres in fill (random) order.  ``periodic``: the fill of a periodic
-    box of the same measure (a periodic body); ``beta``: the band sharpness per D0 (default
-    the material's)."""
+    box of the same measure (a periodic body), ending at n particles: without that end a 3D
+    cell, which has no surface to lose trials to, kept filling to ~4n with radii down to
+    0.06 (the seam records of bench/RESULTS.md name which body they used); ``beta``: the band
+    sharpness per D0 (default the material's)."""
     import math
+
+    import numpy as np
 
     from grfsim.fill import grf, make_body
 
@@ -61,7 +65,10 @@ def grf_like_body(n, dim, scene, device, ratio=1.5, periodic=False, beta=None):
     if periodic:
         side = (n * (math.pi * mean_r2 / 0.76 if dim == 2 else 4 / 3 * math.pi * mean_r3 / 0.55)) ** (1 / dim)
         region = {"shape": "periodic_box", "min": [0.0] * dim, "max": [side] * dim}
-    f = grf(region, 1.0, 0.5 ** (1.0 / n), 0.15, 30 * n, seed=1, device=device if device.startswith("cuda") else "cpu")
+    alpha = 0.5 ** (1.0 / n)
+    radii = alpha ** np.arange(n, dtype=np.float64) if periodic else None
+    f = grf(region, 1.0, alpha, 0.15, 30 * n, seed=1, device=device if device.startswith("cuda") else "cpu",
+            radii=radii)
     return make_body(f, attraction_ratio=ratio if scene == "banded" else 1.0,
                      k_t=20.94 if scene == "banded" else 0.0, **({} if beta is None else {"beta": beta}))
 
