@@ -8,50 +8,17 @@ import pytest
 from scipy.special import ndtr
 
 from grfsim import InputError
-from grfsim.fill import grf, trial_points
+from grfsim.fill import grf
 from grfsim.fill.distribution import SizeDistribution, report
 from grfsim.regions import make_region
-from test_periodic_fill import reference_periodic_grf
+from grf_reference import reference_grf
 
 
-def reference_sequence_grf(region, radii, o_max, M, seed, rejection_count="total"):
-    """SPEC section 4 with the radii of a given sequence, one trial at a time: stops after
-    M rejections or once the whole sequence is placed.  Returns (positions, radii, rejections
-    before each, total rejections, k at the end, trials)."""
-    keep = 1.0 - o_max
-    pos, rad, rej_before = [], [], []
-    k, t, total, trials = 0, 0, 0, 0
-    chunk = 4096
-    buf, buf_t0 = trial_points(seed, 0, chunk, region.lo, region.hi), 0
-    while len(rad) < len(radii):
-        if t - buf_t0 >= chunk:
-            buf_t0 = t
-            buf = trial_points(seed, t, chunk, region.lo, region.hi)
-        x = buf[t - buf_t0]
-        t += 1
-        r = radii[len(rad)]
-        ok = bool(region.contains(x[None, :])[0])
-        if ok and pos:
-            d = np.asarray(pos) - x
-            D2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
-            if region.dim == 3:
-                D2 = D2 + d[:, 2] * d[:, 2]
-            lim = keep * (r + np.asarray(rad))
-            ok = bool(np.all(D2 >= lim * lim))
-        if ok:
-            pos.append(x)
-            rad.append(r)
-            rej_before.append(total)
-            trials += 1
-            if rejection_count == "consecutive":
-                k = 0
-        elif k < M:
-            k += 1
-            total += 1
-            trials += 1
-        else:
-            break
-    return (np.asarray(pos).reshape(-1, region.dim), np.asarray(rad), np.asarray(rej_before), total, k, trials)
+def reference_sequence_grf(region, radii, o_max, M, seed, rejection_count="total", periodic=False):
+    """The one-at-a-time loop with a radius sequence: (positions, radii, rejections before
+    each, total rejections, k at the end, trials)."""
+    ref = reference_grf(region, o_max, M, seed, radii=radii, rejection_count=rejection_count, periodic=periodic)
+    return ref.position, ref.radius, ref.rejections_before, ref.rejections, ref.k_final, ref.trials
 
 
 LOGNORMAL = SizeDistribution("lognormal", median=0.5, sigma=0.25, count=120)
@@ -138,7 +105,7 @@ def test_a_fill_that_places_the_whole_sequence_ends_there():
 def test_periodic_distribution_fill_equals_the_loop():
     region = make_region({"shape": "periodic_box", "min": [0, 0], "max": [10, 12]})
     seq = SizeDistribution("lognormal", median=0.55, sigma=0.3, count=160).sequence(region.measure, 2)
-    ref = reference_periodic_grf(region, None, None, 0.25, 2000, 4, radii=seq.first(160))
+    ref = reference_sequence_grf(region, seq.first(160), 0.25, 2000, 4, periodic=True)
     f = grf(region, None, None, 0.25, 2000, 4, device="cpu", radii=seq)
     assert np.array_equal(f.position, ref[0]) and np.array_equal(f.radius, ref[1])
 

@@ -8,52 +8,13 @@ import pytest
 from grfsim import InputError
 from grfsim.fill import close_pack, grf, make_body, radii_table, trial_points, trial_points_device
 from grfsim.regions import make_region
+from grf_reference import reference_grf
 
 
-def reference_grf(region, r1, alpha, o_max, M, seed, rejection_count="total", sampling="bbox", with_rejections=False):
-    """SPEC section 4, steps A-E, one trial at a time, written plainly.  Trial t takes its
-    coordinates from the library's stream (trial_points); all tests are float64 IEEE
-    operations in the same order as the kernels."""
-    keep = 1.0 - o_max
-    pos, rad, rej_before = [], [], []
-    k, t, r, total = 0, 0, r1, 0
-    chunk = 4096
-    buf, buf_t0 = trial_points(seed, 0, chunk, region.lo, region.hi), 0
-    while True:
-        if t - buf_t0 >= chunk:
-            buf_t0 = t
-            buf = trial_points(seed, t, chunk, region.lo, region.hi)
-        x = buf[t - buf_t0]
-        t += 1
-        inside = bool(region.contains(x[None, :])[0])
-        if not inside and sampling == "region":
-            continue  # not a trial
-        ok = inside
-        if ok and pos:
-            P = np.asarray(pos)
-            R = np.asarray(rad)
-            d = P - x
-            if region.dim == 2:
-                D2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
-            else:
-                D2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
-            lim = keep * (r + R)
-            ok = bool(np.all(D2 >= lim * lim))
-        if ok:
-            pos.append(x)
-            rad.append(r)
-            rej_before.append(total)
-            r = alpha * r
-            if rejection_count == "consecutive":
-                k = 0
-        elif k < M:
-            k += 1
-            total += 1
-        else:
-            break
-    if with_rejections:
-        return np.asarray(pos).reshape(-1, region.dim), np.asarray(rad), np.asarray(rej_before)
-    return np.asarray(pos).reshape(-1, region.dim), np.asarray(rad)
+def reference(region, r1, alpha, o_max, M, seed, counting="total", sampling="bbox"):
+    """The one-at-a-time loop's (positions, radii, rejections before each)."""
+    ref = reference_grf(region, o_max, M, seed, r1=r1, alpha=alpha, rejection_count=counting, sampling=sampling)
+    return ref.position, ref.radius, ref.rejections_before
 
 
 CASES = [
@@ -86,8 +47,7 @@ def test_device_stream_is_the_numpy_stream():
 def test_batched_fill_equals_one_at_a_time_loop(case):
     spec, r1, alpha, o_max, M, seed, counting, sampling = case
     region = make_region(spec)
-    ref_pos, ref_rad, ref_rej = reference_grf(region, r1, alpha, o_max, M, seed, counting, sampling,
-                                              with_rejections=True)
+    ref_pos, ref_rad, ref_rej = reference(region, r1, alpha, o_max, M, seed, counting, sampling)
     assert len(ref_rad) > 10
     # (batch, accepts): adaptive, the GPU's default cap, odd fixed sizes, one at a time, and
     # batches far larger than their accept cap (many candidates near each other); trials
@@ -115,8 +75,7 @@ def test_the_fills_tail_cut_short_of_the_stop_is_exact(case, monkeypatch):
     fill_mod = importlib.import_module("grfsim.fill.grf")
     spec, r1, alpha, o_max, M, seed, counting, sampling = case
     region = make_region(spec)
-    ref_pos, ref_rad, ref_rej = reference_grf(region, r1, alpha, o_max, M, seed, counting, sampling,
-                                              with_rejections=True)
+    ref_pos, ref_rad, ref_rej = reference(region, r1, alpha, o_max, M, seed, counting, sampling)
     monkeypatch.setattr(fill_mod, "TAIL_CANDIDATES", 0)
     f = grf(region, r1, alpha, o_max, M, seed, rejection_count=counting, sampling=sampling, device="cpu")
     assert np.array_equal(f.position, ref_pos) and np.array_equal(f.rejections_before, ref_rej)
@@ -125,7 +84,7 @@ def test_the_fills_tail_cut_short_of_the_stop_is_exact(case, monkeypatch):
 
 def test_thesis_figure3_parameters_small_M():
     region = make_region({"shape": "disk", "center": [0, 0], "radius": 20.0})
-    ref_pos, ref_rad = reference_grf(region, 1.0, 0.999925, 0.285, 1000, 11)
+    ref_pos, ref_rad, _ = reference(region, 1.0, 0.999925, 0.285, 1000, 11)
     f = grf(region, 1.0, 0.999925, 0.285, 1000, 11, device="cpu")
     assert np.array_equal(f.position, ref_pos) and np.array_equal(f.radius, ref_rad)
     assert f.stats.rn_over_r1 == pytest.approx(0.999925 ** (f.n - 1))

@@ -7,59 +7,10 @@ import numpy as np
 import pytest
 
 from grfsim import InputError
-from grfsim.fill import close_pack, grf, trial_points
+from grfsim.fill import close_pack, grf
 from grfsim.pairs import contact_pairs
 from grfsim.regions import make_region
-
-
-def reference_periodic_grf(region, r1, alpha, o_max, M, seed, rejection_count="total", radii=None):
-    """SPEC sections 4 and 10, one trial at a time, written plainly: trials uniform in the
-    cell, each pair vector's minimum image by one conditional shift per axis (float64, the
-    kernels' operations and order).  ``radii``: the radius sequence (default r1 alpha^i);
-    the fill also ends when it runs out."""
-    keep = 1.0 - o_max
-    L = region.hi - region.lo
-    pos, rad, rej_before = [], [], []
-    k, t, total = 0, 0, 0
-    r = r1 if radii is None else radii[0]
-    chunk = 4096
-    buf, buf_t0 = trial_points(seed, 0, chunk, region.lo, region.hi), 0
-    while True:
-        if t - buf_t0 >= chunk:
-            buf_t0 = t
-            buf = trial_points(seed, t, chunk, region.lo, region.hi)
-        x = buf[t - buf_t0]
-        t += 1
-        ok = True
-        if pos:
-            d = np.asarray(pos) - x
-            for a in range(region.dim):
-                h = 0.5 * L[a]
-                c = d[:, a]
-                d[:, a] = np.where(c > h, c - L[a], np.where(c < -h, c + L[a], c))
-            D2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
-            if region.dim == 3:
-                D2 = D2 + d[:, 2] * d[:, 2]
-            lim = keep * (r + np.asarray(rad))
-            ok = bool(np.all(D2 >= lim * lim))
-        if ok:
-            pos.append(x)
-            rad.append(r)
-            rej_before.append(total)
-            if radii is None:
-                r = alpha * r
-            elif len(rad) == len(radii):
-                break
-            else:
-                r = radii[len(rad)]
-            if rejection_count == "consecutive":
-                k = 0
-        elif k < M:
-            k += 1
-            total += 1
-        else:
-            break
-    return np.asarray(pos).reshape(-1, region.dim), np.asarray(rad), np.asarray(rej_before)
+from grf_reference import reference_grf
 
 
 CASES = [
@@ -80,7 +31,8 @@ def _near_seams(region, x, r1):
 def test_periodic_fill_equals_one_at_a_time_loop(case):
     spec, r1, alpha, o_max, M, seed, counting = case
     region = make_region(spec)
-    ref_pos, ref_rad, ref_rej = reference_periodic_grf(region, r1, alpha, o_max, M, seed, counting)
+    ref = reference_grf(region, o_max, M, seed, r1=r1, alpha=alpha, rejection_count=counting, periodic=True)
+    ref_pos, ref_rad, ref_rej = ref.position, ref.radius, ref.rejections_before
     assert len(ref_rad) > 10 and _near_seams(region, ref_pos, r1).sum() > 3
     parallel = 0
     for i, (batch, accepts) in enumerate(((None, 512), (None, 16384), (37, 5), (1, 1), (4096, 300))):
