@@ -6,10 +6,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
-import subprocess
-import sys
-import threading
 import time
 import urllib.error
 import urllib.request
@@ -32,7 +28,7 @@ FILL_ONLY = {"dimension": 2, "seed": 3, "device": "cpu",
 LONG = {**TINY, "cure": {"max_steps": 3_000_000, "ke_tolerance": 1e-300, "speed_tolerance": 1e-300}}
 
 
-from servers import Server, free_port  # noqa: E402
+from servers import Server  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -197,8 +193,6 @@ def test_restart_loses_nothing(tmp_path):
 
 # ---- concurrency --------------------------------------------------------------------------------
 def test_50_concurrent_submissions_and_200_polls(server):
-    from service.store import JobStore
-
     c = Client(server.url)
     docs = [{**FILL_ONLY, "seed": 100 + i} for i in range(50)]
     with ThreadPoolExecutor(25) as ex:

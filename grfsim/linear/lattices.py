@@ -90,8 +90,6 @@ def square_cell(m: int, a: float = 1.0):
 def honeycomb_cell(nx: int, ny: int, a: float = 1.0):
     """(positions (2 nx ny, 2), Cell) of a honeycomb lattice of bond length a, periodic: the
     hexagonal lattice of spacing sqrt(3) a with a two-node basis (0, 0) and (0, a)."""
-    from ..cell import Cell
-
     s = math.sqrt(3) * a
     base, cell = hex_cell(nx, ny, s)
     x = np.vstack([base, base + [0.0, a]])

@@ -299,7 +299,7 @@ def elastic_tensor(system: PairSystem, boundary: np.ndarray, volume: float, *, t
     """Voigt C of any pair system: ``u_B = eps (x_B - x_c)`` for each unit strain mode, the rest
     relaxed, ``sigma = sym(sum_B f_b (x) (x_b - x_c)) / V``.  Returns (raw C, iterations,
     residuals, assembly seconds)."""
-    dim, n = system.dim, system.n
+    dim = system.dim
     x = system.position - system.position.mean(axis=0)
     free = np.repeat(~boundary[:, None], dim, axis=1)
     solver = DirichletSolver(system, free, tol=tol, maxiter=maxiter, method=method)
