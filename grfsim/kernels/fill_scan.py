@@ -13,17 +13,17 @@ from .fill_stream import NEAR_SLOTS, N_STATE, ST_K, ST_N, ST_REJECTIONS, ST_STOP
 from .pair import min_image_func
 
 
-def serial_scan_kernels(dim: int, consecutive: bool, kernel, periodic: bool = False) -> dict:
-    """The one-at-a-time walk of every candidate of a batch (one that may stop the fill);
-    ``periodic``: distances by the minimum image (``L`` the cell's edges)."""
+STV = wp.types.vector(N_STATE, wp.int64)  # the fill's state (ST_* slots)
+
+
+def scan_funcs(dim: int, periodic: bool) -> tuple:
+    """(rejections, clears_accepted): the serial scan's two steps, as Warp functions."""
     d = wp.float64
     vec = wp.types.vector(dim, d)
     sep = min_image_func(dim, "float64", (True,) * dim if periodic else ())
 
-    stv = wp.types.vector(N_STATE, wp.int64)  # the fill's state (ST_* slots)
-
     @wp.func
-    def rejections(gap: wp.int64, s: stv, max_rej: wp.int64) -> stv:
+    def rejections(gap: wp.int64, s: STV, max_rej: wp.int64) -> STV:
         """Count ``gap`` rejections; s[ST_STOPPED] becomes 1 if the fill stops among them."""
         out = s
         if gap > wp.int64(0):
@@ -59,6 +59,16 @@ def serial_scan_kernels(dim: int, consecutive: bool, kernel, periodic: bool = Fa
                         ok = bool(False)
         return ok
 
+    return rejections, clears_accepted
+
+
+def serial_scan_kernels(dim: int, consecutive: bool, kernel, periodic: bool = False) -> dict:
+    """The one-at-a-time walk of every candidate of a batch (one that may stop the fill);
+    ``periodic``: distances by the minimum image (``L`` the cell's edges)."""
+    d = wp.float64
+    vec = wp.types.vector(dim, d)
+    rejections, clears_accepted = scan_funcs(dim, periodic)
+
     @kernel
     def scan_candidates(nb: int, ncand: int, cand_list: wp.array(dtype=wp.int32), cx: wp.array(dtype=vec),
                         cpt: wp.array(dtype=wp.vec3), cneed: wp.array(dtype=wp.int32),
@@ -71,7 +81,7 @@ def serial_scan_kernels(dim: int, consecutive: bool, kernel, periodic: bool = Fa
         A candidate is accepted when a >= need (a = particles accepted earlier in the batch)
         and, if an earlier candidate is near, it clears the earlier accepted ones."""
         total_counted = counted_prefix[nb - 1] + counted[nb - 1]
-        s = stv(st[ST_N], st[ST_K], st[ST_REJECTIONS], st[ST_STOPPED], st[ST_TRIALS])
+        s = STV(st[ST_N], st[ST_K], st[ST_REJECTIONS], st[ST_STOPPED], st[ST_TRIALS])
         prev_counted = int(0)  # counted trials before the current position
         done = int(nb)
         stopped = bool(False)
