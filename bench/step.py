@@ -181,14 +181,23 @@ def grid_candidates(grid: wp.uint64, G: wp.array(dtype=wp.vec3), radius: float, 
     out[i] = c
 
 
+def candidates(sim, device):
+    """(n,) the points each particle's list build looks at (its grid query's candidates), in
+    the body's particle order, for the lists as last built."""
+    import numpy as np
+
+    nl, st = sim.lists, sim.state
+    out = wp.zeros(st.n, dtype=wp.int32, device=device)
+    wp.launch(grid_candidates, st.n, inputs=[nl.grid.id, nl.grid_points, float(nl.query_radius), out], device=device)
+    c = np.empty(st.n)
+    c[st.ids.numpy()] = out.numpy()
+    return c
+
+
 def build_cost(sim, device, repeats=5):
     """(seconds of a list build, candidates per particle its grid query looks at)."""
-    nl = sim.lists
-    seconds = _median_time(lambda: nl.build(sim.state), device, repeats)
-    out = wp.zeros(sim.state.n, dtype=wp.int32, device=device)
-    wp.launch(grid_candidates, sim.state.n, inputs=[nl.grid.id, nl.grid_points, float(nl.query_radius), out],
-              device=device)
-    return seconds, float(out.numpy().mean())
+    seconds = _median_time(lambda: sim.lists.build(sim.state), device, repeats)
+    return seconds, float(candidates(sim, device).mean())
 
 
 def minimum_image_cost(sim, device, repeats=5):
@@ -319,13 +328,7 @@ def interior_candidates(sims, device) -> dict:
     counts = {}
     for p, sim in sims.items():
         sim.rebuild()
-        nl, st = sim.lists, sim.state
-        out = wp.zeros(st.n, dtype=wp.int32, device=device)
-        wp.launch(grid_candidates, st.n, inputs=[nl.grid.id, nl.grid_points, float(nl.query_radius), out],
-                  device=device)
-        c = np.empty(st.n)
-        c[st.ids.numpy()] = out.numpy()  # in the body's particle order
-        counts[p] = c
+        counts[p] = candidates(sim, device)
     per = sims[True]
     cell, x = per.body.cell, per.positions()
     margin = 2 * per.lists.max_reach * per.units.D0
