@@ -12,9 +12,11 @@
 #   fill      the 1e6-particle GRF fills, 2D and 3D, M = 1e8 (bench/fill.py)
 #   step      the step: 2D at N = 1.6e7 (RK2 and velocity Verlet, each pair once and from both
 #             sides) and 3D at N = 8e6 (RK2, velocity Verlet)
-#   paper     grfsim paper at the thesis's scale, both protocols, 3 seeds (bench/paper.py)
-#   paper4    the same with its 4 bodies in 4 processes sharing the GPU (--jobs 4; after
-#             paper, whose run fills the kernel cache)
+#   paper     grfsim paper at the thesis's scale, both protocols, 3 seeds (bench/paper.py): the
+#             bodies together (the CUDA default: one simulation per stage), then, warm, together
+#             again and one body after another (--no-together)
+#   paper10   the same at scale 10, together only
+#   paper4    the bodies in 4 processes sharing the GPU (--jobs 4 --no-together)
 #   linear    the linear response's cost against size to 1e6 (bench/linear.py)
 #   delta1    the size study's bodies (bench/isotropy_size.py, one record per body) at the
 #             thesis's size: CP and 5 GRF seeds, the linear stage and both protocols
@@ -37,9 +39,9 @@ iso() {  # scale seeds protocol timeout: the size study's records, CP first
   timeout "$4" python3 bench/isotropy_size.py --scale "$1" --seeds $2 --protocol "$3" --bodies cp grf \
     --device cuda:0 --out "$W/bodies" --json "$W/size_cuda.json" 2>&1 | quiet
 }
-paper() {  # scale seeds protocol timeout jobs
+paper() {  # scale seeds protocol timeout jobs together|no-together name
   timeout "$4" python3 bench/paper.py --scale "$1" --seeds "$2" --protocol "$3" --device cuda:0 --jobs "$5" \
-    --out "$W/bodies" --json "$W/paper_cuda.json" 2>&1 | quiet
+    --"$6" --out "$W/bodies_$7" --json "$W/paper_$7_cuda.json" 2>&1 | quiet
 }
 
 part() {
@@ -56,8 +58,12 @@ part() {
         --method rk2 velocity_verlet --pair-once both --json "$W/step2d.json" 2>&1 | quiet
       timeout 120 python3 bench/step.py --device cuda:0 --dimension 3 --scene banded --n 8000000 \
         --method rk2 velocity_verlet --pair-once on --json "$W/step3d.json" 2>&1 | quiet ;;
-    paper) paper thesis 3 both 240 1 ;;
-    paper4) paper thesis 3 both 240 4 ;;
+    paper)
+      paper thesis 3 both 150 1 together cold
+      paper thesis 3 both 100 1 together warm
+      paper thesis 3 both 120 1 no-together apart ;;
+    paper10) paper 10 3 both 300 1 together scale10 ;;
+    paper4) paper thesis 3 both 240 4 no-together jobs4 ;;
     linear)
       timeout 240 python3 bench/linear.py --device cuda:0 --sizes 1e4 1e5 1e6 --json "$W/linear_cuda.json" 2>&1 | quiet ;;
     delta1) iso 1 "0 1 2 3 4" both 300 ;;

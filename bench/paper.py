@@ -1,7 +1,8 @@
 """Time each stage of ``grfsim paper`` (fill, cure, cut, test, isotropy; per body).
 
     python bench/paper.py [--scale small|thesis|large|FACTOR] [--device cpu|cuda:0] [--seeds 3]
-                          [--protocol quasi_static|thesis|both] [--jobs N] [--json PATH]
+                          [--protocol quasi_static|thesis|both] [--jobs N] [--together|--no-together]
+                          [--json PATH]
 
 Prints a table and writes JSON ({"results": [{"device", "scale", "body", "n", "stage",
 "seconds", "particle_steps_per_s"}, ...]}).  Only paper.json is written (no HDF5 or plots),
@@ -29,6 +30,8 @@ def main() -> int:
     ap.add_argument("--protocol", choices=("quasi_static", "thesis", "both", "none"), default="quasi_static",
                     help="the dynamic test's protocol; none: the linear response alone")
     ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--together", action=argparse.BooleanOptionalAction, default=None,
+                    help="the bodies side by side in one simulation per stage (default: on CUDA)")
     ap.add_argument("--out", help="keep each body's summary JSON here as it ends (default: a temporary folder)")
     ap.add_argument("--json")
     a = ap.parse_args()
@@ -36,7 +39,7 @@ def main() -> int:
     protocols = {"both": ["quasi_static", "thesis"], "none": []}.get(a.protocol, [a.protocol])
     with tempfile.TemporaryDirectory() as tmp:
         rep = paper(scale=a.scale, seeds=list(range(a.seeds)), protocols=protocols, device=device,
-                    out=a.out or tmp, jobs=a.jobs, files=False)
+                    out=a.out or tmp, jobs=a.jobs, files=False, together=a.together)
     rows = []
     for b in rep["bodies"]:
         for stage, sec in b["seconds"].items():
@@ -45,12 +48,13 @@ def main() -> int:
                          "steps": b["cure"]["steps"] if stage == "cure" else None}
                         | ({"cured": b["cure"].get("cured"), "reason": b["cure"].get("reason"),
                             "background_damping": b["cure"].get("background_damping")} if stage == "cure" else {}))
-    stages = ("fill", "cure", "cut", "linear", "isotropy") + tuple(f"test_{p}" for p in protocols) + ("total",)
+    tests = tuple(f"test_{p}_together" if rep["together"] else f"test_{p}" for p in protocols)
+    stages = ("fill", "cure", "cut", "linear", "isotropy") + tests + ("total",)
     print(f"{'body':>10} {'n':>8} " + " ".join(f"{s:>14}" for s in stages))
     for b in rep["bodies"]:
         print(f"{b['name']:>10} {b['n']:8d} " + " ".join(f"{b['seconds'].get(s, float('nan')):14.2f}" for s in stages))
     print(f"whole experiment: {rep['seconds']:.1f} s on {device_name(device)} ({device})")
-    out = {"results": rows, "total_seconds": rep["seconds"], "jobs": a.jobs, "device": device_name(device), "commit": commit(),
+    out = {"results": rows, "total_seconds": rep["seconds"], "jobs": a.jobs, "together": rep["together"], "device": device_name(device), "commit": commit(),
            "report": {k: rep[k] for k in ("grf", "cp", "scale", "bodies")}}
     if a.json:
         with open(a.json, "w") as f:

@@ -229,7 +229,7 @@ def _paper(args) -> int:
     protocols = {"both": ["quasi_static", "thesis"], "none": []}.get(args.protocol, [args.protocol])
     try:
         rep = paper(scale=args.scale, seeds=list(range(args.seeds)), protocols=protocols, device=args.device,
-                    out=args.out, jobs=args.jobs, periodic=args.periodic)
+                    out=args.out, jobs=args.jobs, periodic=args.periodic, together=args.together)
     except GrfsimError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -296,6 +296,9 @@ def main(argv=None) -> int:
     q.add_argument("--out", default="out/paper", help="folder for the results")
     q.add_argument("--jobs", type=int, default=None, help="processes (default: 2 on the CPU, 1 on CUDA)")
     q.add_argument("--json", help="also write the report here")
+    q.add_argument("--together", action=argparse.BooleanOptionalAction, default=None,
+                   help="run the bodies' cure, settle and tests side by side in one simulation each "
+                        "(default: on CUDA; --no-together: one body after another)")
     q.add_argument("--periodic", action="store_true",
                    help="also the same GRF and CP bodies as periodic cells, beside the finite ones")
     q.set_defaults(func=_paper)

@@ -78,10 +78,25 @@ def _run_body(job: dict) -> dict:
     """One body: fill, cure, cut once, then a test per protocol.  Writes its files; returns
     a plain summary (picklable, JSON-able)."""
 
-    doc, protocols, out, name = job["scene"], job["protocols"], Path(job["out"]), job["name"]
-    base_doc = {**{k: v for k, v in doc.items() if k != "test"}, "linear": {}}
     t0 = time.perf_counter()
-    base = run(Scene.from_dict(base_doc), device=job.get("device"))
+    base = run(Scene.from_dict(base_document(job["scene"])), device=job.get("device"))
+
+    def test(scene):
+        return stages.compression_test(base.specimens, scene.test, integrator=scene.integrator, device=base.device,
+                                       precision=scene.precision, settled=base.settled)
+
+    return finish_body(job, base, test, t0)
+
+
+def base_document(doc: dict) -> dict:
+    """A body's scene up to the linear stage (fill, cure, cut, settle, linear response)."""
+    return {**{k: v for k, v in doc.items() if k != "test"}, "linear": {}}
+
+
+def finish_body(job: dict, base, test, t0: float) -> dict:
+    """A body's tests (``test(scene) -> CompressionResult`` for each protocol), files and
+    summary, from its run up to the linear stage (``base``, a pipeline Result)."""
+    doc, protocols, out, name = job["scene"], job["protocols"], Path(job["out"]), job["name"]
     summary = {"name": name, "seed": doc["seed"], "n": base.body.n,
                "fill": _plain(base.fill.to_dict() if base.fill else None),
                "cure": _plain({k: v for k, v in base.cure.to_dict().items() if k != "history"}),
@@ -91,17 +106,16 @@ def _run_body(job: dict) -> dict:
     for p in protocols:
         scene = Scene.from_dict({**doc, "test": {**doc["test"], "protocol": p}})
         t = time.perf_counter()
-        test = stages.compression_test(base.specimens, scene.test, integrator=scene.integrator,
-                                       device=base.device, precision=scene.precision, settled=base.settled)
-        iso = isotropy.report(test, base.body, base.specimens, target_strain=scene.test.strain)
-        res = replace(base, scene=scene, test=test, isotropy=iso,
+        result = test(scene)
+        iso = isotropy.report(result, base.body, base.specimens, target_strain=scene.test.strain)
+        res = replace(base, scene=scene, test=result, isotropy=iso,
                       seconds={**base.seconds, "test": time.perf_counter() - t})
         h5 = out / f"{name}_{p}.h5"
         if job.get("files", True):
             res.write(h5)
             write_json(out / f"{name}_{p}_stress_strain.json", res.stress_strain())
         summary["seconds"][f"test_{p}"] = res.seconds["test"]
-        summary["protocols"][p] = _protocol_summary(test, iso, h5)
+        summary["protocols"][p] = _protocol_summary(result, iso, h5)
     if job.get("plot_fill") and job.get("files", True) and base.fill is not None:
         from .plots import plot_fill
         f = base.bodies["fill"]
@@ -143,12 +157,15 @@ def _plain(d):
 
 def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_static",), device: str = "auto",
           out: str | Path = "out/paper", jobs: int | None = None, log=print, files: bool = True,
-          periodic: bool = False) -> dict:
+          periodic: bool = False, together: bool | None = None) -> dict:
     """Run the experiment; write every job's HDF5/JSON, the plots and ``paper.json``
     into ``out``; return the report (the ``grfsim paper --json`` document).
     ``files=False`` writes only ``paper.json`` (benchmarks; no h5py or matplotlib needed).
     ``periodic``: also the same bodies as periodic cells (``grfsim.paper_periodic``), in the
-    report's ``periodic`` block beside the finite ones."""
+    report's ``periodic`` block beside the finite ones.
+    ``together``: the bodies' cure, settle and tests each in one simulation
+    (``grfsim.paper_together``; default on CUDA, where small bodies are bound by launches);
+    otherwise one body after another, or ``jobs`` processes."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     device = resolve_device(device)
@@ -163,12 +180,20 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
     cp_doc = {**docs["cp"], "fill": {**docs["cp"]["fill"], "count": f0.n}}
     todo = [first] + [_job(d, f"grf_seed{d['seed']}", protocols, out, device, files=files) for d in docs["grf"][1:]]
     todo.append(_job(cp_doc, "cp", protocols, out, device, plot_fill=True, files=files))
+    together = device.startswith("cuda") if together is None else bool(together)
     log(f"grfsim paper: scale {docs['scale']:g} ({f0.n} particles per body), GRF seeds {list(seeds)} and CP, "
-        f"protocols {list(protocols)}, on {device}" + (f", {jobs} processes" if jobs > 1 else ""))
-    summaries = _map(_run_body, todo, jobs)
+        f"protocols {list(protocols)}, on {device}" + (", bodies together" if together else
+                                                       f", {jobs} processes" if jobs > 1 else ""))
+    if together:
+        from .paper_together import run_together
+
+        summaries = run_together(todo, device)
+    else:
+        summaries = _map(_run_body, todo, jobs)
     report = summarise(summaries, protocols, docs["scale"])
     report["seconds"] = time.perf_counter() - t0
     report["device"] = device
+    report["together"] = together
     for p in protocols if files else ():
         from .plots import plot_paper
 

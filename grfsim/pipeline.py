@@ -160,7 +160,8 @@ def _linear_stage(scene: Scene, res: Result, device: str, settle_ticker: Ticker,
     specimens = []
     at = {"integrator": kw["integrator"], "device": device}
     if spec.specimens and res.specimens:
-        res.settled = stages.settle(res.specimens, ticker=settle_ticker, **kw)
+        if res.settled is None:  # (settled already where several bodies settle together)
+            res.settled = stages.settle(res.specimens, ticker=settle_ticker, **kw)
         balanced = stages.balance(res.settled.body, spec.balance_tolerance, ticker=settle_ticker, **at)
         specimens = replace(res.settled, body=balanced).split()
     body = stages.balance(res.body, spec.balance_tolerance, ticker=settle_ticker, **at) if spec.tensor else None

@@ -36,23 +36,36 @@ class Diagnostics:
         return d
 
 
-def measure(state, lists, walls, t: float, step: int) -> tuple[Diagnostics, float]:
-    """Diagnostics of ``state`` at non-dimensional time ``t``, and the closest pair's
-    D / (r_i + r_j) (1e300 when no pair is listed)."""
-    k, dev, u = state.k, state.device, state.units
-    sums = wp.zeros(N_SUMS, dtype=wp.float64, device=dev)
-    mom = wp.zeros(3, dtype=wp.float64, device=dev)
-    vmax2 = wp.zeros(1, dtype=wp.float64, device=dev)
+def measure(state, lists, walls, clock, t: float, step: int) -> tuple[Diagnostics, float]:
+    """Diagnostics of ``state`` at the device ``clock`` (non-dimensional time ``t``, its host
+    copy), and the closest pair's D / (r_i + r_j) (1e300 when no pair is listed)."""
+    rows, min_gap = measure_rows(state, lists, walls, clock, 1)
+    return sample(rows[0], state.units, state.dim, t, step, walls.mean_forces(), lists.builds), min_gap
+
+
+def measure_rows(state, lists, walls, clock, n_rows: int) -> tuple[list, float]:
+    """The diagnostics kernel's sums, one row per body (``n_rows``: 1, or an ensemble's
+    bodies): (sums (N_SUMS,), momentum (3,), largest squared speed), non-dimensional; and
+    the closest pair over all."""
+    k, dev = state.k, state.device
+    sums = wp.zeros(N_SUMS * n_rows, dtype=wp.float64, device=dev)
+    mom = wp.zeros(3 * n_rows, dtype=wp.float64, device=dev)
+    vmax2 = wp.zeros(n_rows, dtype=wp.float64, device=dev)
     min_gap = wp.full(1, 1e300, dtype=wp.float64, device=dev)
     wp.launch(k.diagnostics, state.n, inputs=[state.x, state.v, lists.struct, state.mat, walls.struct,
-                                              k.scalar(t), sums, mom, vmax2, min_gap], device=dev)
-    s = sums.numpy()
-    d = Diagnostics(step=step, time=t / u.omega0, kinetic=float(s[SUM_KINETIC]) * u.energy,
-                    elastic=float(s[SUM_ELASTIC_PAIRS] + s[SUM_ELASTIC_WALLS]) * u.energy,
-                    momentum=(mom.numpy()[: state.dim] * u.m0 * u.velocity).tolist(),
-                    max_speed=math.sqrt(float(vmax2.numpy()[0])) * u.velocity, contacts=int(round(s[SUM_CONTACTS])),
-                    wall_forces=walls.mean_forces(), rebuilds=lists.builds)
-    return d, float(min_gap.numpy()[0])
+                                              clock, sums, mom, vmax2, min_gap], device=dev)
+    s, p, v = sums.numpy().reshape(n_rows, N_SUMS), mom.numpy().reshape(n_rows, 3), vmax2.numpy()
+    return [(s[b], p[b], float(v[b])) for b in range(n_rows)], float(min_gap.numpy()[0])
+
+
+def sample(row, u, dim: int, t: float, step: int, wall_forces: list, rebuilds: int) -> Diagnostics:
+    """One row of ``measure_rows`` as a Diagnostics in the user's units ``u``."""
+    s, mom, v2 = row
+    return Diagnostics(step=step, time=t / u.omega0, kinetic=float(s[SUM_KINETIC]) * u.energy,
+                       elastic=float(s[SUM_ELASTIC_PAIRS] + s[SUM_ELASTIC_WALLS]) * u.energy,
+                       momentum=(mom[:dim] * u.m0 * u.velocity).tolist(),
+                       max_speed=math.sqrt(v2) * u.velocity, contacts=int(round(s[SUM_CONTACTS])),
+                       wall_forces=wall_forces, rebuilds=rebuilds)
 
 
 def bytes_per_particle(state, lists) -> float:

@@ -107,7 +107,7 @@ class RK2(_Graphs):
                 self.launch(k.gather_stage1, state.n, ins)
                 self._pairs(state, state.x1, state.v1, lists)
                 self.launch(k.gather_stage2, state.n, ins)
-                self.launch(k.advance_clock, 1, [clock, wp.float64(dt)])
+                self.launch(k.advance_clock, clock.shape[0], [clock, wp.float64(dt), state.mat.body_dt])
         else:
             ins = [state.x, state.v, lists.struct, state.mat, walls, clock, k.scalar(dt), state.x1, state.v1,
                    state.a1]
@@ -115,7 +115,7 @@ class RK2(_Graphs):
             def launch_one():
                 self.launch(k.rk2_stage1, state.n, ins)
                 self.launch(k.rk2_stage2, state.n, ins)
-                self.launch(k.advance_clock, 1, [clock, wp.float64(dt)])
+                self.launch(k.advance_clock, clock.shape[0], [clock, wp.float64(dt), state.mat.body_dt])
 
         self.run(m, launch_one, key=dt)
         return [dt] * m
@@ -159,7 +159,7 @@ class VelocityVerlet(RK2):
         h = k.scalar(dt)
 
         def launch_one():
-            self.launch(k.vv_drift, state.n, [state.x, state.v, state.a1, h, state.v1])
+            self.launch(k.vv_drift, state.n, [state.x, state.v, state.a1, state.mat, h, state.v1])
             if lists.pair_once:
                 self._pairs(state, state.x, state.v1, lists)
                 self.launch(k.gather_kick, state.n, [state.x, state.v1, lists.struct, lists.slots, lists.pair_buffer,
@@ -167,7 +167,7 @@ class VelocityVerlet(RK2):
             else:
                 self.launch(k.vv_kick, state.n, [state.x, state.v1, lists.struct, state.mat, walls, clock, h,
                                                  state.v, state.a1])
-            self.launch(k.advance_clock, 1, [clock, wp.float64(dt)])
+            self.launch(k.advance_clock, clock.shape[0], [clock, wp.float64(dt), state.mat.body_dt])
 
         self.run(m, launch_one, key=dt)
         return [dt] * m

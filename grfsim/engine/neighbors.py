@@ -24,7 +24,7 @@ from ..cell import FREE_LENGTH
 from ..errors import InstabilityError
 from ..kernels.spec import BAND_TAIL, MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, N_MAXIMA
 from ..units import Units
-from .state import State
+from .state import State, column
 
 MAX_CHECK_GAP = 1000  # steps between two looks at the motion, at most
 
@@ -33,7 +33,7 @@ def reach_cutoff(body: Body, force, units: Units, skin: float) -> float:
     """The largest pair reach (last band edge + the band's tail) plus the skin, in D0."""
     u = units
     top = force.edges[-1]
-    rmax, Rmax = float(np.max(body.radius)) / u.D0, float(np.max(body.attraction_radii())) / u.D0
+    rmax, Rmax = float(np.max(body.radius / u.D0)), float(np.max(body.attraction_radii() / u.D0))
     reach = top.scale * (2 * rmax if top.base == "contact" else 2 * Rmax if top.base == "attraction" else 0.0)
     beta_min = body.least_beta()
     # pair beta is a series value, >= beta_min / 2: the widest tail is 6 / (beta_min / 2)
@@ -47,7 +47,7 @@ def grid_dims(body: Body, units: Units, cell: float) -> tuple:
     the axis onto them; a cell then within 1 / (2 floor(L / cell)) of ``cell`` wide, where
     floor's cells were up to 1 / floor(L / cell) wider and looked at more candidates)."""
     n, dim = body.n, body.dim
-    extent = np.ptp(body.position, axis=0) / units.D0 if n > 1 else np.zeros(dim)
+    extent = np.ptp(body.position / column(units.D0), axis=0) if n > 1 else np.zeros(dim)
     dims = [max(1, int(math.ceil(e / cell)) + 1) for e in extent]
     if body.cell is not None:
         L = body.cell.lengths / units.D0

@@ -11,6 +11,7 @@ from ..body import MATERIAL_FIELDS, Body
 from ..errors import InputError
 from ..kernels import KernelSpec
 from .integrate import METHODS
+from .state import nondim
 
 
 def validate(precision, steps_per_period, skin, erf_tails, method: str = "rk2") -> None:
@@ -49,7 +50,7 @@ def default_force(body: Body) -> BandedForce:
 
 def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, grouped: bool, drag: bool,
                 erf_tails: str | None, module_options: tuple, device: str, method: str = "rk2",
-                pair_once: bool = False) -> KernelSpec:
+                pair_once: bool = False, bodies: bool = False) -> KernelSpec:
     """What a scene's kernels are specialised to: band edges, laws (material fields or
     non-dimensional constants), the uniform fields, walls, drag, the erf tails."""
     def ref(x, kind):
@@ -59,7 +60,8 @@ def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, gr
             return ("f", x)
         return ("v", float(x) / (units.stiffness if kind == "k" else units.damping))
 
-    uniform = frozenset(f for f in ("mass",) + MATERIAL_FIELDS if np.ndim(body.material(f)) == 0)
+    # (an ensemble's units are per particle: a field uniform in the user's units is then not)
+    uniform = frozenset(f for f in ("mass",) + MATERIAL_FIELDS if np.ndim(nondim(f, body.material(f), units)) == 0)
     laws = tuple((ref(b.k, "k"), ref(b.c, "c")) for b in force.bands)
     wall_damped = any(w.damping > 0 for w in walls) and bool(np.any(np.asarray(body.c_c) > 0))
     return KernelSpec(dim=body.dim, dtype=precision, edges=tuple((e.base, e.scale) for e in force.edges), laws=laws,
@@ -67,4 +69,4 @@ def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, gr
                       n_walls=len(walls), wall_damping=wall_damped, wall_groups=grouped, drag=drag,
                       erf_tails=erf_tails or ("none" if device.startswith("cuda") else "all"),
                       module_options=module_options, integrator=method, pair_once=pair_once,
-                      periodic=tuple(body.cell.periodic) if body.cell is not None else ())
+                      periodic=tuple(body.cell.periodic) if body.cell is not None else (), bodies=bodies)

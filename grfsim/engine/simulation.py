@@ -95,21 +95,23 @@ class Simulation:
         self.force = force or setup.default_force(body)
         self.units = u = units_for(body, [w.stiffness for w in walls], uses_tension="k_t" in self.force.fields)
         self.drag = 0.0 if drag is None else float(drag) / u.omega0
-        choice = timestep.choose_dt(body, self.force, u, walls, self.steps_per_period, self.drag)
+        choice = self._choose_dt(body, walls)
         self.dt_limited_by, self.band_slope_ratio = choice.limited_by, choice.band_slope_ratio
         self.network_damping_rate, self.damping_refreshes, self._refresh_pairs = choice.network_damping_rate, 0, None
         self.method = method
         if pair_once is None:
             pair_once = pair_once_default(self.device, body.least_beta(), erf_tails)
-        self.spec = setup.kernel_spec(body, self.force, u, self.precision, walls, self.wall_groups is not None,
+        pu = self._particle_units()
+        self.spec = setup.kernel_spec(body, self.force, pu, self.precision, walls, self.wall_groups is not None,
                                       self.drag > 0, erf_tails, self.kernel_options, self.device, method,
-                                      bool(pair_once))
+                                      bool(pair_once), bodies=self.n_bodies > 1)
         self.k = engine_kernels(self.spec)
-        self.state = State(body, u, self.k, self.device, precision, self.drag, self.wall_groups)
+        self.state = State(body, pu, self.k, self.device, precision, self.drag, self.wall_groups)
+        self._attach_bodies()
         self.n = body.n
         self.walls = list(walls)
-        self.wall_set = WallSet(self.walls, self.dim, u, self.k, self.device, self.state.np_dtype)
-        self.lists = NeighborList(self.state, body, self.force, u, self.skin, one_pass=True if one_pass is None
+        self.wall_set = WallSet(self.walls, self.dim, self._wall_units(), self.k, self.device, self.state.np_dtype)
+        self.lists = NeighborList(self.state, body, self.force, pu, self.skin, one_pass=True if one_pass is None
                                   else one_pass)
         # on a GPU, runs of steps between neighbour checks replay captured CUDA graphs (Warp
         # also records CPU graphs: the tests use that)
@@ -119,13 +121,31 @@ class Simulation:
         self.state.sort_accelerations = self.integrator.keeps_acceleration
         self._dt = choice.dt
         self.step_count, self.t = 0, 0.0  # t: non-dimensional, the host's copy of the device clock
-        self.clock = wp.zeros(1, dtype=wp.float64, device=self.device)
+        self.clock = wp.zeros(self.n_bodies, dtype=wp.float64, device=self.device)
         self.guard = Guard(body, self.force, u, self.walls, self.steps_per_period, energy_growth_tolerance)
         self.rebuild()
         self.integrator.prime(self.state, self.lists, self.wall_set.struct, self.clock)
         self.wall_set.reset()  # (priming evaluated the walls' force)
         d = self.diagnostics()
         self.guard.start(d, self._min_gap)
+
+    n_bodies = 1  # an Ensemble's (engine/ensemble.py): its bodies, each in its own time
+
+    def _choose_dt(self, body: Body, walls) -> timestep.StepChoice:
+        return timestep.choose_dt(body, self.force, self.units, walls, self.steps_per_period, self.drag)
+
+    def _attach_bodies(self) -> None:
+        """(An Ensemble's bodies on the device.)"""
+
+    def _particle_units(self):
+        return self.units  # (an Ensemble's: each particle its body's)
+
+    def _wall_units(self):
+        return self.units
+
+    def _tick(self, dts: list) -> None:
+        for dt in dts:
+            self.t += dt  # the device clock's additions, on the host
 
     # ---- the step -----------------------------------------------------------------------------
     @property
@@ -145,9 +165,8 @@ class Simulation:
         while remaining > 0:
             # steps up to and including the next look at the motion run back to back
             m = min(remaining, self.lists.steps_to_check + 1)
-            for dt in self.integrator.advance(m, self.state, self.lists, self.wall_set.struct, self.clock,
-                                              self._dt):
-                self.t += dt  # the device clock's additions, on the host
+            self._tick(self.integrator.advance(m, self.state, self.lists, self.wall_set.struct, self.clock,
+                                               self._dt))
             self.step_count += m
             remaining -= m
             self.lists.steps_to_check -= m - 1
@@ -203,7 +222,7 @@ class Simulation:
 
     # ---- samples, the guard and results ---------------------------------------------------------
     def diagnostics(self) -> Diagnostics:
-        d, self._min_gap = measure(self.state, self.lists, self.wall_set, self.t, self.step_count)
+        d, self._min_gap = measure(self.state, self.lists, self.wall_set, self.clock, self.t, self.step_count)
         return d
 
     def check(self, d: Diagnostics) -> None:
@@ -233,7 +252,8 @@ class Simulation:
         saved = wp.clone(self.wall_set.struct.force)  # the evaluation adds to the walls' force sums: keep them
         a = self.integrator.accelerations(self.state, self.lists, self.wall_set.struct, self.clock)
         wp.copy(self.wall_set.struct.force, saved)
-        return self.state.unsort(a, self.units.D0 * self.units.omega0**2) * self.body.masses()[:, None]
+        u = self.state.units
+        return self.state.unsort(a, u.D0 * u.omega0**2) * self.body.masses()[:, None]
 
     def to_body(self) -> Body:
         return self.body.with_state(self.positions(), self.velocities())

@@ -16,6 +16,11 @@ from ..units import Units
 UNIT_OF = {"mass": "m0", "k_c": "stiffness", "k_t": "stiffness", "c_c": "damping", "c_t": "damping", "beta": None}
 
 
+def column(a):
+    """A per-particle unit (an ensemble's: (n,)) as a column for (n, dim) rows; a scalar as is."""
+    return np.asarray(a)[:, None] if np.ndim(a) else a
+
+
 def nondim(name: str, value, units: Units) -> np.ndarray:
     """A material field in the engine's units (``beta`` is per D0 already)."""
     scale = 1.0 if UNIT_OF[name] is None else getattr(units, UNIT_OF[name])
@@ -23,7 +28,8 @@ def nondim(name: str, value, units: Units) -> np.ndarray:
 
 
 class State:
-    """Device arrays of one simulation.
+    """Device arrays of one simulation.  ``units``: the simulation's, or an ensemble's
+    (grfsim.engine.ensemble) with one value per particle, each its body's.
 
     x, v: (n,) vectors, positions in D0 and velocities in D0 omega0; x1, v1, a1: the integrator's
     buffers (RK2's stages; velocity Verlet's half-step velocity and the accelerations it
@@ -39,8 +45,8 @@ class State:
         self.k, self.device, self.units = k, device, units
         self.n, self.dim = body.n, body.dim
         self.np_dtype = np.float64 if precision == "float64" else np.float32
-        self.x = self._vec(body.position / units.D0)
-        self.v = self._vec(body.velocity / units.velocity)
+        self.x = self._vec(body.position / column(units.D0))
+        self.v = self._vec(body.velocity / column(units.velocity))
         self.x1 = wp.zeros_like(self.x)
         self.v1 = wp.zeros_like(self.v)
         self.a1 = wp.zeros_like(self.v)
@@ -87,6 +93,10 @@ class State:
         m.drag = k.scalar(drag)
         m.group = wp.array(wall_groups if wall_groups is not None else np.zeros(1, np.int32), dtype=wp.int32,
                            device=self.device)
+        # an ensemble's (grfsim.engine.ensemble): set by it; one unused entry each otherwise
+        m.body = wp.zeros(1, dtype=wp.int32, device=self.device)
+        m.body_dt = wp.zeros(1, dtype=wp.float64, device=self.device)
+        m.body_drag = self._scalars(np.zeros(1))
         return m
 
     # ---- order --------------------------------------------------------------------------------
@@ -109,6 +119,8 @@ class State:
             wp.copy(self.image, self.image_scratch)
         if self.has_groups:
             self.gather(self.mat.group, perm, int_scratch)
+        if self.mat.body.shape[0] == self.n and self.n > 1:
+            self.gather(self.mat.body, perm, int_scratch)
         for name in self.per_particle:
             self.gather(getattr(self.mat, name), perm, self.scalar_scratch)
 
@@ -116,7 +128,7 @@ class State:
         """A per-particle vector array in the body's particle order, times ``scale`` (the
         permutation runs on the device: a host scatter of 1e8 rows took 20 s)."""
         wp.launch(self.k.scatter_vec, self.n, inputs=[a, self.ids, self.x1], device=self.device)
-        return self.x1.numpy().astype(np.float64).reshape(self.n, self.dim) * scale
+        return self.x1.numpy().astype(np.float64).reshape(self.n, self.dim) * column(scale)
 
     def positions(self) -> np.ndarray:
         """(n, dim) positions in the user's length unit, the body's order."""

@@ -42,9 +42,12 @@ class WallSet:
     """The walls on the device (the kernels' Walls struct; one unused entry when there are
     none) and the running average of the force on each, per step, in the user's units."""
 
-    def __init__(self, walls: list[Wall], dim: int, units: Units, k: EngineKernels, device: str, np_dtype):
-        self.walls, self.dim, self.units, self.device = list(walls), dim, units, device
-        u, nw = units, max(len(self.walls), 1)
+    def __init__(self, walls: list[Wall], dim: int, units: Units | list, k: EngineKernels, device: str, np_dtype):
+        """``units``: the simulation's, or one Units per wall (an ensemble's: its body's)."""
+        self.walls, self.dim, self.device = list(walls), dim, device
+        nw = max(len(self.walls), 1)
+        self.wall_units = list(units) if isinstance(units, (list, tuple)) else [units] * len(self.walls)
+        self.force_unit = np.array([u.force for u in self.wall_units] or [1.0])[:, None]
 
         def vecs(rows):
             return wp.array(np.array(rows or [np.zeros(dim)], np_dtype), dtype=k.vec, device=device)
@@ -53,15 +56,16 @@ class WallSet:
             return wp.array(np.ascontiguousarray(rows or [0.0], dtype=np_dtype), dtype=k.scalar, device=device)
 
         s = k.Walls()
-        s.point = vecs([w.point / u.D0 for w in self.walls])
+        pairs = list(zip(self.walls, self.wall_units))
+        s.point = vecs([w.point / u.D0 for w, u in pairs])
         s.normal = vecs([w.normal for w in self.walls])
-        s.vel = vecs([w.velocity / u.velocity for w in self.walls])
-        s.inv_k = scalars([0.0 if w.stiffness is None else u.stiffness / w.stiffness for w in self.walls])
-        s.c = scalars([w.damping / u.damping for w in self.walls])
+        s.vel = vecs([w.velocity / u.velocity for w, u in pairs])
+        s.inv_k = scalars([0.0 if w.stiffness is None else u.stiffness / w.stiffness for w, u in pairs])
+        s.c = scalars([w.damping / u.damping for w, u in pairs])
         s.force = wp.zeros(N_STAGES * nw, dtype=k.vec, device=device)
         self.struct = s
         self._sum = np.zeros((nw, dim))
-        self._steps = 0
+        self._steps = np.zeros(nw, dtype=np.int64)  # per wall: an ensemble resets its bodies' walls apart
 
     def __len__(self) -> int:
         return len(self.walls)
@@ -76,18 +80,21 @@ class WallSet:
             self._steps += int(n_steps)
             self.struct.force.zero_()
 
-    def reset(self) -> None:
-        """Forget the forces summed so far."""
+    def reset(self, which=slice(None)) -> None:
+        """Forget the forces summed so far (on the walls ``which``, default all; some walls
+        only between steps, when ``accumulate`` has emptied the device sums)."""
         if self.walls:
-            self.struct.force.zero_()
-            self._sum[:] = 0
-            self._steps = 0
+            if which == slice(None):
+                self.struct.force.zero_()
+            self._sum[which] = 0
+            self._steps[which] = 0
 
-    def mean_forces(self) -> list:
-        """The force ON each wall averaged over the steps since the last call (user units)."""
+    def mean_forces(self, which=slice(None)) -> list:
+        """The force ON each wall (of ``which``) averaged over the steps since the last call
+        (user units)."""
         if not self.walls:
             return []
-        out = (self._sum / max(self._steps, 1) * self.units.force).tolist()
-        self._sum[:] = 0
-        self._steps = 0
+        out = (self._sum[which] / np.maximum(self._steps[which], 1)[:, None] * self.force_unit[which]).tolist()
+        self._sum[which] = 0
+        self._steps[which] = 0
         return out

@@ -3,7 +3,7 @@ pair, summed in float64."""
 import warp as wp
 
 from .pair import PairLaw
-from .spec import (CONTACT_WIDTHS, SUM_CONTACTS, SUM_ELASTIC_PAIRS, SUM_ELASTIC_WALLS, SUM_KINETIC, KernelSpec, lists_struct,
+from .spec import (CONTACT_WIDTHS, N_SUMS, SUM_CONTACTS, SUM_ELASTIC_PAIRS, SUM_ELASTIC_WALLS, SUM_KINETIC, KernelSpec, lists_struct,
                    material_struct, walls_struct)
 from .walls import WallLaw
 
@@ -45,28 +45,35 @@ def diagnostics_kernel(spec: KernelSpec, law: PairLaw, walls_law: WallLaw, kerne
         return wp.vec2d(e, d(contacts))
 
     @kernel
-    def diagnostics(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls, t: s,
-                    sums: wp.array(dtype=d), momentum: wp.array(dtype=d), vmax2: wp.array(dtype=d),
-                    min_gap: wp.array(dtype=d)):
+    def diagnostics(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
+                    clock: wp.array(dtype=d), sums: wp.array(dtype=d), momentum: wp.array(dtype=d),
+                    vmax2: wp.array(dtype=d), min_gap: wp.array(dtype=d)):
+        """Sums per body (an ensemble's: row b = m.body[i], N_SUMS sums, 3 momentum
+        components, one largest squared speed; else row 0); the closest pair over all."""
         i = wp.tid()
+        b = int(0)
+        if wp.static(spec.bodies):
+            b = m.body[i]
+        t = s(clock[b])
+        row = b * wp.static(N_SUMS)
         xi = X[i]
         vi = V[i]
         mi = d(wp.static(law.own_mass)(m.mass, m.mass0, i))
         v2 = d(wp.length_sq(vi))
-        wp.atomic_add(sums, wp.static(SUM_KINETIC), d(0.5) * mi * v2)
-        wp.atomic_max(vmax2, 0, v2)
+        wp.atomic_add(sums, row + wp.static(SUM_KINETIC), d(0.5) * mi * v2)
+        wp.atomic_max(vmax2, b, v2)
         for c in range(wp.static(dim)):
-            wp.atomic_add(momentum, c, mi * d(vi[c]))
+            wp.atomic_add(momentum, 3 * b + c, mi * d(vi[c]))
         ri = m.radius[i]
         ec = pair_sums(i, xi, ri, X, lists, m, min_gap)
-        wp.atomic_add(sums, wp.static(SUM_ELASTIC_PAIRS), d(0.5) * ec[0])  # each pair is seen from both sides
-        wp.atomic_add(sums, wp.static(SUM_CONTACTS), d(0.5) * ec[1])
+        wp.atomic_add(sums, row + wp.static(SUM_ELASTIC_PAIRS), d(0.5) * ec[0])  # each pair is seen from both sides
+        wp.atomic_add(sums, row + wp.static(SUM_CONTACTS), d(0.5) * ec[1])
         if wp.static(NW > 0):
             kc = wp.static(law.own_k_c)(m.k_c, m.k_c0, i)
             w0 = wp.static(walls_law.first)(m, i)
             for wl in range(wp.static(NWL)):
                 sk = wp.static(walls_law.spring)(xi, ri, kc, w0 + wl, walls, t)
                 if sk[0] > s(0.0):
-                    wp.atomic_add(sums, wp.static(SUM_ELASTIC_WALLS), d(0.5) * d(sk[1]) * d(sk[0]) * d(sk[0]))
+                    wp.atomic_add(sums, row + wp.static(SUM_ELASTIC_WALLS), d(0.5) * d(sk[1]) * d(sk[0]) * d(sk[0]))
 
     return diagnostics

@@ -81,7 +81,7 @@ def engine_kernels(spec: KernelSpec) -> EngineKernels:
     accel, pair_term, external = acceleration_funcs(spec, law, walls)
     if spec.pair_once:
         steps = {**half_list_kernels(kernel), **pair_once_kernels(spec, law, pair_term, external, kernel),
-                 "advance_clock": clock_kernel(kernel)}
+                 "advance_clock": clock_kernel(spec, kernel)}
         if spec.integrator == "fire":
             steps.update(zip(("fire_sums", "fire_mix", "zero_velocity"), fire_kernels(spec, law, kernel)))
         if spec.integrator != "rk2":
@@ -92,7 +92,7 @@ def engine_kernels(spec: KernelSpec) -> EngineKernels:
     else:
         drift, kick, force_eval = vv_kernels(spec, accel, kernel)
         steps = {"vv_drift": drift, "vv_kick": kick, "force_eval": force_eval,
-                 "advance_clock": clock_kernel(kernel)}
+                 "advance_clock": clock_kernel(spec, kernel)}
         if spec.integrator == "fire":
             steps.update(zip(("fire_sums", "fire_mix", "zero_velocity"), fire_kernels(spec, law, kernel)))
     return EngineKernels(**steps, diagnostics=diagnostics_kernel(spec, law, walls, kernel),

@@ -10,6 +10,30 @@ from .spec import KernelSpec, N_STAGES, lists_struct, material_struct, walls_str
 from .walls import WallLaw
 
 
+def time_funcs(spec: KernelSpec):
+    """(step_of, time_of): step_of(m, i, dt) -> particle i's step (its body's in an ensemble,
+    else dt); time_of(m, i, clock) -> its clock (its body's, else clock[0])."""
+    s = spec.scalar
+    Material = material_struct(spec.dtype)
+    bodies = spec.bodies
+
+    @wp.func
+    def step_of(m: Material, i: int, dt: s) -> s:
+        h = dt
+        if wp.static(bodies):
+            h = s(m.body_dt[m.body[i]])
+        return h
+
+    @wp.func
+    def time_of(m: Material, i: int, clock: wp.array(dtype=wp.float64)) -> s:
+        b = int(0)
+        if wp.static(bodies):
+            b = m.body[i]
+        return s(clock[b])
+
+    return step_of, time_of
+
+
 def acceleration_funcs(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
     """(accel, pair_term, external):
     accel(i, X, V, lists, m, walls, stage, t) -> particle i's acceleration: the banded pair
@@ -72,7 +96,9 @@ def acceleration_funcs(spec: KernelSpec, law: PairLaw, walls_law: WallLaw):
                     f = f + fn * nw
                     wp.atomic_add(walls.force, stage * wp.static(max(NW, 1)) + w, -fn * nw)
         a = f / wp.static(law.own_mass)(m.mass, m.mass0, i)
-        if wp.static(drag):
+        if wp.static(drag and spec.bodies):
+            a = a - m.body_drag[m.body[i]] * vi
+        elif wp.static(drag):
             a = a - m.drag * vi
         return a
 
@@ -95,14 +121,16 @@ def rk2_kernels(spec: KernelSpec, accel, kernel):
     Material = material_struct(spec.dtype)
     Walls = walls_struct(spec.dim, spec.dtype)
     Lists = lists_struct()
+    step_of, time_of = time_funcs(spec)
     assert N_STAGES == 2
 
     @kernel
     def rk2_stage1(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
-                   clock: wp.array(dtype=wp.float64), dt: s,
+                   clock: wp.array(dtype=wp.float64), dt_all: s,
                    X1: wp.array(dtype=vec), V1: wp.array(dtype=vec), A1: wp.array(dtype=vec)):
         i = wp.tid()
-        t = s(clock[0])
+        t = time_of(m, i, clock)
+        dt = step_of(m, i, dt_all)
         a = accel(i, X, V, lists, m, walls, 0, t)
         A1[i] = a
         X1[i] = X[i] + dt * V[i]
@@ -110,24 +138,34 @@ def rk2_kernels(spec: KernelSpec, accel, kernel):
 
     @kernel
     def rk2_stage2(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
-                   clock: wp.array(dtype=wp.float64), dt: s,
+                   clock: wp.array(dtype=wp.float64), dt_all: s,
                    X1: wp.array(dtype=vec), V1: wp.array(dtype=vec), A1: wp.array(dtype=vec)):
         # reads only X1, V1 of neighbours, so the in-place update of X, V (own index only)
         # is race-free
         i = wp.tid()
-        t = s(clock[0])
+        t = time_of(m, i, clock)
+        dt = step_of(m, i, dt_all)
         a = accel(i, X1, V1, lists, m, walls, 1, t + dt)
         h = s(0.5) * dt
         X[i] = X[i] + h * (V[i] + V1[i])
         V[i] = V[i] + h * (A1[i] + a)
 
-    return rk2_stage1, rk2_stage2, clock_kernel(kernel)
+    return rk2_stage1, rk2_stage2, clock_kernel(spec, kernel)
 
 
-def clock_kernel(kernel):
+def clock_kernel(spec: KernelSpec, kernel):
+    """advance_clock(clock, dt, body_dt), one thread per clock: clock[0] += dt, or in an
+    ensemble each body's clock[b] += body_dt[b] (the host's t += dt, the same float64
+    addition)."""
+    bodies = spec.bodies
+
     @kernel
-    def advance_clock(clock: wp.array(dtype=wp.float64), dt: wp.float64):
-        clock[0] = clock[0] + dt  # the host's t += dt, the same float64 addition
+    def advance_clock(clock: wp.array(dtype=wp.float64), dt: wp.float64, body_dt: wp.array(dtype=wp.float64)):
+        b = wp.tid()
+        h = dt
+        if wp.static(bodies):
+            h = body_dt[b]
+        clock[b] = clock[b] + h
 
     return advance_clock
 
@@ -141,15 +179,17 @@ def vv_kernels(spec: KernelSpec, accel, kernel):
     Material = material_struct(spec.dtype)
     Walls = walls_struct(spec.dim, spec.dtype)
     Lists = lists_struct()
+    step_of, time_of = time_funcs(spec)
 
     vv_drift = drift_kernel(spec, kernel)
 
     @kernel
     def vv_kick(X: wp.array(dtype=vec), V1: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
-                clock: wp.array(dtype=wp.float64), dt: s, V: wp.array(dtype=vec), A: wp.array(dtype=vec)):
+                clock: wp.array(dtype=wp.float64), dt_all: s, V: wp.array(dtype=vec), A: wp.array(dtype=vec)):
         # reads the half-step velocities V1 of neighbours, writes V and A of its own only
         i = wp.tid()
-        t = s(clock[0])
+        t = time_of(m, i, clock)
+        dt = step_of(m, i, dt_all)
         a = accel(i, X, V1, lists, m, walls, 0, t + dt)
         A[i] = a
         V[i] = V1[i] + s(0.5) * dt * a
@@ -158,7 +198,7 @@ def vv_kernels(spec: KernelSpec, accel, kernel):
     def force_eval(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
                    clock: wp.array(dtype=wp.float64), A: wp.array(dtype=vec)):
         i = wp.tid()
-        A[i] = accel(i, X, V, lists, m, walls, 0, s(clock[0]))
+        A[i] = accel(i, X, V, lists, m, walls, 0, time_of(m, i, clock))
 
     return vv_drift, vv_kick, force_eval
 
@@ -166,11 +206,14 @@ def vv_kernels(spec: KernelSpec, accel, kernel):
 def drift_kernel(spec: KernelSpec, kernel):
     """velocity Verlet's first half: v' = v + dt/2 a (into V1), x <- x + dt v'."""
     s, vec = spec.scalar, spec.vec
+    Material = material_struct(spec.dtype)
+    step_of = time_funcs(spec)[0]
 
     @kernel
-    def vv_drift(X: wp.array(dtype=vec), V: wp.array(dtype=vec), A: wp.array(dtype=vec), dt: s,
+    def vv_drift(X: wp.array(dtype=vec), V: wp.array(dtype=vec), A: wp.array(dtype=vec), m: Material, dt_all: s,
                  V1: wp.array(dtype=vec)):
         i = wp.tid()
+        dt = step_of(m, i, dt_all)
         vh = V[i] + s(0.5) * dt * A[i]
         V1[i] = vh
         X[i] = X[i] + dt * vh

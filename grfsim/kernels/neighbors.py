@@ -18,6 +18,14 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
         beta = wp.static(law.beta)(m.beta, m.beta0, i, j)
         return wp.static(law.range)(rs, Rs, beta) + skin
 
+    @wp.func
+    def same_body(m: Material, i: int, j: int) -> bool:
+        """In an ensemble the bodies may overlap in space: no pair is listed across two."""
+        same = True
+        if wp.static(spec.bodies):
+            same = m.body[i] == m.body[j]
+        return same
+
     @kernel
     def to_grid_points(X: wp.array(dtype=vec), out: wp.array(dtype=wp.vec3)):
         i = wp.tid()
@@ -37,7 +45,7 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
         query = wp.hash_grid_query(grid, G[i], query_radius)
         j = int(0)
         while wp.hash_grid_query_next(query, j):
-            if j != i:
+            if j != i and same_body(m, i, j):
                 if wp.length(wp.static(law.separation)(m, near, xi, X[j])) < pair_reach(m, i, j, skin):
                     c += 1
         counts[i] = c
@@ -64,7 +72,7 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
         query = wp.hash_grid_query(grid, G[i], query_radius)
         j = int(0)
         while wp.hash_grid_query_next(query, j):
-            if j != i:
+            if j != i and same_body(m, i, j):
                 D = wp.length(wp.static(law.separation)(m, near, xi, X[j]))
                 if D < pair_reach(m, i, j, skin):
                     if c < room:

@@ -9,6 +9,7 @@ pair's two forces are exactly opposite (the buffer holds one value).
 """
 import warp as wp
 
+from .integrate import time_funcs
 from .spec import KernelSpec, lists_struct, material_struct, walls_struct
 
 
@@ -60,6 +61,7 @@ def pair_once_kernels(spec: KernelSpec, law, pair_term, external, kernel) -> dic
     Material = material_struct(spec.dtype)
     Walls = walls_struct(spec.dim, spec.dtype)
     Lists = lists_struct()
+    step_of, time_of = time_funcs(spec)
 
     @kernel
     def pair_forces(X: wp.array(dtype=vec), V: wp.array(dtype=vec), half: Lists, m: Material,
@@ -94,30 +96,33 @@ def pair_once_kernels(spec: KernelSpec, law, pair_term, external, kernel) -> dic
 
     @kernel
     def gather_stage1(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, slots: wp.array(dtype=wp.int32),
-                      P: wp.array(dtype=vec), m: Material, walls: Walls, clock: wp.array(dtype=wp.float64), dt: s,
+                      P: wp.array(dtype=vec), m: Material, walls: Walls, clock: wp.array(dtype=wp.float64), dt_all: s,
                       X1: wp.array(dtype=vec), V1: wp.array(dtype=vec), A1: wp.array(dtype=vec)):
         i = wp.tid()
-        a = accel(i, X, V, lists, slots, P, m, walls, 0, s(clock[0]))
+        dt = step_of(m, i, dt_all)
+        a = accel(i, X, V, lists, slots, P, m, walls, 0, time_of(m, i, clock))
         A1[i] = a
         X1[i] = X[i] + dt * V[i]
         V1[i] = V[i] + dt * a
 
     @kernel
     def gather_stage2(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, slots: wp.array(dtype=wp.int32),
-                      P: wp.array(dtype=vec), m: Material, walls: Walls, clock: wp.array(dtype=wp.float64), dt: s,
+                      P: wp.array(dtype=vec), m: Material, walls: Walls, clock: wp.array(dtype=wp.float64), dt_all: s,
                       X1: wp.array(dtype=vec), V1: wp.array(dtype=vec), A1: wp.array(dtype=vec)):
         i = wp.tid()
-        a = accel(i, X1, V1, lists, slots, P, m, walls, 1, s(clock[0]) + dt)
+        dt = step_of(m, i, dt_all)
+        a = accel(i, X1, V1, lists, slots, P, m, walls, 1, time_of(m, i, clock) + dt)
         h = s(0.5) * dt
         X[i] = X[i] + h * (V[i] + V1[i])
         V[i] = V[i] + h * (A1[i] + a)
 
     @kernel
     def gather_kick(X: wp.array(dtype=vec), V1: wp.array(dtype=vec), lists: Lists, slots: wp.array(dtype=wp.int32),
-                    P: wp.array(dtype=vec), m: Material, walls: Walls, clock: wp.array(dtype=wp.float64), dt: s,
+                    P: wp.array(dtype=vec), m: Material, walls: Walls, clock: wp.array(dtype=wp.float64), dt_all: s,
                     V: wp.array(dtype=vec), A: wp.array(dtype=vec)):
         i = wp.tid()
-        a = accel(i, X, V1, lists, slots, P, m, walls, 0, s(clock[0]) + dt)
+        dt = step_of(m, i, dt_all)
+        a = accel(i, X, V1, lists, slots, P, m, walls, 0, time_of(m, i, clock) + dt)
         A[i] = a
         V[i] = V1[i] + s(0.5) * dt * a
 
@@ -126,7 +131,7 @@ def pair_once_kernels(spec: KernelSpec, law, pair_term, external, kernel) -> dic
                      P: wp.array(dtype=vec), m: Material, walls: Walls, clock: wp.array(dtype=wp.float64),
                      A: wp.array(dtype=vec)):
         i = wp.tid()
-        A[i] = accel(i, X, V, lists, slots, P, m, walls, 0, s(clock[0]))
+        A[i] = accel(i, X, V, lists, slots, P, m, walls, 0, time_of(m, i, clock))
 
     return {"pair_forces": pair_forces, "gather_stage1": gather_stage1, "gather_stage2": gather_stage2,
             "gather_kick": gather_kick, "gather_accel": gather_accel}

@@ -59,6 +59,10 @@ class KernelSpec:
     # the periodic axes (grfsim.cell), one flag per axis; () in free space.  Pair vectors take
     # the minimum image on the periodic axes (``pair.min_image_func``) and the hash grid wraps
     periodic: tuple = ()
+    # several bodies in one simulation (an ensemble, grfsim.engine.ensemble): each particle's
+    # body m.body[i] gives its step m.body_dt, its clock and its drag m.body_drag, so every
+    # body runs in its own time as if alone; no pair is listed across bodies
+    bodies: bool = False
 
     @property
     def damping(self) -> bool:
@@ -102,6 +106,11 @@ def material_struct(dtype_name: str):
         # axis may have a pair across that axis's seam; one inside has none (no minimum image)
         seam_lo: wp.types.vector(3, s)
         seam_hi: wp.types.vector(3, s)
+        # an ensemble's bodies (bodies only): each particle's body, and per body its step
+        # (float64, as its clock adds it; 0 holds the body still) and its drag rate
+        body: wp.array(dtype=wp.int32)
+        body_dt: wp.array(dtype=wp.float64)
+        body_drag: wp.array(dtype=s)
 
     return Material
 

@@ -1,0 +1,194 @@
+"""The cure, the settle and the compression test of several bodies in one simulation
+(``grfsim.engine.Ensemble``), each body as its own stage would run it alone: its own step,
+drag, stop, walls, test duration and samples.  ``grfsim paper`` runs its bodies so on a GPU,
+where small bodies are bound by launches.  Results match the solo stages' to rounding
+(docs/design.md, "Bodies together")."""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..body import Body
+from ..engine.ensemble import Ensemble
+from ..scene import Cure, Integrator, Test
+from .compression import (THESIS_DAMPING_RATIO, CompressionResult, Settled, _auto_damping, _Frame, _Recorder, _result,
+                          loading_duration, loading_walls, side_by_side, thesis_damping)
+from .cure import CureResult, _at_rest, _result as _cure_result, slowest_mode_damping
+from .driver import Ticker
+from ..units import units_for
+
+
+@dataclass
+class _Member:
+    """What a stage's result reads of its simulation, for one body of an ensemble."""
+
+    units: object
+    dt: float  # non-dimensional, its own units
+    dt_limited_by: str
+
+
+def _member(ens: Ensemble, b: int) -> _Member:
+    return _Member(ens.member_units[b], ens.choices[b].dt, ens.limited_by[b])
+
+
+def cure_together(bodies: list[Body], specs: list[Cure], *, integrator: Integrator | None = None,
+                  device: str | None = "auto", precision: str = "float32",
+                  ticker: Ticker | None = None) -> list[tuple[Body, CureResult]]:
+    """``stages.cure`` of each body (its own spec: the damped method, one check_every and
+    max_steps for all), in one simulation: a body at rest is held while the others go on."""
+    integrator = integrator or Integrator()
+    ticker = ticker or Ticker()
+    every, limit = specs[0].check_every, specs[0].max_steps
+    assert all(s.method == "damped" and s.check_every == every and s.max_steps == limit for s in specs)
+    ticker.check_steps("cure.max_steps", limit, "the cure")
+    zetas = [slowest_mode_damping(b) if s.background_damping == "auto" else float(s.background_damping)
+             for b, s in zip(bodies, specs)]
+    drags = [2.0 * z * units_for(b).omega0 if s.accelerator == "background" else None
+             for b, s, z in zip(bodies, specs, zetas)]
+    ens = Ensemble(bodies, drags=drags, device=device, precision=precision, method=integrator.method,
+                   steps_per_period=integrator.steps_per_period, skin=integrator.skin)
+    t0 = time.perf_counter()
+    nb = len(bodies)
+    histories, reasons, ends = [[] for _ in bodies], ["step_limit"] * nb, [None] * nb
+
+    def record(ds, done):
+        for b, d in enumerate(ds):
+            if ens.held[b]:
+                continue
+            u = ens.member_units[b]
+            histories[b].append({"step": done, "kinetic_per_particle": d.kinetic / bodies[b].n / (u.m0 * u.velocity**2),
+                                 "max_speed": d.max_speed / u.velocity, "elastic": d.elastic})
+            reason = _at_rest(histories[b], specs[b]) if done > 0 else None
+            if reason:
+                reasons[b], ends[b] = reason, done
+                ens.hold(b)
+
+    record(ens.member_diagnostics(), 0)
+    done = 0
+    while done < limit and not ens.held.all():
+        n = min(every, limit - done)
+        ticker.advance(ens, n, done, limit)
+        done += n
+        ds = ens.member_diagnostics()
+        ens.check_members(ds)
+        record(ds, done)
+        ticker.tick(done, limit)
+    seconds = time.perf_counter() - t0
+    outs, forces = ens.member_bodies(), ens.member_forces()
+    results = []
+    for b, body in enumerate(bodies):
+        force_unit = float(np.max(body.k_c)) * ens.member_units[b].D0
+        max_force = float(np.max(np.linalg.norm(forces[b], axis=1))) / force_unit
+        results.append((outs[b], _cure_result(body, outs[b], _member(ens, b), reasons[b], ends[b] or done,
+                                              histories[b], specs[b], zetas[b], seconds, max_force)))
+    return results
+
+
+def settle_together(specimen_sets: list[list[Body]], relax: Cure | None = None, *,
+                    integrator: Integrator | None = None, device: str | None = "auto", precision: str = "float32",
+                    ticker: Ticker | None = None) -> list[Settled]:
+    """``stages.settle`` of each body's specimens, in one simulation."""
+    sides = [side_by_side(s) for s in specimen_sets]
+    specs = [_auto_damping(relax or Cure(), s) for s in specimen_sets]
+    cured = cure_together([b for b, _ in sides], specs, integrator=integrator, device=device, precision=precision,
+                          ticker=ticker)
+    return [Settled(body, offsets, result, list(s))
+            for (body, result), (_, offsets), s in zip(cured, sides, specimen_sets)]
+
+
+def compression_together(specimen_sets: list[list[Body]], spec: Test, *, integrator: Integrator | None = None,
+                   device: str | None = "auto", precision: str = "float32", settled: list | None = None,
+                   ticker: Ticker | None = None) -> list[CompressionResult]:
+    """``stages.compression_test`` of each body's specimens (all of one protocol), in one
+    simulation: each body's walls close over its own duration, sampled on its own schedule."""
+    integrator = integrator or Integrator()
+    ticker = ticker or Ticker()
+    sets = [list(s) for s in specimen_sets]
+    if spec.protocol == "thesis":
+        sets = [[thesis_damping(x, THESIS_DAMPING_RATIO) for x in s] for s in sets]
+        settled = None
+    elif spec.settles and settled is None:
+        settled = settle_together(sets, integrator=integrator, device=device, precision=precision, ticker=ticker)
+    plans = [_plan(s, spec, None if settled is None else settled[k]) for k, s in enumerate(sets)]
+    ens = Ensemble([p["body"] for p in plans], walls=[p["walls"] for p in plans],
+                   wall_groups=[p["groups"] for p in plans], device=device, precision=precision,
+                   method=integrator.method, steps_per_period=integrator.steps_per_period, skin=integrator.skin)
+    first = ens.member_diagnostics()
+    for k, p in enumerate(plans):
+        p["steps"] = int(math.ceil(p["duration"] / ens.body_dt[k]))
+        ticker.check_steps("test", p["steps"], f"the {spec.protocol} test")
+        p["every"] = max(1, p["steps"] // spec.samples)
+        p["dt"] = ens.body_dt[k]
+        p["rec"] = _Recorder(p["specimens"], p["offsets"], p["frames"], p["walls"], first[k].elastic)
+    t0 = time.perf_counter()
+    _run_tests(ens, plans, ticker)
+    seconds = time.perf_counter() - t0
+    return [_result(spec, _member(ens, k), p["body"], p["rec"], p["steps"], p["every"], p["relax"], p["duration"],
+                    p["walls"], seconds) for k, p in enumerate(plans)]
+
+
+def _plan(specimens: list[Body], spec: Test, settled: Settled | None) -> dict:
+    """One body's test, as ``compression_test`` lays it out."""
+    if settled is None:
+        body, offsets = side_by_side(specimens)
+        relax = None
+    else:
+        body, offsets, relax = settled.body, settled.offsets, settled.result
+    frames = [_Frame.of(body.position[offsets[g]:offsets[g + 1]], s) for g, s in enumerate(specimens)]
+    duration = loading_duration(spec, body, [F.y_top - F.y_bot for F in frames])
+    walls = [w for F in frames for w in loading_walls(body, F.y_bot, F.y_top, spec.strain, duration)]
+    groups = np.concatenate([np.full(s.n, g, dtype=np.int32) for g, s in enumerate(specimens)])
+    return {"body": body, "offsets": offsets, "relax": relax, "frames": frames, "duration": duration,
+            "walls": walls, "groups": groups, "specimens": specimens, "done": 0, "reset": False}
+
+
+def _run_tests(ens: Ensemble, plans: list[dict], ticker: Ticker) -> None:
+    """Step the ensemble from event to event: a body's last step of an interval is taken
+    after its walls' force sums are reset (the sample's wall forces are that step's, as
+    ``sampled_run(last_step_alone=True)`` takes them), then it is sampled; a body whose test
+    is done is held."""
+    total = max(p["steps"] for p in plans)
+    step = 0
+    while not ens.held.all():
+        events = []
+        for k, p in enumerate(plans):
+            if ens.held[k]:
+                continue
+            at = p["done"] + min(p["every"], p["steps"] - p["done"])  # this body's next sample
+            events.append(at - 1 if not p["reset"] else at)
+        nxt = min(events)
+        if nxt > step:
+            ticker.advance(ens, nxt - step, step, total)
+            step = nxt
+        due = []
+        for k, p in enumerate(plans):
+            if ens.held[k]:
+                continue
+            at = p["done"] + min(p["every"], p["steps"] - p["done"])
+            if not p["reset"] and step == at - 1:
+                ens.reset_member_walls(k)
+                p["reset"] = True
+            elif p["reset"] and step == at:
+                due.append(k)
+        if due:
+            _sample(ens, plans, due)
+            ticker.tick(step, total)
+
+
+def _sample(ens: Ensemble, plans: list[dict], due: list[int]) -> None:
+    ds = ens.member_diagnostics(due)
+    xs = ens.member_positions()
+    for k, d in zip(due, ds):
+        p = plans[k]
+        ens.guards[k].check(d, ens._min_gap, ens.choices[k].dt, lambda k=k: ens.member_positions()[k])
+        p["done"] = p["done"] + min(p["every"], p["steps"] - p["done"])
+        p["reset"] = False
+        if ens.body_dt[k] != p["dt"]:  # its damping bound shortened dt: run to the same end time
+            p["dt"] = ens.body_dt[k]
+            p["steps"] = p["done"] + max(0, int(math.ceil((p["duration"] - ens.times[k]) / p["dt"])))
+        p["rec"].sample(d, xs[k])
+        if p["done"] >= p["steps"]:
+            ens.hold(k)
