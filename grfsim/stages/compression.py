@@ -10,6 +10,7 @@ import numpy as np
 
 from ..body import Body
 from ..engine import Simulation, Wall
+from ..engine.ensemble import concat
 from ..engine.sampling import sampled_run
 from ..scene import Cure, Integrator, Test
 from ..units import units_for
@@ -100,20 +101,7 @@ def side_by_side(specimens: list[Body]) -> tuple[Body, np.ndarray]:
         p[:, 0] += x_off - float(np.min(p[:, 0] - s.radius))
         x_off = float(np.max(p[:, 0] + s.radius)) + reach
         parts.append(p)
-    base = specimens[0]
-
-    def cat(name):
-        vals = [getattr(s, name) for s in specimens]
-        if all(np.ndim(v) == 0 and v == vals[0] for v in vals):
-            return vals[0]
-        return np.concatenate([np.broadcast_to(v, (s.n,)) for v, s in zip(vals, specimens)])
-
-    body = Body(position=np.vstack(parts), velocity=np.vstack([s.velocity for s in specimens]),
-                radius=np.concatenate([s.radius for s in specimens]), mass=cat("mass"), k_c=cat("k_c"),
-                k_t=cat("k_t"), c_c=cat("c_c"), c_t=cat("c_t"), beta=cat("beta"),
-                attraction_ratio=base.attraction_ratio,
-                attraction_radius=None if base.attraction_radius is None else
-                np.concatenate([s.attraction_radii() for s in specimens]))
+    body = concat([s.with_state(p, s.velocity) for s, p in zip(specimens, parts)])
     return body, np.cumsum([0] + [s.n for s in specimens])
 
 
