@@ -104,8 +104,6 @@ class Ensemble(Simulation):
             own_drag = 0.0 if d is None else float(d) / ub.omega0
             self.choices.append(timestep.choose_dt(b, self.force, ub, w, self.steps_per_period, own_drag))
             self.member_units.append(ub)
-        self.body_dt = np.array([c.dt / ub.omega0 for c, ub in zip(self.choices, self.member_units)])
-        self.limited_by = [c.limited_by for c in self.choices]
         self._nd_dt = np.array([c.dt for c in self.choices])  # each in its own units, float64
         self.body_steps = np.zeros(self.n_bodies, dtype=np.int64)
         self._times = np.zeros(self.n_bodies)
@@ -131,6 +129,7 @@ class Ensemble(Simulation):
     def _attach_bodies(self) -> None:
         m, dev = self.state.mat, self.device
         m.body = wp.array(self._member_of_particle(), dtype=wp.int32, device=dev)
+        self.state.has_bodies = True  # m.body travels with the cell sort
         m.body_dt = wp.array(self._nd_dt, dtype=wp.float64, device=dev)
         drag = [0.0 if d is None else float(d) / u.omega0 for d, u in zip(self.member_drags, self.member_units)]
         m.body_drag = wp.array(np.asarray(drag, dtype=self.state.np_dtype), dtype=self.k.scalar, device=dev)
@@ -156,6 +155,16 @@ class Ensemble(Simulation):
         self._dt = float(active.max()) if active.size else float(self._nd_dt.max())
 
     @property
+    def body_dt(self) -> np.ndarray:
+        """(n_bodies,) each body's step, user time."""
+        return self._nd_dt / np.array([u.omega0 for u in self.member_units])
+
+    @property
+    def limited_by(self) -> list:
+        """What set each body's step."""
+        return [c.limited_by for c in self.choices]
+
+    @property
     def times(self) -> np.ndarray:
         """(n_bodies,) each body's time, user units."""
         return self._times / np.array([u.omega0 for u in self.member_units])
@@ -165,8 +174,6 @@ class Ensemble(Simulation):
         """Rebuild the lists; bound each damped body's damping again where its own listed
         pairs have grown by ``timestep.DAMPING_REFRESH_GROWTH`` (as its solo run does)."""
         super().rebuild()
-        if not hasattr(self, "choices"):
-            return
         pairs = self._member_pairs()
         for b, c in enumerate(self.choices):
             if c.network_damping_rate is None or self.held[b]:
@@ -191,9 +198,7 @@ class Ensemble(Simulation):
         self.choices[b] = timestep.StepChoice(dt, "damping" if shortened else c.limited_by, c.band_slope_ratio, rate)
         self.damping_refreshes += 1
         if shortened:
-            self.body_dt[b] = dt / ub.omega0
             self._nd_dt[b] = dt
-            self.limited_by[b] = "damping"
             self._upload_dt()
 
     # ---- each body's samples and state -------------------------------------------------------------
@@ -210,13 +215,14 @@ class Ensemble(Simulation):
     def check(self, d: Diagnostics) -> None:
         """(The whole is checked body by body: ``check_members``.)"""
 
-    def check_members(self, ds: list[Diagnostics]) -> None:
-        """Each moving body's guard on its sample (raises InstabilityError or CollapseError)."""
-        for b, (g, d) in enumerate(zip(self.guards, ds)):
+    def check_members(self, ds: list[Diagnostics], which=None) -> None:
+        """Each moving body's guard (of ``which``, default all) on its sample ``ds``
+        (raises InstabilityError or CollapseError)."""
+        for b, d in zip(range(self.n_bodies) if which is None else which, ds):
             if not self.held[b]:
                 def positions(b=b):
                     return self.member_positions()[b]
-                g.check(d, self._min_gap, self.choices[b].dt, positions)
+                self.guards[b].check(d, self._min_gap, self.choices[b].dt, positions)
 
     def member_diagnostics(self, which=None) -> list[Diagnostics]:
         """A Diagnostics for each body of ``which`` (default all): its energies, speeds,

@@ -56,6 +56,7 @@ class State:
                              if getattr(self.mat, name).shape[0] == self.n]
         self.scalar_scratch = wp.zeros(self.n, dtype=k.scalar, device=device)
         self.has_groups = wall_groups is not None
+        self.has_bodies = False  # an ensemble's (it sets mat.body)
         self.sort_accelerations = False  # a1 carries state (velocity Verlet): it travels with the sort
         self.cell = body.cell.scaled(1.0 / units.D0) if body.cell is not None else None
         self.image = None
@@ -119,7 +120,7 @@ class State:
             wp.copy(self.image, self.image_scratch)
         if self.has_groups:
             self.gather(self.mat.group, perm, int_scratch)
-        if self.mat.body.shape[0] == self.n and self.n > 1:
+        if self.has_bodies:
             self.gather(self.mat.body, perm, int_scratch)
         for name in self.per_particle:
             self.gather(getattr(self.mat, name), perm, self.scalar_scratch)

@@ -6,10 +6,11 @@ from .pair import PairLaw
 from .spec import MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, KernelSpec, lists_struct, material_struct
 
 
-def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
-    s, vec, dim = spec.scalar, spec.vec, spec.dim
+def list_funcs(spec: KernelSpec, law: PairLaw):
+    """(pair_reach(m, i, j, skin): the pair's range plus the skin; same_body(m, i, j): False
+    for two bodies of an ensemble)."""
+    s = spec.scalar
     Material = material_struct(spec.dtype)
-    Lists = lists_struct()
 
     @wp.func
     def pair_reach(m: Material, i: int, j: int, skin: s) -> s:
@@ -25,6 +26,16 @@ def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
         if wp.static(spec.bodies):
             same = m.body[i] == m.body[j]
         return same
+
+    return pair_reach, same_body
+
+
+def neighbor_kernels(spec: KernelSpec, law: PairLaw, kernel) -> dict:
+    s, vec, dim = spec.scalar, spec.vec, spec.dim
+    Material = material_struct(spec.dtype)
+    Lists = lists_struct()
+
+    pair_reach, same_body = list_funcs(spec, law)
 
     @kernel
     def to_grid_points(X: wp.array(dtype=vec), out: wp.array(dtype=wp.vec3)):

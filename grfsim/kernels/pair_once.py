@@ -53,6 +53,36 @@ def half_list_kernels(kernel) -> dict:
     return {"half_counts": half_counts, "half_fill": half_fill}
 
 
+def gather_funcs(spec: KernelSpec, external):
+    """accel(i, X, V, lists, slots, P, m, walls, stage, t): particle i's acceleration from
+    its pairs' entries in the pair buffer P, gathered in its full list's order."""
+    s, vec = spec.scalar, spec.vec
+    Material = material_struct(spec.dtype)
+    Walls = walls_struct(spec.dim, spec.dtype)
+    Lists = lists_struct()
+
+    @wp.func
+    def gathered(i: int, lists: Lists, slots: wp.array(dtype=wp.int32), P: wp.array(dtype=vec)) -> vec:
+        f = vec()
+        q0 = lists.start[i]
+        for q in range(q0, q0 + lists.count[i]):
+            h = slots[q]
+            if h > 0:
+                f = f + P[h - 1]
+            else:
+                f = f - P[-h - 1]
+        return f
+
+    @wp.func
+    def accel(i: int, X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, slots: wp.array(dtype=wp.int32),
+              P: wp.array(dtype=vec), m: Material, walls: Walls, stage: int, t: s) -> vec:
+        xi = X[i]
+        vi = V[i]
+        return external(i, gathered(i, lists, slots, P), xi, vi, m.radius[i], m, walls, stage, t)
+
+    return accel
+
+
 def pair_once_kernels(spec: KernelSpec, law, pair_term, external, kernel) -> dict:
     """(pair_forces, gather_stage1, gather_stage2, gather_kick, gather_accel): the pair pass
     and the per-particle passes of RK2's two stages, velocity Verlet's kick and a plain
@@ -75,24 +105,7 @@ def pair_once_kernels(spec: KernelSpec, law, pair_term, external, kernel) -> dic
         for q in range(q0, q0 + half.count[i]):
             P[q] = pair_term(i, half.nbr[q], near, xi, vi, ri, X, V, m)
 
-    @wp.func
-    def gathered(i: int, lists: Lists, slots: wp.array(dtype=wp.int32), P: wp.array(dtype=vec)) -> vec:
-        f = vec()
-        q0 = lists.start[i]
-        for q in range(q0, q0 + lists.count[i]):
-            h = slots[q]
-            if h > 0:
-                f = f + P[h - 1]
-            else:
-                f = f - P[-h - 1]
-        return f
-
-    @wp.func
-    def accel(i: int, X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, slots: wp.array(dtype=wp.int32),
-              P: wp.array(dtype=vec), m: Material, walls: Walls, stage: int, t: s) -> vec:
-        xi = X[i]
-        vi = V[i]
-        return external(i, gathered(i, lists, slots, P), xi, vi, m.radius[i], m, walls, stage, t)
+    accel = gather_funcs(spec, external)
 
     @kernel
     def gather_stage1(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, slots: wp.array(dtype=wp.int32),

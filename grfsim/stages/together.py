@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..body import Body
+from ..errors import InputError
 from ..engine.ensemble import Ensemble
 from ..scene import Cure, Integrator, Test
 from .compression import (THESIS_DAMPING_RATIO, CompressionResult, Settled, _auto_damping, _Frame, _Recorder, _result,
@@ -42,7 +43,8 @@ def cure_together(bodies: list[Body], specs: list[Cure], *, integrator: Integrat
     integrator = integrator or Integrator()
     ticker = ticker or Ticker()
     every, limit = specs[0].check_every, specs[0].max_steps
-    assert all(s.method == "damped" and s.check_every == every and s.max_steps == limit for s in specs)
+    if not all(s.method == "damped" and s.check_every == every and s.max_steps == limit for s in specs):
+        raise InputError("cure", "bodies cured together need the damped method and one check_every and max_steps")
     ticker.check_steps("cure.max_steps", limit, "the cure")
     zetas = [slowest_mode_damping(b) if s.background_damping == "auto" else float(s.background_damping)
              for b, s in zip(bodies, specs)]
@@ -181,9 +183,9 @@ def _run_tests(ens: Ensemble, plans: list[dict], ticker: Ticker) -> None:
 def _sample(ens: Ensemble, plans: list[dict], due: list[int]) -> None:
     ds = ens.member_diagnostics(due)
     xs = ens.member_positions()
+    ens.check_members(ds, due)
     for k, d in zip(due, ds):
         p = plans[k]
-        ens.guards[k].check(d, ens._min_gap, ens.choices[k].dt, lambda k=k: ens.member_positions()[k])
         p["done"] = p["done"] + min(p["every"], p["steps"] - p["done"])
         p["reset"] = False
         if ens.body_dt[k] != p["dt"]:  # its damping bound shortened dt: run to the same end time
