@@ -7,11 +7,16 @@ and an identity takes its diagonal, and its value moves to the right-hand side, 
 
 (P the 0/1 diagonal of free degrees of freedom, W springs to prescribed anchor points a, e.g.
 wall contacts) and x is the whole displacement.  A is assembled as a Warp BSR matrix of
-dim x dim blocks and solved by conjugate gradients with a block-Jacobi preconditioner (each
-particle's diagonal block inverted): ``warp.optim.linear.cg`` on any device ("warp"), or on
-the host over the same triplets as a SciPy CSR matrix, by SciPy's CG ("scipy") or by
-``host_pcg`` here ("host", the CPU's default: bench/linear.py times all three).  The
-reactions are H x.
+dim x dim blocks and solved by conjugate gradients: ``warp.optim.linear.cg`` on any device
+("warp"), or on the host over the same triplets as a SciPy CSR matrix, by SciPy's CG
+("scipy") or by ``host_pcg`` here ("host", the CPU's default: bench/linear.py times all
+three).  The reactions are H x.
+
+The preconditioner: block Jacobi (each particle's diagonal block inverted), or on the host
+one V-cycle of smoothed-aggregation algebraic multigrid (PyAMG, the body's rigid-body modes
+as its near-null space).  Block Jacobi's CG needs iterations ~ the body's size in particles;
+multigrid's stay ~ 10-20 at any size, for a set-up of a few matvecs' worth per level, so
+"auto" takes it on the host from ``AMG_FROM`` free degrees of freedom (bench/linear.py).
 """
 from __future__ import annotations
 
@@ -26,6 +31,9 @@ import warp.sparse as wsp
 
 from ..errors import GrfsimError, InputError
 from .hessian import PairSystem, assemble, assemble_triplets, hessian_apply, vec_type
+
+PRECONDITIONERS = ("auto", "block_jacobi", "amg")
+AMG_FROM = 20_000  # free degrees of freedom from which "auto" takes multigrid on the host
 
 
 class NotConverged(GrfsimError, RuntimeError):
@@ -95,16 +103,26 @@ class DirichletSolver:
 
     ``free``: (n, dim) booleans (True: relaxed); ``springs``: (n, dim) extra diagonal
     stiffness on free degrees of freedom (user stiffness), or None; ``tol``: CG's relative
-    residual; ``method``: "warp", "scipy", "host", or "auto" ("host" on the CPU, "warp" on CUDA)."""
+    residual; ``method``: "warp", "scipy", "host", or "auto" ("host" on the CPU, "warp" on CUDA);
+    ``preconditioner``: "block_jacobi", "amg" (host methods only) or "auto" (multigrid on
+    the host from ``AMG_FROM`` free degrees of freedom, block Jacobi otherwise)."""
 
     def __init__(self, system: PairSystem, free: np.ndarray, springs: np.ndarray | None = None, *,
-                 tol: float = 1e-10, maxiter: int | None = None, method: str = "auto"):
+                 tol: float = 1e-10, maxiter: int | None = None, method: str = "auto",
+                 preconditioner: str = "auto"):
         if method not in ("auto", "warp", "scipy", "host"):
             raise InputError("method", f"must be 'auto', 'warp', 'scipy' or 'host', got {method!r}")
+        if preconditioner not in PRECONDITIONERS:
+            raise InputError("preconditioner", f"must be one of {PRECONDITIONERS}, got {preconditioner!r}")
         if method == "auto":  # the host CG on the CPU (bench/linear.py: ~100x Warp's there), Warp on a GPU
             method = "host" if str(system.device) == "cpu" else "warp"
-        self.system, self.method, self.tol = system, method, float(tol)
+        if preconditioner == "amg" and method == "warp":
+            raise InputError("preconditioner", "'amg' runs on the host: take method 'host' or 'scipy' with it")
         self.free = np.asarray(free, dtype=bool)
+        if preconditioner == "auto":
+            host_amg = method != "warp" and int(self.free.sum()) >= AMG_FROM
+            preconditioner = "amg" if host_amg else "block_jacobi"
+        self.system, self.method, self.preconditioner, self.tol = system, method, preconditioner, float(tol)
         self.springs = np.zeros(self.free.shape) if springs is None else np.asarray(springs, dtype=np.float64)
         self.maxiter = maxiter or default_maxiter(int(self.free.sum()))
         t0 = time.perf_counter()
@@ -117,7 +135,7 @@ class DirichletSolver:
         self.seconds_assembly = time.perf_counter() - t0
 
     def _host_setup(self, rows, cols, vals):
-        """CSR on the host from the same triplets, and the inverted diagonal blocks."""
+        """CSR on the host from the same triplets, and the preconditioner."""
         import scipy.sparse as sp
         import scipy.sparse.linalg as spl
 
@@ -128,6 +146,9 @@ class DirichletSolver:
         C = np.broadcast_to(c[:, None, None] * d + a[None, None, :], shape)
         self.A_host = sp.csr_matrix((v.ravel(), (R.ravel(), C.ravel())), shape=(n * d, n * d))
         self.A_host.sum_duplicates()
+        if self.preconditioner == "amg":
+            self.M_host = amg_preconditioner(self.A_host, self.system)
+            return
         blocks = np.zeros((n, d, d))
         on = r == c
         np.add.at(blocks, r[on], v[on])
@@ -211,6 +232,48 @@ class DirichletSolver:
         x, _ = spl.cg(self.A_host, rhs, rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=self.M_host, callback=cb)
         self._check(count[0], float(np.linalg.norm(self.A_host @ x - rhs) / np.linalg.norm(rhs)))
         return x.reshape(b.shape), count[0]
+
+
+def rigid_modes(position: np.ndarray, periodic: bool) -> np.ndarray:
+    """(n dim, m) the body's rigid-body modes, multigrid's near-null space: the dim
+    translations, and the rotations about the centroid (none in a periodic cell, where a
+    rotation is not a mode)."""
+    n, d = position.shape
+    x = position - position.mean(axis=0)
+    modes = [np.eye(d)[a][None, :].repeat(n, 0) for a in range(d)]
+    if not periodic:
+        for a, b in ((0, 1),) if d == 2 else ((0, 1), (1, 2), (2, 0)):
+            m = np.zeros((n, d))
+            m[:, a], m[:, b] = -x[:, b], x[:, a]
+            modes.append(m)
+    return np.column_stack([m.ravel() for m in modes])
+
+
+def amg_preconditioner(A, system: PairSystem):
+    """One V-cycle of smoothed-aggregation multigrid (PyAMG) on A as a LinearOperator.  A
+    degree of freedom with no stiffness (a rattler's) gets a unit diagonal in the hierarchy's
+    copy of A: its right-hand side is zero, so its value stays zero, as block Jacobi's
+    zero-safe inverse leaves it.
+
+    The set-up and the cycles run with one BLAS thread: their dense algebra is many small
+    products (an aggregate's QR, the coarse solve), which threads only slow down (on a busy
+    2-core machine, a 2.3e5-unknown set-up took 8 s threaded, 1.5 s on one)."""
+    import pyamg
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spl
+    from threadpoolctl import threadpool_limits
+
+    d = system.dim
+    empty = A.diagonal() == 0
+    A_mg = A + sp.diags(empty.astype(np.float64)) if empty.any() else A
+    B = rigid_modes(np.asarray(system.position, dtype=np.float64), system.cell is not None)
+    with threadpool_limits(1):
+        cycle = pyamg.smoothed_aggregation_solver(A_mg.tobsr(blocksize=(d, d)), B=B, max_coarse=500).aspreconditioner()
+
+    def apply(r):
+        with threadpool_limits(1):
+            return cycle.matvec(r)
+    return spl.LinearOperator(A.shape, matvec=apply, dtype=np.float64)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:

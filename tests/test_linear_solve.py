@@ -1,0 +1,78 @@
+"""The linear response's CG preconditioners: multigrid (PyAMG) gives the solution block Jacobi
+gives, in far fewer iterations, with a rattler and in a periodic cell (grfsim.linear.solve).
+
+Both solves run to a relative residual of 1e-10, so their displacements agree to ~1e-8 of
+the largest; the tests allow 1e-6 (the two reach the tolerance along different paths, and
+SciPy's sparse products may sum in a CPU-dependent order)."""
+import numpy as np
+import pytest
+
+import grfsim
+from grfsim.linear import lattices as L
+from grfsim.linear import solve as S
+from grfsim.linear.hessian import spring_system
+from grfsim.linear.periodic import periodic_tensor
+
+
+def _network(radius=14.0, seed=0):
+    """A disordered spring network on a jittered hexagonal disk, k over a decade, plus one
+    node with no spring (a rattler), its bottom rows held and its top rows pushed down."""
+    rng = np.random.default_rng(seed)
+    x = L.hex_disk(radius, 1.0)
+    pairs = L.bonds(x, 1.0)
+    x = x + rng.normal(0.0, 0.02, x.shape)
+    x = np.vstack([x, [radius + 5.0, 0.0]])  # the rattler
+    system = spring_system(x, pairs, 10 ** rng.uniform(0.0, 1.0, len(pairs)))
+    free = np.ones(x.shape, dtype=bool)
+    bottom, top = x[:, 1] < x[:, 1].min() + 1.5, x[:, 1] > x[:, 1].max() - 1.5
+    free[bottom | top] = False
+    u = np.zeros(x.shape)
+    u[top, 1] = -1e-3
+    return system, free, u
+
+
+def test_multigrid_gives_block_jacobis_solution_in_fewer_iterations():
+    system, free, u = _network()
+    jac = S.DirichletSolver(system, free, method="host", preconditioner="block_jacobi")
+    amg = S.DirichletSolver(system, free, method="host", preconditioner="amg")
+    a, b = jac.solve(u), amg.solve(u)
+    assert a.residual < 1e-9 and b.residual < 1e-9
+    assert np.abs(b.u - a.u).max() <= 1e-6 * np.abs(a.u).max()
+    assert b.iterations * 5 < a.iterations, (a.iterations, b.iterations)
+    assert np.all(b.u[-1] == 0.0) and np.all(a.u[-1] == 0.0)  # the rattler stays where it is
+    scipy_amg = S.DirichletSolver(system, free, method="scipy", preconditioner="amg").solve(u)
+    assert np.abs(scipy_amg.u - a.u).max() <= 1e-6 * np.abs(a.u).max()
+
+
+def test_auto_takes_multigrid_on_the_host_from_its_size(monkeypatch):
+    system, free, _ = _network(radius=6.0)
+    assert S.DirichletSolver(system, free, method="host").preconditioner == "block_jacobi"
+    monkeypatch.setattr(S, "AMG_FROM", int(free.sum()))
+    assert S.DirichletSolver(system, free, method="host").preconditioner == "amg"
+    assert S.DirichletSolver(system, free, method="warp").preconditioner == "block_jacobi"
+
+
+def test_multigrid_in_a_periodic_cell(monkeypatch):
+    """The bulk tensor of a disordered periodic spring network: the same with either
+    preconditioner (multigrid's near-null space there is the translations only)."""
+    rng = np.random.default_rng(1)
+    x, cell = L.hex_cell(12, 12, 1.0)
+    pairs = L.periodic_bonds(x, cell, 1.0)
+    x = cell.wrap(x + rng.normal(0.0, 0.03, x.shape))[0]
+    system = spring_system(x, pairs, 10 ** rng.uniform(0.0, 1.0, len(pairs)), cell=cell)
+    monkeypatch.setattr(S, "AMG_FROM", 10**9)
+    jac = periodic_tensor(system, method="host")
+    monkeypatch.setattr(S, "AMG_FROM", 0)
+    amg = periodic_tensor(system, method="host")
+    assert np.abs(amg["C_raw"] - jac["C_raw"]).max() <= 1e-6 * np.abs(jac["C_raw"]).max()
+    assert max(amg["iterations"]) < min(jac["iterations"])
+    assert S.rigid_modes(x, periodic=True).shape == (2 * len(x), 2)
+    assert S.rigid_modes(np.zeros((4, 3)), periodic=False).shape == (12, 6)
+
+
+def test_preconditioner_is_checked():
+    system, free, _ = _network(radius=4.0)
+    with pytest.raises(grfsim.InputError, match="preconditioner"):
+        S.DirichletSolver(system, free, preconditioner="ilu")
+    with pytest.raises(grfsim.InputError, match="preconditioner.*host"):
+        S.DirichletSolver(system, free, method="warp", preconditioner="amg")
