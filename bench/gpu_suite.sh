@@ -32,7 +32,7 @@
 #             cure.precision = "auto" takes there), FIRE in float32 (its rounding floor)
 #   cure1000  at 1000x (~4.6e6 particles): FIRE in float64 and float32
 #   cure      the records above that matter most, in one short call: FIRE at 100x in float64,
-#             firecheck, FIRE at 1000x in float64, the damped cure at 100x in float64
+#             FIRE at 1000x in float64, the damped cure at 100x in float64, firecheck
 #   cured     a cured body's rebuild share: 2D GRF at N = 1e6 after the default cure, RK2 and
 #             velocity Verlet, 3,000 timed steps (bench/step.py --cured)
 set -uo pipefail
@@ -97,9 +97,9 @@ part() {
     cure)
       cs() { timeout "$1" python3 bench/cure_scale.py --device cuda:0 "${@:2}" --out "$W/records" 2>&1 | quiet; }
       cs 80 --scales 100 --methods fire --precision float64 --rate-steps 1000
-      timeout 60 python3 bench/fire_check.py --device cuda:0 --json "$W/fire_check.json" 2>&1 | quiet
       cs 120 --scales 1000 --methods fire --precision float64 --max-steps 60000 --rate-steps 500
-      cs 70 --scales 100 --methods damped --precision float64 --max-steps 150000 --rate-steps 1000 ;;
+      cs 70 --scales 100 --methods damped --precision float64 --max-steps 150000 --rate-steps 1000
+      timeout 60 python3 bench/fire_check.py --device cuda:0 --json "$W/fire_check.json" 2>&1 | quiet ;;
     cure1000)
       cs() { timeout "$1" python3 bench/cure_scale.py --device cuda:0 --scales 1000 "${@:2}" --out "$W/records" 2>&1 | quiet; }
       cs 200 --methods fire --precision float64 --max-steps 60000 --json "$W/fire_f64.json"
