@@ -22,6 +22,7 @@ from pydantic_core import PydanticCustomError
 
 from .documents import (MAX_DEPTH, MAX_DOCUMENT_BYTES, MAX_INT_DIGITS, MAX_POLYGON_VERTICES,  # noqa: F401
                         check_depth, parse, polygon_problem)
+from .engine import integrators
 from .errors import InputError
 from .scene_doc import SCENE_DOC
 from .scene_errors import scene_error
@@ -54,8 +55,25 @@ class Material(StrictModel):
         return self
 
 
+def registered(allowed) -> str:
+    """A validator's check that a method is one of ``allowed()`` (the integrator registry's
+    names, asked at validation time), its message as a Literal's."""
+    def check(v):
+        names = allowed()
+        if not (isinstance(v, str) and v in names):
+            raise ValueError(f"must be {integrators.choices(names)}")
+        return v
+    return check
+
+
+# the methods by name, from the registry: the dynamics for integrator.method, the minimisers
+# (beside the cure's own 'auto' and 'damped') for cure.method
+Dynamics = Annotated[str, BeforeValidator(registered(lambda: integrators.names(minimiser=False)))]
+CureMethod = Annotated[str, BeforeValidator(registered(lambda: ("auto", "damped") + integrators.names(minimiser=True)))]
+
+
 class Integrator(StrictModel):
-    method: Literal["rk2", "velocity_verlet"] = "rk2"
+    method: Dynamics = "rk2"
     steps_per_period: Num = Field(50.0, gt=0)
     skin: Num = Field(0.3, gt=0, le=100.0, description="neighbour-list buffer, in D0")
 
@@ -279,7 +297,7 @@ FillSpec = Annotated[Union[GRFFill, ClosePackFill, BodyFill], Field(discriminato
 
 
 class Cure(StrictModel):
-    method: Literal["auto", "damped", "fire"] = Field(
+    method: CureMethod = Field(
         "auto", description="damped: dynamics with the material's damping (and the background drag) to rest; "
                             "fire: the FIRE minimiser on the undamped forces, to force balance; auto: damped "
                             "below 100,000 particles (the thesis's cure), fire from there (a damped cure's "

@@ -33,16 +33,15 @@ def capture(sim) -> tuple[dict, dict]:
     if L.pair_once:
         arrays.update(half_start=L.half.start.numpy(), half_nbr=L.half.nbr.numpy(), half_count=L.half.count.numpy(),
                       slots=L.slots.numpy())
-    if hasattr(sim.integrator, "fire_state"):
-        arrays["fire_state"] = sim.integrator.state.numpy()
+    own_arrays, own_scalars = sim.integrator.capture()  # (FIRE's state and step bounds)
+    arrays.update(own_arrays)
     g = sim.guard
     scalars = {"step_count": sim.step_count, "t": sim.t, "dt": sim.dt, "dt_limited_by": sim.dt_limited_by,
                "network_damping_rate": sim.network_damping_rate, "damping_refreshes": sim.damping_refreshes,
                "refresh_pairs": sim._refresh_pairs, "min_gap": sim._min_gap, "counts_known": L._counts_known,
                **{k: getattr(L, k) for k in LIST_COUNTS},
                "guard": {"wall_work": g.wall_work, "min_gap": g.min_gap, "last": dict(g.last.__dict__)}}
-    if hasattr(sim.integrator, "fire_state"):
-        scalars.update(dt_max=sim.integrator.dt_max, dt_min=sim.integrator.dt_min)
+    scalars.update(own_scalars)
     return arrays, scalars
 
 
@@ -78,9 +77,7 @@ def restore(sim, arrays: dict, scalars: dict) -> None:
     _put(ws.struct.force, arrays["wall_device_force"])
     ws._sum[...] = arrays["wall_sum"]
     ws._steps[...] = arrays["wall_steps"]
-    if "fire_state" in arrays:
-        _put(sim.integrator.state, arrays["fire_state"])
-        sim.integrator.dt_max, sim.integrator.dt_min = scalars["dt_max"], scalars["dt_min"]
+    sim.integrator.restore(arrays, scalars)
     sim.step_count, sim.t, sim._dt = int(scalars["step_count"]), float(scalars["t"]), float(scalars["dt"])
     sim.dt_limited_by, sim.network_damping_rate = scalars["dt_limited_by"], scalars["network_damping_rate"]
     sim.damping_refreshes, sim._refresh_pairs = scalars["damping_refreshes"], scalars["refresh_pairs"]

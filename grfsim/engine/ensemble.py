@@ -23,7 +23,7 @@ import warp as wp
 from ..body import Body
 from ..errors import InputError
 from ..units import Units, units_for
-from . import setup, timestep
+from . import integrators, setup, timestep
 from .diagnostics import Diagnostics, measure_rows, sample
 from .guard import Guard
 from .simulation import Simulation
@@ -63,8 +63,10 @@ class Ensemble(Simulation):
                  drags: list | None = None, method: str = "rk2", **kw):
         if not bodies:
             raise InputError("bodies", "an ensemble needs at least one body")
-        if method == "fire":
-            raise InputError("integrator.method", "an ensemble runs rk2 or velocity_verlet (FIRE's steps are the body's)")
+        if integrators.get(method).device_step:
+            runs = integrators.choices(n for n in integrators.names() if not integrators.get(n).device_step)
+            raise InputError("integrator.method", f"an ensemble runs {runs} ({method}'s step is one for all its "
+                                                  "particles, kept on the device)")
         nb = len(bodies)
         walls = list(walls) if walls is not None else [[] for _ in bodies]
         groups = list(wall_groups) if wall_groups is not None else [None] * nb

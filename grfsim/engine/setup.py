@@ -10,7 +10,7 @@ from ..bands import BandedForce
 from ..body import MATERIAL_FIELDS, Body
 from ..errors import InputError
 from ..kernels import KernelSpec
-from .integrate import METHODS
+from . import integrators
 from .state import nondim
 
 
@@ -23,8 +23,7 @@ def validate(precision, steps_per_period, skin, erf_tails, method: str = "rk2") 
         raise InputError("skin", f"must be > 0, got {skin}")
     if erf_tails not in (None, "all", "zero", "none"):
         raise InputError("erf_tails", f"must be 'all', 'zero' or 'none', got {erf_tails!r}")
-    if method not in METHODS:
-        raise InputError("integrator.method", f"must be one of {', '.join(METHODS)}, got {method!r}")
+    integrators.get(method)  # (an InputError naming integrator.method and the registered names)
 
 
 def check_walls(walls, dim: int) -> None:
@@ -68,5 +67,5 @@ def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, gr
                       uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
                       n_walls=len(walls), wall_damping=wall_damped, wall_groups=grouped, drag=drag,
                       erf_tails=erf_tails or ("none" if device.startswith("cuda") else "all"),
-                      module_options=module_options, integrator=method, pair_once=pair_once,
+                      module_options=module_options, integrator=integrators.get(method), pair_once=pair_once,
                       periodic=tuple(body.cell.periodic) if body.cell is not None else (), bodies=bodies)

@@ -19,7 +19,8 @@ from ..units import units_for
 from . import setup, timestep
 from .diagnostics import Diagnostics, bytes_per_particle, measure
 from .guard import Guard
-from .integrate import FireParameters, make_integrator
+from . import integrators
+from .integrators import FireParameters, Start
 from .neighbors import NeighborList
 from .sampling import sampled_run
 from .state import State
@@ -121,12 +122,12 @@ class Simulation:
         # on a GPU, runs of steps between neighbour checks replay captured CUDA graphs (Warp
         # also records CPU graphs: the tests use that)
         t0 = time.perf_counter()
-        omega = timestep.network_frequency(body, u, self.force) if method == "fire" else 0.0
+        integrator = self.spec.integrator
+        omega = timestep.network_frequency(body, u, self.force) if integrator.needs_omega_max else 0.0
         # seconds of set-up work on the host: the step rule's bounds (with FIRE's stability bound)
         self.setup_seconds = {"step_choice": step_choice + time.perf_counter() - t0}
-        self.integrator = make_integrator(method, self.k, self.device,
-                                          self.device.startswith("cuda") if graphs is None else graphs, choice.dt, omega,
-                                          fire)
+        self.integrator = integrator.stepper(self.k, self.device, self.device.startswith("cuda") if graphs is None
+                                             else graphs, Start(choice.dt, omega, fire))
         self.state.sort_accelerations = self.integrator.keeps_acceleration
         self._dt = choice.dt
         self.step_count, self.t = 0, 0.0  # t: non-dimensional, the host's copy of the device clock
@@ -232,7 +233,7 @@ class Simulation:
 
     # ---- samples, the guard and results ---------------------------------------------------------
     def diagnostics(self) -> Diagnostics:
-        if getattr(self.integrator, "device_clock", False):
+        if self.integrator.device_clock:
             self.t = float(self.clock.numpy()[0])
         d, self._min_gap = measure(self.state, self.lists, self.wall_set, self.clock, self.t, self.step_count)
         return d

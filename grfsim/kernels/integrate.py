@@ -16,7 +16,7 @@ def time_funcs(spec: KernelSpec):
     s = spec.scalar
     Material = material_struct(spec.dtype)
     bodies = spec.bodies
-    device_dt = spec.integrator == "fire"  # FIRE's step lives on the device (kernels/fire.py)
+    device_dt = spec.integrator.device_step  # FIRE's step lives on the device (kernels/fire.py)
 
     @wp.func
     def step_of(m: Material, i: int, dt: s) -> s:
@@ -160,7 +160,7 @@ def clock_kernel(spec: KernelSpec, kernel):
     """advance_clock(clock, dt, body_dt), one thread per clock: clock[0] += dt, or in an
     ensemble each body's clock[b] += body_dt[b] (the host's t += dt, the same float64
     addition); FIRE's clock adds its step on the device, body_dt[0]."""
-    bodies = spec.bodies or spec.integrator == "fire"
+    bodies = spec.bodies or spec.integrator.device_step
 
     @kernel
     def advance_clock(clock: wp.array(dtype=wp.float64), dt: wp.float64, body_dt: wp.array(dtype=wp.float64)):

@@ -50,9 +50,9 @@ class KernelSpec:
     # Warp module options for these kernels, as sorted (name, value) pairs: e.g. fast_math,
     # block_dim, default_grid_stride (tuning on a GPU; bench/step.py --kernel-options)
     module_options: tuple = ()
-    # the time integration: "rk2" (Heun), "velocity_verlet", or "fire" (velocity Verlet
-    # with FIRE's mixing: a minimiser)
-    integrator: str = "rk2"
+    # the time integration: a registered method (grfsim.engine.integrators: its kernels and
+    # traits; it prints as its name, "rk2", "velocity_verlet", "fire", ...)
+    integrator: object = None
     # each pair's band chain evaluated once a force evaluation (a pair buffer gathered per
     # particle) instead of from both sides of the full lists
     pair_once: bool = False

@@ -10,7 +10,7 @@ import numpy as np
 import warp as wp
 
 from ..body import Body
-from ..engine import FireParameters, Simulation
+from ..engine import FireParameters, Simulation, integrators
 from ..engine.setup import default_force
 from ..engine.sampling import sampled_run
 from ..integrity import Integrity, integrity
@@ -204,7 +204,15 @@ def resolve_method(spec: Cure, n: int) -> Cure:
     """``spec`` with method 'auto' made 'damped' or 'fire' for a body of ``n`` particles."""
     if spec.method != "auto":
         return spec
-    return spec.model_copy(update={"method": "fire" if n >= FIRE_FROM else "damped"})
+    return spec.model_copy(update={"method": integrators.FIRE.name if n >= FIRE_FROM else "damped"})
+
+
+def cure_method(spec: Cure, integrator: Integrator) -> integrators.Method:
+    """The registered integrator a cure (its method resolved) runs: the scene's dynamics for
+    'damped', else the minimiser it names."""
+    if spec.method == "damped":
+        return integrators.get(integrator.method)
+    return integrators.get(spec.method, "cure.method", minimiser=True)
 
 
 class Phases:
@@ -233,9 +241,9 @@ class Phases:
 
 
 def _fire_state(sim, spec: Cure) -> dict | None:
-    if spec.method != "fire":
+    st = sim.integrator.minimiser_state()
+    if st is None:
         return None
-    st = sim.integrator.fire_state()
     return {"rules": spec.fire_rules, "dt": st["dt"] / sim.units.omega0, "restarts": st["restarts"],
             "steps": st["steps"]}
 
@@ -244,12 +252,13 @@ def _simulation(body: Body, spec: Cure, integrator: Integrator, device, precisio
     """The cure's simulation, and the background damping ratio (None without a drag)."""
     common = dict(device=device, precision=precision, steps_per_period=integrator.steps_per_period,
                   skin=integrator.skin)
-    if spec.method == "fire":
-        return Simulation(body, force=default_force(body).without_damping(), method="fire",
+    method = cure_method(spec, integrator)
+    if method.minimiser:
+        return Simulation(body, force=default_force(body).without_damping(), method=method.name,
                           fire=FireParameters.named(spec.fire_rules), **common), None
     zeta = slowest_mode_damping(body) if spec.background_damping == "auto" else float(spec.background_damping)
     drag = 2.0 * zeta * units_for(body).omega0 if spec.accelerator == "background" else None
-    return Simulation(body, drag=drag, method=integrator.method, **common), zeta
+    return Simulation(body, drag=drag, method=method.name, **common), zeta
 
 
 def at_rest(history: list, spec: Cure) -> str | None:

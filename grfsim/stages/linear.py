@@ -9,6 +9,7 @@ import numpy as np
 from ..body import Body
 from ..isotropy import angle_key, stress_at, windows_for
 from ..linear import ElasticTensor, linear_isotropic_deviation, linear_response, specimen_stiffness
+from ..engine.integrators import FIRE
 from ..scene import Cure, Linear
 from .cure import cure
 
@@ -101,7 +102,7 @@ def balance(body: Body, tolerance: float, *, integrator=None, device: str | None
     about.  float64 because a close pack's specimens hold near-floppy surface particles: a
     float32 relaxation can move one into a neighbouring equilibrium of another stiffness
     (1-2% at the 0.2x thesis scale), breaking the lattice's symmetry."""
-    spec = Cure(method="fire", force_tolerance=tolerance / BALANCE_MARGIN, check_every=100)
+    spec = Cure(method=FIRE.name, force_tolerance=tolerance / BALANCE_MARGIN, check_every=100)
     out, _ = cure(body, spec, integrator=integrator, device=device, precision="float64", ticker=ticker)
     return out.with_state(out.position, np.zeros_like(out.velocity))
 

@@ -18,7 +18,7 @@ from ..scene import Cure, Integrator, Test
 from .compression import (THESIS_DAMPING_RATIO, CompressionResult, CurveRecorder, Settled, SpecimenFrame,
                           compression_result, loading_duration, loading_walls, resolve_damping, side_by_side,
                           thesis_damping)
-from .cure import CureResult, at_rest, cure, cure_result, resolve_method, slowest_mode_damping
+from .cure import CureResult, at_rest, cure, cure_method, cure_result, resolve_method, slowest_mode_damping
 from .driver import Ticker
 from ..units import units_for
 
@@ -46,7 +46,7 @@ def cure_together(bodies: list[Body], specs: list[Cure], *, integrator: Integrat
     ticker = ticker or Ticker()
     every, limit = specs[0].check_every, specs[0].max_steps
     specs = [resolve_method(s, b.n) for s, b in zip(specs, bodies)]
-    if any(s.method == "fire" for s in specs):  # (an ensemble runs dynamics: FIRE cures one body at a time)
+    if any(cure_method(s, integrator).minimiser for s in specs):  # (an ensemble runs dynamics: one at a time)
         return [cure(b, s, integrator=integrator, device=device, precision=precision, ticker=ticker)
                 for b, s in zip(bodies, specs)]
     if not all(s.method == "damped" and s.check_every == every and s.max_steps == limit for s in specs):
