@@ -6,6 +6,7 @@ material constant is one scalar for all particles or an array.  No kernel branch
 on a feature the scene lacks.  The kernels of a spec share one Warp module (they compile
 together and land in Warp's kernel cache).
 """
+import dataclasses
 import functools
 import hashlib
 from dataclasses import dataclass
@@ -71,7 +72,10 @@ class StepParts:
 
 
 def module_name(spec: KernelSpec) -> str:
-    return "grfsim_" + hashlib.sha1(repr(spec).encode()).hexdigest()[:12]
+    # the uniform fields sorted: a frozenset's repr follows the process's string hashing, so
+    # the name (and Warp's kernel cache, keyed by it) would change from one process to the next
+    canonical = dataclasses.replace(spec, uniform=tuple(sorted(spec.uniform)))
+    return "grfsim_" + hashlib.sha1(repr(canonical).encode()).hexdigest()[:12]
 
 
 @functools.lru_cache(maxsize=None)
