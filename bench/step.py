@@ -211,8 +211,9 @@ def minimum_image_cost(sim, device, repeats=5):
             wp.launch(k.pair_forces, st.n, inputs=[st.x, st.v, nl.half, st.mat, nl.pair_buffer], device=device)
     else:
         def pair_pass():
-            wp.launch(k.rk2_stage1, st.n, inputs=[st.x, st.v, nl.struct, st.mat, sim.wall_set.struct, sim.clock,
-                                                  k.scalar(sim._dt), st.x1, st.v1, st.a1], device=device)
+            wp.launch(k.steps.rk2_stage1, st.n, inputs=[st.x, st.v, nl.struct, st.mat, sim.wall_set.struct,
+                                                        sim.clock, k.scalar(sim._dt), st.x1, st.v1, st.a1],
+                      device=device)
     m = st.mat
     v3 = type(m.seam_lo)
     bands = (v3(*m.seam_lo), v3(*m.seam_hi))  # copies: a struct's vector field reads as a view of it
