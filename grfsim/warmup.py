@@ -11,6 +11,7 @@ import tempfile
 import time
 
 from .device import resolve_device
+from .engine.integrators import FIRE
 from .paper import paper, scenes
 from .scene import Cure, Scene
 from . import stages
@@ -33,7 +34,7 @@ def warmup(device: str = "auto", log=print) -> dict:
                                                                  "fill")}), device=device)
     for precision in ("float32", "float64"):
         t0 = time.perf_counter()
-        stages.cure(body, Cure(method="fire", precision=precision, max_steps=200), device=device)
+        stages.cure(body, Cure(method=FIRE.name, precision=precision, max_steps=200), device=device)
         seconds[f"fire_{precision}"] = time.perf_counter() - t0
     log(f"grfsim warmup on {device}: " + ", ".join(f"{k} {v:.1f} s" for k, v in seconds.items()))
     return seconds

@@ -75,8 +75,9 @@ class Simulation:
     edges skip erf where it rounds to +-1: 'all', 'zero' (the edge at D = 0) or 'none';
     default 'all' on the CPU, 'none' on CUDA, where a branch per edge diverges between
     threads); ``kernel_options`` (Warp module options for the engine's kernels, e.g.
-    ``{"fast_math": True}``: tuning); ``method`` ('rk2', the default and the thesis's;
-    'velocity_verlet'; 'fire', the minimiser); ``pair_once`` (each pair evaluated once a
+    ``{"fast_math": True}``: tuning); ``method`` (a registered integrator,
+    ``grfsim.engine.integrators``: 'rk2', the default and the thesis's; 'velocity_verlet';
+    'fire', the minimiser); ``pair_once`` (each pair evaluated once a
     force evaluation into a pair buffer; default by device, ``PAIR_ONCE``: on the CPU, not
     on CUDA, nor where every band edge is sharp, ``SHARP_EDGES_BETA_D0``; False: from both
     sides of the full lists); ``fire`` (FIRE's rules, ``FireParameters``: Bitzek et al.'s by
