@@ -55,7 +55,7 @@ class Material(StrictModel):
         return self
 
 
-def registered(allowed) -> str:
+def registered(allowed):
     """A validator's check that a method is one of ``allowed()`` (the integrator registry's
     names, asked at validation time), its message as a Literal's."""
     def check(v):

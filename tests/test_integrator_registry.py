@@ -11,7 +11,7 @@ from grfsim.engine import integrators
 from grfsim.engine.ensemble import Ensemble
 from grfsim.kernels.integrate import clock_kernel
 from grfsim.kernels.spec import lists_struct, material_struct, walls_struct
-from grfsim.scene import Cure, Integrator
+from grfsim.scene import Integrator
 from grfsim.scene_errors import SceneError
 
 

@@ -19,7 +19,6 @@ from ..units import units_for
 from . import setup, timestep
 from .diagnostics import Diagnostics, bytes_per_particle, measure
 from .guard import Guard
-from . import integrators
 from .integrators import FireParameters, Start
 from .neighbors import NeighborList
 from .sampling import sampled_run
