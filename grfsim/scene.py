@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Annotated, Literal, Union
 
 import numpy as np
-from pydantic import BeforeValidator, Field, ValidationError, field_validator, model_serializer, model_validator
+from pydantic import BeforeValidator, Field, WithJsonSchema, ValidationError, field_validator, model_serializer, model_validator
 from pydantic_core import PydanticCustomError
 
 from .documents import (MAX_DEPTH, MAX_DOCUMENT_BYTES, MAX_INT_DIGITS, MAX_POLYGON_VERTICES,  # noqa: F401
@@ -68,8 +68,18 @@ def registered(allowed):
 
 # the methods by name, from the registry: the dynamics for integrator.method, the minimisers
 # (beside the cure's own 'auto' and 'damped') for cure.method
-Dynamics = Annotated[str, BeforeValidator(registered(lambda: integrators.names(minimiser=False)))]
-CureMethod = Annotated[str, BeforeValidator(registered(lambda: ("auto", "damped") + integrators.names(minimiser=True)))]
+# (the schema lists the names registered when the scene module is imported)
+def _dynamics():
+    return integrators.names(minimiser=False)
+
+
+def _cure_methods():
+    return ("auto", "damped") + integrators.names(minimiser=True)
+
+
+Dynamics = Annotated[str, BeforeValidator(registered(_dynamics)), WithJsonSchema({"type": "string", "enum": list(_dynamics())})]
+CureMethod = Annotated[str, BeforeValidator(registered(_cure_methods)),
+                       WithJsonSchema({"type": "string", "enum": list(_cure_methods())})]
 
 
 class Integrator(StrictModel):
