@@ -25,7 +25,7 @@ import common  # noqa: E402,F401  (grfsim on the path)
 import numpy as np  # noqa: E402
 
 from grfsim import Scene, stages  # noqa: E402
-from grfsim.paper import scenes  # noqa: E402
+from grfsim.experiments.paper import scenes  # noqa: E402
 from grfsim.scene import Cure  # noqa: E402
 from common import commit, device_name  # noqa: E402
 

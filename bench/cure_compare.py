@@ -30,7 +30,7 @@ from bodystats import body_figures, cure_summary, linear_summary
 from common import commit, device_name, write_json
 
 from grfsim import Scene, resolve_device, stages
-from grfsim.paper import scenes
+from grfsim.experiments.paper import scenes
 from grfsim.pipeline import run
 
 SCHEMA = "grfsim-cure-body/1"

@@ -6,7 +6,7 @@ step rate on the same body.
         [--precision float32 float64] [--seed 0] [--device cuda:0] [--max-steps N] \
         [--out DIR] [--json PATH] [--rate-steps 2000]
 
-Bodies: grfsim paper's scaled thesis GRF fill (``grfsim.paper.scenes``; scale s has ~4,659 s
+Bodies: grfsim paper's scaled thesis GRF fill (``grfsim.experiments.paper.scenes``; scale s has ~4,659 s
 particles).  One record per (scale, method, precision) in ``--out`` as it ends (a record
 already there is kept, so a run cut short resumes).  A record: n, device_name, method (and
 FIRE's rules), precision, steps, reason, cured, elastic_residual (k_c D0, the cure's
@@ -31,7 +31,7 @@ from grfsim import Scene, stages  # noqa: E402
 from grfsim.engine import Simulation  # noqa: E402
 from grfsim.engine.setup import default_force  # noqa: E402
 import json  # noqa: E402
-from grfsim.paper import scenes  # noqa: E402
+from grfsim.experiments.paper import scenes  # noqa: E402
 from grfsim.scene import Cure  # noqa: E402
 from grfsim.stages.cure import slowest_mode_damping  # noqa: E402
 from grfsim.units import units_for  # noqa: E402

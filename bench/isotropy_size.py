@@ -33,8 +33,8 @@ from bodystats import body_figures, cure_summary, linear_summary
 from common import commit, device_name, write_json
 
 from grfsim import Scene, isotropy, resolve_device, stages
-from grfsim.paper import scenes
-from grfsim.paper_periodic import periodic_scenes
+from grfsim.experiments.paper import scenes
+from grfsim.experiments.paper_periodic import periodic_scenes
 from grfsim.pipeline import run
 
 SCHEMA = "grfsim-size-body/1"

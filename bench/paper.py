@@ -17,7 +17,7 @@ import tempfile
 
 import common  # noqa: E402,F401  (grfsim on the path)
 
-from grfsim.paper import paper  # noqa: E402
+from grfsim.experiments.paper import paper  # noqa: E402
 from grfsim import resolve_device  # noqa: E402
 from common import commit, device_name  # noqa: E402
 

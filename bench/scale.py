@@ -60,7 +60,7 @@ def main(argv=None):
     wp.config.log_level = 30
     wp.init()
     from grfsim import stages
-    from grfsim.paper import scenes
+    from grfsim.experiments.paper import scenes
     from grfsim.scene import Scene
     from grfsim import Simulation
     from grfsim.units import units_for

@@ -334,7 +334,7 @@ def _paper(args) -> int:
     from .cli_checks import check_file, check_folder
     from .errors import GrfsimError
     from .io import write_json
-    from .paper import paper
+    from .experiments.paper import paper
 
     protocols = {"both": ["quasi_static", "thesis"], "none": []}.get(args.protocol, [args.protocol])
     try:

@@ -11,7 +11,7 @@ import tempfile
 import time
 
 from .device import resolve_device
-from .paper import paper, scenes
+from .experiments.paper import paper, scenes
 from .scene import Cure, Scene
 from . import stages
 

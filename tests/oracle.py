@@ -64,7 +64,7 @@ def fill_thesis() -> dict:
 def paper_small() -> dict:
     import tempfile
 
-    from grfsim.paper import paper
+    from grfsim.experiments.paper import paper
 
     with tempfile.TemporaryDirectory() as tmp:
         rep = paper(scale="small", device="cpu", out=tmp, log=lambda *a: None, files=False)

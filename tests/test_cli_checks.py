@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-import grfsim.paper
+import grfsim.experiments.paper
 import grfsim.pipeline
 import grfsim.stages
 from grfsim.cli import main
@@ -25,7 +25,7 @@ def no_work(monkeypatch):
         raise AssertionError("work started before the checks")
     monkeypatch.setattr(grfsim.pipeline, "run", work)
     monkeypatch.setattr(grfsim.stages, "fill", work)
-    monkeypatch.setattr(grfsim.paper, "paper", work)
+    monkeypatch.setattr(grfsim.experiments.paper, "paper", work)
 
 
 @pytest.fixture

@@ -107,7 +107,7 @@ def test_the_papers_cured_close_pack_has_an_isotropic_fabric():
     particles by rounding only: its fabric anisotropy is 1.6e-9 (measured), against 0.126
     by the bare D < r_i + r_j test at the thesis's size."""
     from grfsim import Scene, stages
-    from grfsim.paper import scenes
+    from grfsim.experiments.paper import scenes
     from grfsim.scene import Cure
 
     docs = scenes(0.2, seeds=[0], device="cpu")

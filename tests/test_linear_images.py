@@ -4,7 +4,7 @@ rounding of a float32 cure; their glued platens must hold the same particles, th
 row sits at exactly one diameter from each extent (the layer's depth)."""
 import numpy as np
 
-from grfsim import paper, paper_body
+from grfsim.experiments import paper, paper_body
 from grfsim.linear.response import within_layer
 from grfsim.pipeline import run
 from grfsim.scene import Scene

@@ -83,7 +83,7 @@ def test_cli_fill_logs_off_a_terminal(tmp_path):
 def test_paper_bodies_log_with_their_name(tmp_path):
     """grfsim paper's workers (spawned processes) set the command line's handlers up again
     from the job and prefix each line with the body's name."""
-    from grfsim.paper_body import body_log
+    from grfsim.experiments.paper_body import body_log
 
     assert body_log({"name": "cp", "log": None}) is None
     try:

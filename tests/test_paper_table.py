@@ -6,7 +6,7 @@ import copy
 import math
 
 import oracle
-from grfsim.paper_report import _pm, format_report
+from grfsim.experiments.paper_report import _pm, format_report
 
 
 def _stat(x):

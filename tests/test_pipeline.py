@@ -301,8 +301,8 @@ def test_paper_names_a_body_the_cure_did_not_bring_to_rest():
     """A body whose cure ended at its step limit (as a fixed limit ends the GRF cure of a body
     100x the thesis's) is named in the report beside the deltas, and the experiment's step
     limit grows with the body."""
-    from grfsim.paper import scenes
-    from grfsim.paper_report import cure_warnings
+    from grfsim.experiments.paper import scenes
+    from grfsim.experiments.paper_report import cure_warnings
     rep = {"bodies": [{"name": "grf_seed0", "cure": {"cured": False, "reason": "step_limit", "steps": 200000,
                                                       "kinetic_per_particle": 3e-6}},
                       {"name": "cp", "cure": {"cured": True, "reason": "tolerance", "steps": 200}}]}
@@ -337,7 +337,7 @@ def test_a_cured_body_is_at_rest():
     body's slowest mode (a fixed ratio of 0.05) stops on the kinetic energy while the body
     still creeps (this 952-particle body: 1.1e-4 r1 rms in the 5,000 steps after; 0.5-1.3%
     of r1 at the thesis's size); the default, critical for that mode, leaves 1.2e-5."""
-    from grfsim.paper import scenes
+    from grfsim.experiments.paper import scenes
     from grfsim.scene import Scene
 
     doc = scenes(0.2, seeds=[0], device="cpu")["grf"][0]

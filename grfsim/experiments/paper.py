@@ -19,15 +19,15 @@ import os
 import time
 from pathlib import Path
 
-from . import material, stages
-from .device import resolve_device
-from .errors import InputError
-from .io import write_json
+from .. import material, stages
+from ..device import resolve_device
+from ..errors import InputError
+from ..io import write_json
 from .paper_body import body_job, map_jobs, run_body
 from .paper_periodic import format_comparison, paper_periodic
 from .paper_report import ANGLES, format_report, summarise
 from .paper_together import run_together
-from .scene import Scene
+from ..scene import Scene
 
 SCALES = {"small": 0.2, "thesis": 1.0, "large": 215.0}
 # the thesis's fill (its figure 3 parameters) and material (text: kC = 3 kT = 20 pi r1^2)
@@ -113,7 +113,7 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
     report["device"] = device
     report["together"] = together
     for p in protocols if files else ():
-        from .plots import plot_paper
+        from ..plots import plot_paper
 
         g0 = next(s for s in summaries if s["name"].startswith("grf"))
         cp = next(s for s in summaries if s["name"] == "cp")
@@ -122,7 +122,7 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
         for ext in ("png", "svg"):
             plot_paper(out / f"stress_strain_{p}.{ext}", panels)
     if files:
-        from .plots import plot_polar_modulus
+        from ..plots import plot_polar_modulus
 
         curves = [(s["name"].replace("_", " "), s["linear"]["tensor"]["angles"], s["linear"]["tensor"]["E"])
                   for s in summaries]

@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import time
 
-from . import isotropy, stages
+from .. import isotropy, stages
 from .paper_body import base_document, finish_body
-from .pipeline import Result, fill_stage, linear_stage
-from .scene import Scene
-from .stages import Ticker
-from .stages.together import compression_together, cure_together, settle_together
+from ..pipeline import Result, fill_stage, linear_stage
+from ..scene import Scene
+from ..stages import Ticker
+from ..stages.together import compression_together, cure_together, settle_together
 
 
 def run_together(jobs: list[dict], device: str) -> list[dict]:

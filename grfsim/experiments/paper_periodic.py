@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import stages
-from .fill.close_pack_periodic import hex_cell_for
+from .. import stages
+from ..fill.close_pack_periodic import hex_cell_for
 from .paper_body import body_job, map_jobs, run_body
 from .paper_report import summarise
-from .scene import Scene
+from ..scene import Scene
 
 
 def periodic_scenes(docs: dict, device: str) -> dict:

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import isotropy, quality, stages
-from .io import write_json
-from .pipeline import run
-from .scene import Scene
+from .. import isotropy, quality, stages
+from ..io import write_json
+from ..pipeline import run
+from ..scene import Scene
 
 
 def body_job(doc, name, protocols, out, device, plot_fill=False, files=True):
@@ -54,7 +54,7 @@ def body_log(job: dict):
     cfg = job.get("log")
     if not cfg:
         return None
-    from .log import LOGGER, StageLog, configure
+    from ..log import LOGGER, StageLog, configure
 
     if not LOGGER.handlers:
         configure(**cfg)
@@ -94,7 +94,7 @@ def finish_body(job: dict, base, test, t0: float) -> dict:
         if base.linear is not None and base.linear.specimens:  # each specimen's secant beside its linear stiffness
             summary["protocols"][p]["beside_linear"] = stages.beside_dynamic(base.linear, result, scene.test.strain)
     if job.get("plot_fill") and job.get("files", True) and base.fill is not None:
-        from .plots import plot_fill
+        from ..plots import plot_fill
         f = base.bodies["fill"]
         plot_fill(out / f"{name}_fill.png", f.position, f.radius, base.fill, title=f"{name}: {f.n} particles")
     summary["seconds"]["total"] = time.perf_counter() - t0
