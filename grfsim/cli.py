@@ -261,7 +261,7 @@ def _run(args) -> int:
         cut_fits_region(scene)
         body = None
         if scene.fill.method == "body" and scene.fill.path is not None:
-            from .results import load_body
+            from .h5body import load_body
 
             check_body_path(scene)
             body = load_body(scene.fill.path)
@@ -298,20 +298,12 @@ def _run(args) -> int:
 def _print_run(scene, res) -> None:
     """What a run did, stage by stage, and its isotropy (stdout)."""
     print(f"grfsim {__version__}: stages {' -> '.join(scene.stages)} on {res.device}: body of {res.body.n} particles")
+    from .stages import BY_NAME
+
     for st, sec in res.seconds.items():
-        extra = ""
-        if st == "fill" and res.fill:
-            extra = f"  n = {res.fill.n}, packing fraction {res.fill.packing_fraction:.4f}"
-        if st == "cure":
-            c = res.cure
-            extra = f"  {c.reason} after {c.steps} steps ({c.periods:.1f} periods)"
-        if st == "cut":
-            extra = "  specimens: " + ", ".join(f"{s.meta['angle']:g} deg {s.n}" for s in res.specimens)
-        if st == "test":
-            t = res.test
-            extra = (f"  {t.protocol}, {t.steps} steps, kinetic/work <= {t.kinetic_to_work_max:.3g}, "
-                     f"kinetic/elastic <= {t.kinetic_to_elastic_max:.3g}")
-        print(f"  {st:>8}: {sec:8.2f} s{extra}")
+        stage = BY_NAME.get(st)
+        extra = stage.line(res) if stage is not None and stage.line is not None and stage.ran(res) else ""
+        print(f"  {st:>8}: {sec:8.2f} s" + (f"  {extra}" if extra else ""))
     if res.isotropy and res.isotropy.isotropic_deviation:
         print("isotropic deviation (%): " + ", ".join(f"{k} deg {v:.2f}" for k, v in
                                                      res.isotropy.isotropic_deviation.items()))

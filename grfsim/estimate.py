@@ -260,37 +260,23 @@ def _proxy(scene, radii: np.ndarray, r_ref: float | None = None):
 
 # ---- steps ------------------------------------------------------------------------------------------
 def _steps(scene, n: float, proxy, flds: dict) -> tuple[dict, float, tuple | None]:
-    """(steps per stage, particles of the test's body, (test dt, what limits it))."""
+    """(steps per stage, particles of the test's body, (test dt, what limits it)): each
+    stage's own share (``Stage.steps``), in the pipeline's order."""
+    from .stages import STAGES, EstimateInputs
+
+    inputs = EstimateInputs(n=n, proxy=proxy, test_steps=_test_steps)
     steps = {}
-    if scene.cure is not None:
-        steps["cure"] = float(scene.cure.max_steps)
-        flds["cure"] = "cure.max_steps"
-    if scene.linear is not None:
-        from .scene import Cure
-
-        # the linear stage's settle and its FIRE balance: each a cure of the default limit
-        steps["linear"] = float(Cure().max_steps)
-        flds["linear"] = "linear"
-    test, cut = scene.test, scene.cut
-    if test is None or cut is None:
+    for stage in STAGES:
+        if stage.steps is not None and stage.asked(scene):
+            for key, (count, fld) in stage.steps(scene, inputs).items():
+                steps[key], flds[key] = count, fld
+    cut = scene.cut
+    if scene.test is None or cut is None:
         return steps, 0.0, None
-    if test.settles:
-        from .scene import Cure
-
-        steps["settle"] = float(Cure().max_steps)
-        flds["settle"] = "test.settle"
-    usable = proxy is not None and not isinstance(proxy, Exception) and math.isfinite(n)
     share = cut.width * cut.height * ((cut.depth or cut.width) if scene.dimension == 3 else 1.0)
-    test_n = n * min(1.0, share / _body_measure(scene, n, proxy if usable else None)) * len(cut.angles) \
+    test_n = n * min(1.0, share / _body_measure(scene, n, proxy if inputs.usable else None)) * len(cut.angles) \
         if math.isfinite(n) else n
-    if not usable:
-        steps["test"] = math.inf
-        flds["test"] = "fill"
-        return steps, test_n, None
-    total, dt = _test_steps(scene, proxy)
-    steps["test"] = total
-    flds["test"] = "test.wall_speed" if test.wall_speed is not None else "integrator.steps_per_period"
-    return steps, test_n, dt
+    return steps, test_n, inputs.dt
 
 
 def _body_measure(scene, n, proxy) -> float:

@@ -12,19 +12,19 @@ Stages the scene leaves out are not run and build no kernels.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import isotropy, quality, stages
+from . import quality, stages
 from .body import Body
 from .device import resolve_device
-from .errors import InputError, LimitError
+from .errors import InputError
 from .fill import FillStats
 from .isotropy import IsotropyReport
 from .limits import Limits
 from .scene import Scene
-from .stages import CURVE_FIELDS, CompressionResult, CureResult, LinearReport, Settled, Ticker
+from .stages import CURVE_FIELDS, CompressionResult, CureResult, Job, LinearReport, Settled, Ticker
 
 
 @dataclass
@@ -145,77 +145,18 @@ def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | No
                 progress(stage, done, total)
         return job.for_stage(update, stage)
 
-    body = fill_stage(scene, res, body, device, ticker("fill"))
-    kw = dict(integrator=scene.integrator, device=device, precision=scene.precision)
-    if scene.cure is not None:
-        t = time.perf_counter()
-        body, res.cure = stages.cure(body, scene.cure, ticker=ticker("cure"), **kw)
-        res.bodies["cure"] = body
-        res.seconds["cure"] = time.perf_counter() - t
-    if scene.cut is not None:
-        t = time.perf_counter()
-        res.specimens = stages.cut(body, scene.cut)
-        res.seconds["cut"] = time.perf_counter() - t
-    if scene.linear is not None:
-        t = time.perf_counter()
-        linear_stage(scene, res, device, ticker("settle"), kw)
-        res.seconds["linear"] = time.perf_counter() - t
-    if scene.test is not None:
-        t = time.perf_counter()
-        res.test = stages.compression_test(res.specimens, scene.test, ticker=ticker("test"),
-                                           settle_ticker=ticker("settle"), settled=res.settled, **kw)
-        res.seconds["test"] = time.perf_counter() - t
-        if res.linear is not None and res.linear.specimens:  # the dynamic secants beside the linear stiffness
-            stages.beside_dynamic(res.linear, res.test, scene.test.strain)
-    if res.specimens:
-        t = time.perf_counter()
-        res.isotropy = isotropy.report(res.test, res.body, res.specimens,
-                                       target_strain=scene.test.strain if scene.test else None)
-        res.seconds["isotropy"] = time.perf_counter() - t
+    run_stages(Job(scene, res, device, ticker, body))
     res.warnings = quality.warnings(res)
     return res
 
 
-def linear_stage(scene: Scene, res: Result, device: str, settle_ticker: Ticker, kw: dict) -> None:
-    """Settle the specimens (as a quasi-static test would: the test then uses them too),
-    bring them and the body to force balance (FIRE, from where the cures left them) and take
-    the linear response of both."""
-    spec = scene.linear
-    specimens = []
-    at = {"integrator": kw["integrator"], "device": device}
-    if spec.specimens and res.specimens:
-        if res.settled is None:  # (settled already where several bodies settle together)
-            res.settled = stages.settle(res.specimens, ticker=settle_ticker, **kw)
-        balanced = stages.balance(res.settled.body, spec.balance_tolerance, ticker=settle_ticker, **at)
-        specimens = replace(res.settled, body=balanced).split()
-    body = stages.balance(res.body, spec.balance_tolerance, ticker=settle_ticker, **at) if spec.tensor else None
-    res.linear = stages.linear(body, specimens, spec, device=device, ticker=settle_ticker)
-
-
-def fill_stage(scene: Scene, res: Result, body: Body | None, device: str, ticker: Ticker) -> Body:
-    t = time.perf_counter()
-    if body is None and scene.fill.method == "body":
-        if scene.fill.path is None:
-            raise InputError("fill.from_job", "a body from an earlier job is resolved by the job service, "
-                                              "not by grfsim.run: pass body=... or fill.path")
-        from .results import load_body
-
-        body = load_body(scene.fill.path)
-    if body is not None:
-        if body.dim != scene.dimension:
-            raise InputError("dimension", f"the scene is {scene.dimension}D but the starting body is {body.dim}D")
-        cap = ticker.limits.max_particles
-        if cap is not None and body.n > cap:
-            raise LimitError("fill", f"the starting body holds {body.n} particles, over the limit of {cap}",
-                             body.n, cap)
-        res.bodies["fill"] = body
-    else:
-        f, body = stages.fill(scene, device=device, ticker=ticker)
-        res.fill = f.stats
-        res.fill_rejections_before = f.rejections_before
-        res.bodies["fill"] = body
-    res.seconds["fill"] = time.perf_counter() - t
-    return body
+def run_stages(job: Job) -> None:
+    """The stages the job's scene asks for (``stages.STAGES``), in order, each timed."""
+    for stage in stages.STAGES:
+        if stage.asked(job.scene):
+            t = time.perf_counter()
+            stage.run(job)
+            job.result.seconds[stage.name] = time.perf_counter() - t
 
 
 class Cancelled(Exception):

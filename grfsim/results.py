@@ -1,11 +1,9 @@
 """HDF5 results (documented in docs/results.md).  Everything is written to a temporary file
 and renamed into place, so a reader never sees half a file.
 
-Layout of a body group (``/particles`` at the root for the latest body, ``/<stage>/particles``
-for the body after each stage):
-    position (n, dim), velocity (n, dim), radius (n,), attraction_radius (n,), mass (n,)
-    material constants k_c, k_t, c_c, c_t, beta: a dataset (n,) when they vary by particle,
-    else an attribute of the group (one value for all particles).
+A body group (``/particles`` at the root for the latest body, ``/<stage>/particles`` for the
+body after each stage) is ``grfsim.h5body``'s; each stage's group is its own writer's
+(``grfsim.stages.STAGES``).
 Root attributes: scene (JSON), seed, device, D0, m0, omega0 and the provenance
 (``grfsim.provenance``: grfsim_version, git_commit, warp/numpy/h5py/python versions, host,
 platform, created_utc).  Every dataset carries a ``units`` attribute (``provenance.UNITS``).
@@ -18,61 +16,13 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .body import MATERIAL_FIELDS, Body
-from .errors import InputError
-from .isotropy import angle_key
-from .stages import CURVE_FIELDS
+from .body import Body
+from .h5body import load_body, read_body, write_body  # noqa: F401  (load_body: read a result's body)
 from .io import atomic_path
 from .provenance import provenance, unit_of
+from .stages import STAGES
+from .stages.fill import write_fill_stats
 from .units import units_for
-
-
-def write_body(g: h5py.Group, body: Body) -> None:
-    g.create_dataset("position", data=body.position)
-    g.create_dataset("velocity", data=body.velocity)
-    g.create_dataset("radius", data=body.radius)
-    g.create_dataset("attraction_radius", data=body.attraction_radii())
-    g.create_dataset("mass", data=body.masses())
-    if body.attraction_ratio is not None:
-        g.attrs["attraction_ratio"] = body.attraction_ratio
-    for f in MATERIAL_FIELDS:
-        v = body.material(f)
-        if np.ndim(v) == 0:
-            g.attrs[f] = float(v)
-        else:
-            g.create_dataset(f, data=v)
-    if body.cell is not None:  # a periodic body: its cell (grfsim.cell)
-        g.attrs["cell_min"] = np.asarray(body.cell.lo)
-        g.attrs["cell_max"] = np.asarray(body.cell.hi)
-        g.attrs["cell_periodic"] = np.asarray(body.cell.periodic, dtype=np.int8)
-
-
-def read_body(g: h5py.Group) -> Body:
-    mat = {}
-    for f in MATERIAL_FIELDS:
-        mat[f] = g[f][()] if f in g else float(g.attrs[f])
-    ratio = g.attrs.get("attraction_ratio")
-    mass = g["mass"][()]
-    cell = None
-    if "cell_min" in g.attrs:
-        from .cell import Cell
-
-        cell = Cell(tuple(g.attrs["cell_min"]), tuple(g.attrs["cell_max"]),
-                    tuple(bool(p) for p in g.attrs["cell_periodic"]))
-    return Body(position=g["position"][()], velocity=g["velocity"][()], radius=g["radius"][()],
-                mass=mass, attraction_ratio=None if ratio is None else float(ratio),
-                attraction_radius=None if ratio is not None else g["attraction_radius"][()], cell=cell, **mat)
-
-
-def load_body(path, group: str | None = None) -> Body:
-    """The body of an HDF5 result: ``group`` (e.g. 'cure/particles'), else the latest
-    (``/particles``)."""
-    try:
-        with h5py.File(path, "r") as f:
-            g = f[group] if group else f["particles"]
-            return read_body(g)
-    except (OSError, KeyError) as e:
-        raise InputError("fill.path", f"cannot read a body from {path}: {e}") from None
 
 
 def write_root_attrs(f: h5py.File, scene: dict | None, seed: int, device: str, body: Body) -> None:
@@ -84,24 +34,6 @@ def write_root_attrs(f: h5py.File, scene: dict | None, seed: int, device: str, b
     u = units_for(body)
     for k, v in u.as_dict().items():
         f.attrs[k] = v
-
-
-def write_fill_stats(g: h5py.Group, stats, rejections_before=None) -> None:
-    """A fill's statistics (``FillStats``) as attributes, its acceptance curve and the
-    rejections before each particle as datasets."""
-    stats = stats.to_dict() if hasattr(stats, "to_dict") else stats
-    for k, v in stats.items():
-        if isinstance(v, (int, float, str, np.integer, np.floating)):
-            g.attrs[k] = v
-        elif k in ("distribution", "lattice"):  # a size distribution's report; a periodic pack's lattice
-            g.attrs[k] = json.dumps(v)
-    curve = stats.get("acceptance_curve")
-    if curve:
-        c = g.create_group("acceptance_curve")
-        c.create_dataset("rejections", data=np.asarray(curve["rejections"], dtype=np.int64))
-        c.create_dataset("accepted", data=np.asarray(curve["accepted"], dtype=np.int64))
-    if rejections_before is not None:
-        g.create_dataset("rejections_before", data=np.asarray(rejections_before, dtype=np.int64))
 
 
 def write_fill_result(path, body: Body, stats, rejections_before, scene: dict | None, seed: int,
@@ -126,19 +58,10 @@ def stamp_units(f: h5py.File, dim: int) -> None:
 
 
 # ---- one HDF5 file per job --------------------------------------------------------------------
-def _attrs(g: h5py.Group, d: dict) -> None:
-    for k, v in d.items():
-        if isinstance(v, (bool, int, float, str, np.integer, np.floating)):
-            g.attrs[k] = v
-        elif v is None:
-            continue
-        else:
-            g.attrs[k] = json.dumps(v, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
-
-
 def write_job_result(path, result, xdmf: bool = True) -> None:
-    """The job's HDF5 (layout in docs/results.md) and, beside it, ``<path>.xdmf`` for ParaView.
-    Both written to temporary files and renamed, so a reader never sees half a result."""
+    """The job's HDF5 (layout in docs/results.md) and, beside it, ``<path>.xdmf`` for ParaView:
+    the root's attributes and latest body, then each stage's group (``Stage.write``) where it
+    ran.  Both written to temporary files and renamed, so a reader never sees half a result."""
     path = Path(path)
     body = result.body
     with atomic_path(path) as tmp:
@@ -148,77 +71,12 @@ def write_job_result(path, result, xdmf: bool = True) -> None:
             f.attrs["seconds"] = json.dumps(result.seconds)
             f.attrs["warnings"] = json.dumps(list(getattr(result, "warnings", [])))  # grfsim.quality's
             write_body(f.create_group("particles"), body)
-            g = f.create_group("fill")
-            write_body(g.create_group("particles"), result.bodies["fill"])
-            if result.fill is not None:
-                write_fill_stats(g, result.fill, result.fill_rejections_before)
-            if result.cure is not None:
-                g = f.create_group("cure")
-                write_body(g.create_group("particles"), result.bodies["cure"])
-                _attrs(g, {k: v for k, v in result.cure.to_dict().items() if k != "history"})
-                hg = g.create_group("history")
-                for k, v in result.cure.history_arrays().items():
-                    hg.create_dataset(k, data=v)
-            if result.specimens:
-                sg = f.create_group("specimens")
-                for s in result.specimens:
-                    one = sg.create_group(angle_key(s.meta["angle"]))
-                    write_body(one.create_group("particles"), s)
-                    one.create_dataset("source_index", data=np.asarray(s.meta["source_index"], dtype=np.int64))
-                    one.attrs["angle"] = float(s.meta["angle"])
-            if result.test is not None:
-                _write_test(f.create_group("test"), result.test)
-            if result.isotropy is not None:
-                _write_isotropy(f.create_group("isotropy"), result.isotropy)
-            if getattr(result, "linear", None) is not None:
-                _write_linear(f.create_group("linear"), result.linear)
+            for stage in STAGES:
+                if stage.write is not None and stage.ran(result):
+                    stage.write(f, result)
             stamp_units(f, body.dim)
     if xdmf:
         write_xdmf(path.with_suffix(path.suffix + ".xdmf"), path)
-
-
-def _write_test(tg: h5py.Group, test) -> None:
-    _attrs(tg, {k: v for k, v in test.to_dict().items() if k not in ("specimens", "relax")})
-    for c in test.specimens:
-        one = tg.create_group(angle_key(c.angle))
-        one.attrs["angle"] = float(c.angle)
-        one.attrs["n"] = int(c.n)
-        for k in CURVE_FIELDS:
-            one.create_dataset(k, data=np.asarray(getattr(c, k), dtype=np.float64))
-
-
-def _write_isotropy(ig: h5py.Group, iso) -> None:
-    ig.create_dataset("angle", data=np.asarray(iso.angles, dtype=np.float64))
-    # one value per angle always (NaN without a test: no curve, no delta), so the table's shape is fixed
-    delta = iso.isotropic_deviation or {}
-    ig.create_dataset("isotropic_deviation", data=np.asarray([delta.get(angle_key(a), np.nan) for a in iso.angles],
-                                                             dtype=np.float64))
-    ig.create_dataset("fabric_anisotropy",
-                      data=np.asarray([iso.specimen_fabric[angle_key(a)].anisotropy for a in iso.angles]))
-    ig.attrs["body_fabric_anisotropy"] = iso.body_fabric.anisotropy
-    ig.attrs["report"] = json.dumps(iso.to_dict())
-
-
-def _write_linear(lg: h5py.Group, lin) -> None:
-    """/linear: per specimen (angle, stiffness, poisson_ratio, isotropic_deviation), the
-    tensor (C, and E, nu by direction) and the whole report as JSON."""
-    lg.attrs["platen"] = lin.platen
-    if lin.specimens:
-        lg.create_dataset("angle", data=np.asarray([s.angle for s in lin.specimens], dtype=np.float64))
-        lg.create_dataset("stiffness", data=np.asarray([s.stiffness for s in lin.specimens]))
-        lg.create_dataset("poisson_ratio", data=np.asarray([s.poisson_ratio for s in lin.specimens]))
-        lg.create_dataset("isotropic_deviation",
-                          data=np.asarray([lin.isotropic_deviation[angle_key(s.angle)] for s in lin.specimens]))
-    if lin.tensor is not None:
-        t = lin.tensor
-        tg = lg.create_group("tensor")
-        tg.create_dataset("C", data=np.asarray(t.C))
-        tg.create_dataset("E", data=np.asarray(t.E))
-        tg.create_dataset("nu", data=np.asarray(t.nu))
-        tg.create_dataset("direction", data=np.asarray(t.directions))
-        for k in ("isotropy_index", "distance_to_isotropic", "bulk", "shear", "volume", "layer", "balance"):
-            tg.attrs[k] = float(getattr(t, k))
-    lg.attrs["report"] = json.dumps(lin.to_dict())
 
 
 def write_xdmf(xdmf_path, h5_path) -> None:

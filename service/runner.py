@@ -153,8 +153,8 @@ def execute(data_dir: str, job: dict, limits: Limits | None = None, device: str 
         import grfsim
 
         scene = grfsim.Scene.from_dict(resolve_from_job(store, job))
-        stages[:] = phases(scene)
-        store.progress(job_id, stages[0], 0.0)
+        stages[:] = plan(scene)
+        store.progress(job_id, stages[0][0], 0.0)
         result = run_job(scene, device=device, progress=progress, stop=stop, limits=limits,
                          files=run_files(store, job_id, scene))
         if limits is not None and limits.max_particles and result.body.n > limits.max_particles:
@@ -212,58 +212,58 @@ def _write(tmp, result, tick=lambda done, total: None) -> None:
         tick(i + 1, len(steps))
 
 
-# shares of a job's progress by phase: the cure and the test take most of the work; "write" is
-# the files and plots after the last step (seconds, for a large body)
-WEIGHTS = {"fill": 1.0, "cure": 3.0, "settle": 1.5, "test": 4.0, "write": 0.5}
+WRITE_WEIGHT = 0.5  # the files and plots after the last step (seconds, for a large body)
+
+
+def plan(scene) -> list[tuple[str, float]]:
+    """The phases a job reports progress in, in order, with their shares of the job (each
+    stage's ``Stage.phases``: the cure and the test take most of the work; the linear stage
+    and a settling test report 'settle'), then 'write'."""
+    from grfsim.stages import STAGES
+
+    out = {}
+    for stage in STAGES:
+        if stage.asked(scene):
+            for name, weight in stage.phases(scene):
+                out.setdefault(name, weight)
+    return list(out.items()) + [("write", WRITE_WEIGHT)]
 
 
 def phases(scene) -> list[str]:
-    """The phases a job reports progress in, in order (the stages' own names: the linear
-    stage and a settling test report 'settle')."""
-    out = ["fill"] + (["cure"] if scene.cure is not None else [])
-    if scene.linear is not None or (scene.test is not None and scene.test.settles):
-        out.append("settle")
-    return out + (["test"] if scene.test is not None else []) + ["write"]
+    """The names of ``plan(scene)``."""
+    return [name for name, _ in plan(scene)]
 
 
 def overall(stage, done, total, plan) -> float:
     """Progress 0-1 over the job: the phases before ``stage`` in ``plan`` done, and its share
-    (WEIGHTS) by done/total; 0.999 at most until the job is finished.  A phase outside the plan
-    gives 0 (the caller keeps the largest value so far, so progress never runs back)."""
-    if stage not in plan:
+    by done/total; 0.999 at most until the job is finished.  ``plan``: ``plan(scene)``'s
+    (name, weight) pairs, or names (each of weight 1).  A phase outside the plan gives 0 (the
+    caller keeps the largest value so far, so progress never runs back)."""
+    names = [p if isinstance(p, str) else p[0] for p in plan]
+    if stage not in names:
         return 0.0
-    k = plan.index(stage)
+    k = names.index(stage)
     try:
         frac = min(max(done / total, 0.0), 1.0) if total else 0.0
     except (TypeError, ZeroDivisionError, OverflowError):
         frac = 0.0
-    w = [WEIGHTS.get(p, 1.0) for p in plan]
+    w = [1.0 if isinstance(p, str) else p[1] for p in plan]
     return min(0.999, (sum(w[:k]) + frac * w[k]) / sum(w))
 
 
 def _summary(result) -> dict:
+    """The job's summary: its size, seconds and deltas, and each stage's headline figures
+    (``Stage.summary``; the whole of each is in the result files)."""
+    from grfsim.stages import STAGES
+
     s = {"n": result.body.n, "seconds": result.seconds, "device": result.device,
          "isotropic_deviation": result.isotropic_deviation, "warnings": list(result.warnings)}
-    if result.cure:
-        s["cure"] = {k: getattr(result.cure, k) for k in ("reason", "steps", "periods", "cured", "fragmented",
-                                                           "warning")}
-    if result.fill:
-        s["fill"] = {"n": result.fill.n, "packing_fraction": result.fill.packing_fraction}
-    if result.test:
-        s["test"] = {k: getattr(result.test, k) for k in ("protocol", "steps", "kinetic_to_work_max",
-                                                           "kinetic_to_elastic_max")}
-    if result.linear is not None:
-        s["linear"] = _linear_summary(result.linear)
+    for stage in STAGES:
+        if stage.summary is not None and stage.ran(result):
+            figures = stage.summary(result)
+            if figures is not None:
+                s[stage.name] = figures
     return s
-
-
-def _linear_summary(linear) -> dict:
-    """The linear response's headline figures (the whole report is in the result files)."""
-    d = linear.to_dict()
-    t = d["tensor"]
-    keep = ("E_mean", "E_min", "E_max", "nu_mean", "bulk", "shear", "isotropy_index", "distance_to_isotropic")
-    return {"platen": d["platen"], "stiffness": d["stiffness"], "isotropic_deviation": d["isotropic_deviation"],
-            "tensor": None if t is None else {k: t.get(k) for k in keep}}
 
 
 # ---- the local worker process --------------------------------------------------------------------

@@ -10,7 +10,8 @@ import grfsim
 from grfsim.linear.lattices import hex_body
 from grfsim.linear.response import platen_sets
 from grfsim.scene import Cut
-from grfsim.stages.compression import GluedPlatens, loading_walls, side_by_side
+from grfsim.stages.compression import loading_walls, side_by_side
+from grfsim.stages.platens import GluedPlatens
 
 TINY = Path(__file__).resolve().parents[1] / "examples" / "tiny.toml"
 STRAIN = 2e-4  # far under the strain of the first rearrangement; float64: a float32 position loses such steps

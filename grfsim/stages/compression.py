@@ -12,11 +12,14 @@ from ..body import Body
 from ..engine import Simulation, Wall
 from ..engine.ensemble import concat
 from ..engine.sampling import sampled_run
+from ..h5body import write_attrs
 from ..log import note
 from ..scene import Cure, Integrator, Test
 from ..units import units_for
 from .cure import CureResult, cure, slowest_mode_damping, wave_speed
 from .driver import Ticker
+from .platens import GluedPlatens
+from .secants import beside_dynamic
 
 QUASI_STATIC_TRANSITS = 40  # the test lasts this many compression-wave transits of the specimen
 THESIS_DAMPING_RATIO = 150.0  # the thesis code's damping (several hundred at cure), halved at test
@@ -235,54 +238,6 @@ class CurveRecorder:
         return out
 
 
-HELD_MASS = 1e9  # a glued layer's particles weigh this many times their own mass: the body barely moves them
-
-
-@dataclass
-class GluedPlatens:
-    """Glued platens: each specimen's platen layers (``grfsim.linear.response.platen_sets``,
-    the linear stage's) move with their platen at the wall speed, in every direction, their
-    masses HELD_MASS times their own so that the body's forces barely deflect them (the
-    engine has no prescribed particles).  ``layers``: (bottom, top) global index arrays per
-    specimen; ``free``: the other particles; ``mass``: every particle's own mass."""
-
-    layers: list
-    free: np.ndarray
-    mass: np.ndarray
-
-    @classmethod
-    def glue(cls, body: Body, offsets: np.ndarray, walls: list) -> tuple[Body, "GluedPlatens"]:
-        """The body with its specimens' layers held and moving with ``walls`` (bottom, top per
-        specimen: only their speeds are used), and the platens."""
-        from ..linear.response import platen_sets
-
-        m = np.broadcast_to(np.asarray(body.masses(), np.float64), (body.n,)).copy()
-        v = np.array(body.velocity, dtype=np.float64, copy=True)
-        held, layers = m.copy(), []
-        for g in range(len(offsets) - 1):
-            idx = np.arange(offsets[g], offsets[g + 1])
-            bottom, top, _ = platen_sets(body.take(idx), "glued", None, 0.005)
-            for mask, w in ((bottom, walls[2 * g]), (top, walls[2 * g + 1])):
-                sel = idx[mask]
-                held[sel] *= HELD_MASS
-                v[sel] = w.velocity
-            layers.append((idx[bottom], idx[top]))
-        free = np.ones(body.n, dtype=bool)
-        for b, t in layers:
-            free[b] = free[t] = False
-        out = replace(body, mass=held, velocity=v, meta=dict(body.meta))
-        return out, cls(layers, free, m)
-
-    def forces(self, F: np.ndarray) -> np.ndarray:
-        """(2 specimens, dim): the body's force on each layer (bottom, top per specimen), the
-        force a platen feels, as a wall's force is reported."""
-        return np.array([F[ix].sum(axis=0) for pair in self.layers for ix in pair])
-
-    def kinetic(self, v: np.ndarray) -> float:
-        """The free particles' kinetic energy (the held layers carry HELD_MASS times theirs)."""
-        return 0.5 * float(np.sum(self.mass[self.free] * np.sum(v[self.free] ** 2, axis=1)))
-
-
 @dataclass
 class Settled:
     """Specimens side by side (one body, specimen g's particles at offsets[g]:offsets[g + 1])
@@ -451,3 +406,52 @@ def zero_strain(strain: np.ndarray) -> np.ndarray:
         return e.copy()
     i0 = i_min + int(pos[0])
     return e - e[i0]
+
+
+# ---- the test as a pipeline stage (grfsim.stages.STAGES) ------------------------------------------
+def run_test(job) -> None:
+    """The test of the cut specimens (from the linear stage's settle where it ran); with a
+    linear stage, the dynamic secants beside the linear stiffness."""
+    scene, res = job.scene, job.result
+    res.test = compression_test(res.specimens, scene.test, ticker=job.ticker("test"),
+                                settle_ticker=job.ticker("settle"), settled=res.settled, **job.kw)
+    if res.linear is not None and res.linear.specimens:
+        beside_dynamic(res.linear, res.test, scene.test.strain)
+
+
+def write_test(f, res) -> None:
+    """/test: the result's fields as attributes; /test/<angle>: each specimen's curves."""
+    from ..isotropy import angle_key
+
+    test = res.test
+    tg = f.create_group("test")
+    write_attrs(tg, {k: v for k, v in test.to_dict().items() if k not in ("specimens", "relax")})
+    for c in test.specimens:
+        one = tg.create_group(angle_key(c.angle))
+        one.attrs["angle"] = float(c.angle)
+        one.attrs["n"] = int(c.n)
+        for k in CURVE_FIELDS:
+            one.create_dataset(k, data=np.asarray(getattr(c, k), dtype=np.float64))
+
+
+def test_steps(scene, inputs) -> dict:
+    """The settle before a quasi-static test (a default cure's limit) and the test's loading
+    at the engine's step (``inputs.test_steps``); unbounded without a stand-in body."""
+    if scene.cut is None:
+        return {}
+    out = {"settle": (float(Cure().max_steps), "test.settle")} if scene.test.settles else {}
+    if not inputs.usable:
+        return {**out, "test": (math.inf, "fill")}
+    total, inputs.dt = inputs.test_steps(scene, inputs.proxy)
+    return {**out, "test": (total, "test.wall_speed" if scene.test.wall_speed is not None
+                            else "integrator.steps_per_period")}
+
+
+def test_line(res) -> str:
+    t = res.test
+    return (f"{t.protocol}, {t.steps} steps, kinetic/work <= {t.kinetic_to_work_max:.3g}, "
+            f"kinetic/elastic <= {t.kinetic_to_elastic_max:.3g}")
+
+
+def test_summary(res) -> dict:
+    return {k: getattr(res.test, k) for k in ("protocol", "steps", "kinetic_to_work_max", "kinetic_to_elastic_max")}

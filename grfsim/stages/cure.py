@@ -13,6 +13,7 @@ from ..body import Body
 from ..engine import FireParameters, Simulation
 from ..engine.setup import default_force
 from ..engine.sampling import sampled_run
+from ..h5body import write_attrs, write_body
 from ..integrity import Integrity, integrity
 from ..log import note
 from ..scene import Cure, Integrator
@@ -313,3 +314,33 @@ def cure_result(before: Body, out: Body, sim, reason: str, steps: int, history: 
                       background_damping=zeta if spec.accelerator == "background" else None,
                       dt=sim.dt / u.omega0, dt_limited_by=sim.dt_limited_by, units=u.as_dict(), history=history,
                       method=spec.method, max_force=h["max_force"], phases=dict(phases.seconds))
+
+
+# ---- the cure as a pipeline stage (grfsim.stages.STAGES) ------------------------------------------
+def run_cure(job) -> None:
+    res = job.result
+    body, res.cure = cure(res.body, job.scene.cure, ticker=job.ticker("cure"), **job.kw)
+    res.bodies["cure"] = body
+
+
+def write_cure(f, res) -> None:
+    """/cure: the cured body, the result's fields as attributes, the history as datasets."""
+    g = f.create_group("cure")
+    write_body(g.create_group("particles"), res.bodies["cure"])
+    write_attrs(g, {k: v for k, v in res.cure.to_dict().items() if k != "history"})
+    hg = g.create_group("history")
+    for k, v in res.cure.history_arrays().items():
+        hg.create_dataset(k, data=v)
+
+
+def cure_steps(scene, inputs) -> dict:
+    return {"cure": (float(scene.cure.max_steps), "cure.max_steps")}
+
+
+def cure_line(res) -> str:
+    c = res.cure
+    return f"{c.reason} after {c.steps} steps ({c.periods:.1f} periods)"
+
+
+def cure_summary(res) -> dict:
+    return {k: getattr(res.cure, k) for k in ("reason", "steps", "periods", "cured", "fragmented", "warning")}

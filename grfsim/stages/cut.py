@@ -8,6 +8,7 @@ import numpy as np
 
 from ..body import Body, tile_body
 from ..errors import InputError
+from ..h5body import write_body
 from ..scene import Cut
 
 
@@ -97,3 +98,24 @@ def _check_fits(q: np.ndarray, reach: float, spec: Cut, ang: float, p: np.ndarra
 def subset(body: Body, keep: np.ndarray, position: np.ndarray, velocity: np.ndarray, meta: dict) -> Body:
     """The particles ``keep`` (a mask) of ``body``, at the given positions and velocities."""
     return replace(body.take(keep), position=position, velocity=velocity, meta=meta)
+
+
+# ---- the cut as a pipeline stage (grfsim.stages.STAGES) -------------------------------------------
+def run_cut(job) -> None:
+    job.result.specimens = cut(job.result.body, job.scene.cut)
+
+
+def write_cut(f, res) -> None:
+    """/specimens/<angle>: each specimen's body, the body indices it came from, its angle."""
+    from ..isotropy import angle_key
+
+    sg = f.create_group("specimens")
+    for s in res.specimens:
+        one = sg.create_group(angle_key(s.meta["angle"]))
+        write_body(one.create_group("particles"), s)
+        one.create_dataset("source_index", data=np.asarray(s.meta["source_index"], dtype=np.int64))
+        one.attrs["angle"] = float(s.meta["angle"])
+
+
+def cut_line(res) -> str:
+    return "specimens: " + ", ".join(f"{s.meta['angle']:g} deg {s.n}" for s in res.specimens)

@@ -2,14 +2,16 @@
 deviation, and the body's elastic tensor, from the stiffness matrix (``grfsim.linear``)."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import json
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..body import Body
-from ..isotropy import angle_key, stress_at, windows_for
+from ..isotropy import angle_key
 from ..linear import ElasticTensor, linear_isotropic_deviation, linear_response, specimen_stiffness
 from ..scene import Cure, Linear
+from .compression import settle
 from .cure import cure
 
 
@@ -65,33 +67,6 @@ def _plain(d: dict) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
-def beside_dynamic(rep: LinearReport, test, strain: float, samples: int = 33) -> dict:
-    """Each specimen's dynamic secant stiffness over the test's linear window (``windows_for``:
-    1/8 to 1/2 of the target strain), on the wall strain and on the 20%-particle strain,
-    beside its linear stiffness; kept in ``rep.dynamic`` by angle key.  The secant is
-    (sigma(hi) - sigma(lo)) / (hi - lo), sigma read by ``isotropy.stress_at``.  With walls
-    the two differ by the seating and the rearrangements the linear response leaves out;
-    with glued platens (``test.platen = "glued"``) the slope at small strain is the glued
-    linear stiffness (docs/linear_response.md)."""
-    lo, hi = windows_for(strain)["linear"]
-    grid = np.linspace(lo, hi, samples)
-    curves = {angle_key(c.angle): c for c in test.specimens}
-    out = {}
-    for s in rep.specimens:
-        c = curves.get(angle_key(s.angle))
-        if c is None:
-            continue
-        row = {"linear": s.stiffness, "window": [lo, hi], "test_platen": getattr(test, "platen", "walls")}
-        for name, e in (("wall", c.strain_wall), ("particle", c.strain)):
-            sig = stress_at(np.asarray(e), np.asarray(c.stress), grid)
-            sec = float((sig[-1] - sig[0]) / (hi - lo)) if np.max(e) >= hi else float("nan")
-            row[f"secant_{name}"] = sec
-            row[f"linear_over_{name}"] = s.stiffness / sec if sec > 0 else float("nan")
-        out[angle_key(s.angle)] = row
-    rep.dynamic = out
-    return out
-
-
 BALANCE_MARGIN = 10.0  # FIRE goes this far under the linear stage's balance tolerance
 
 
@@ -125,3 +100,59 @@ def linear(body: Body | None, specimens: list[Body], spec: Linear, *, device: st
     if spec.tensor and body is not None:
         rep.tensor = linear_response(body, balance_tol=spec.balance_tolerance, device=device)
     return rep
+
+
+# ---- the linear stage in the pipeline (grfsim.stages.STAGES) --------------------------------------
+def run_linear(job) -> None:
+    """Settle the specimens (as a quasi-static test would: the test then uses them too),
+    bring them and the body to force balance (FIRE, from where the cures left them) and take
+    the linear response of both."""
+    scene, res = job.scene, job.result
+    spec, ticker = scene.linear, job.ticker("settle")
+    specimens = []
+    at = {"integrator": scene.integrator, "device": job.device}
+    if spec.specimens and res.specimens:
+        if res.settled is None:  # (settled already where several bodies settle together)
+            res.settled = settle(res.specimens, ticker=ticker, **job.kw)
+        balanced = balance(res.settled.body, spec.balance_tolerance, ticker=ticker, **at)
+        specimens = replace(res.settled, body=balanced).split()
+    body = balance(res.body, spec.balance_tolerance, ticker=ticker, **at) if spec.tensor else None
+    res.linear = linear(body, specimens, spec, device=job.device, ticker=ticker)
+
+
+def write_linear(f, res) -> None:
+    """/linear: per specimen (angle, stiffness, poisson_ratio, isotropic_deviation), the
+    tensor (C, and E, nu by direction) and the whole report as JSON."""
+    lin = res.linear
+    lg = f.create_group("linear")
+    lg.attrs["platen"] = lin.platen
+    if lin.specimens:
+        lg.create_dataset("angle", data=np.asarray([s.angle for s in lin.specimens], dtype=np.float64))
+        lg.create_dataset("stiffness", data=np.asarray([s.stiffness for s in lin.specimens]))
+        lg.create_dataset("poisson_ratio", data=np.asarray([s.poisson_ratio for s in lin.specimens]))
+        lg.create_dataset("isotropic_deviation",
+                          data=np.asarray([lin.isotropic_deviation[angle_key(s.angle)] for s in lin.specimens]))
+    if lin.tensor is not None:
+        t = lin.tensor
+        tg = lg.create_group("tensor")
+        tg.create_dataset("C", data=np.asarray(t.C))
+        tg.create_dataset("E", data=np.asarray(t.E))
+        tg.create_dataset("nu", data=np.asarray(t.nu))
+        tg.create_dataset("direction", data=np.asarray(t.directions))
+        for k in ("isotropy_index", "distance_to_isotropic", "bulk", "shear", "volume", "layer", "balance"):
+            tg.attrs[k] = float(getattr(t, k))
+    lg.attrs["report"] = json.dumps(lin.to_dict())
+
+
+def linear_steps(scene, inputs) -> dict:
+    """The settle and the FIRE balances: each a cure of the default limit."""
+    return {"linear": (float(Cure().max_steps), "linear")}
+
+
+def linear_summary(res) -> dict:
+    """The linear response's headline figures (the whole report is in the result files)."""
+    d = res.linear.to_dict()
+    t = d["tensor"]
+    keep = ("E_mean", "E_min", "E_max", "nu_mean", "bulk", "shear", "isotropy_index", "distance_to_isotropic")
+    return {"platen": d["platen"], "stiffness": d["stiffness"], "isotropic_deviation": d["isotropic_deviation"],
+            "tensor": None if t is None else {k: t.get(k) for k in keep}}

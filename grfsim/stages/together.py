@@ -20,6 +20,8 @@ from .compression import (THESIS_DAMPING_RATIO, CompressionResult, CurveRecorder
                           thesis_damping)
 from .cure import CureResult, at_rest, cure, cure_result, resolve_method, slowest_mode_damping
 from .driver import Ticker
+from .linear import run_linear
+from .secants import beside_dynamic
 from ..units import units_for
 
 
@@ -201,3 +203,36 @@ def _sample(ens: Ensemble, plans: list[dict], due: list[int]) -> None:
         p["rec"].sample(d, xs[k])
         if p["done"] >= p["steps"]:
             ens.hold(k)
+
+
+# ---- the ensemble variants of the pipeline's stages (grfsim.stages.STAGES) --------------------------
+def cure_jobs(jobs: list) -> None:
+    """The cure of every job (``grfsim.stages.Job``) in one simulation."""
+    done = cure_together([j.result.body for j in jobs], [j.scene.cure for j in jobs], ticker=jobs[0].ticker("cure"),
+                         **jobs[0].kw)
+    for j, (body, result) in zip(jobs, done):
+        j.result.cure, j.result.bodies["cure"] = result, body
+
+
+def linear_jobs(jobs: list) -> None:
+    """The settle of every job's specimens in one simulation; the balance and the linear
+    response per job."""
+    settling = [j for j in jobs if j.scene.linear.specimens and j.result.specimens and j.result.settled is None]
+    if settling:
+        for j, settled in zip(settling, settle_together([j.result.specimens for j in settling],
+                                                        ticker=settling[0].ticker("settle"), **settling[0].kw)):
+            j.result.settled = settled
+    for j in jobs:
+        run_linear(j)
+
+
+def test_jobs(jobs: list) -> None:
+    """Every job's test (one protocol, walls) in one simulation."""
+    results = [j.result for j in jobs]
+    tests = compression_together([r.specimens for r in results], jobs[0].scene.test, ticker=jobs[0].ticker("test"),
+                                 settled=[r.settled for r in results] if all(r.settled for r in results) else None,
+                                 **jobs[0].kw)
+    for j, r, t in zip(jobs, results, tests):
+        r.test = t
+        if r.linear is not None and r.linear.specimens:
+            beside_dynamic(r.linear, t, j.scene.test.strain)
