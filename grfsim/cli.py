@@ -300,10 +300,13 @@ def _print_run(scene, res) -> None:
     print(f"grfsim {__version__}: stages {' -> '.join(scene.stages)} on {res.device}: body of {res.body.n} particles")
     from .stages import BY_NAME
 
+    rows = res.breakdown.get("stages", {})
     for st, sec in res.seconds.items():
         stage = BY_NAME.get(st)
         extra = stage.line(res) if stage is not None and stage.line is not None and stage.ran(res) else ""
-        print(f"  {st:>8}: {sec:8.2f} s" + (f"  {extra}" if extra else ""))
+        print(f"  {st:>8}: {sec:8.2f} s" + (f"  {extra}" if extra else "") + _stepping(rows.get(st)))
+    if "total" in res.breakdown:
+        print(f"  {'total':>8}: {res.breakdown['total']['seconds']:8.2f} s" + _stepping(res.breakdown["total"]))
     if res.isotropy and res.isotropy.isotropic_deviation:
         print("isotropic deviation (%): " + ", ".join(f"{k} deg {v:.2f}" for k, v in
                                                      res.isotropy.isotropic_deviation.items()))
@@ -320,6 +323,15 @@ def _print_run(scene, res) -> None:
             t = lin.tensor
             print(f"elastic tensor: E {float(min(t.E)):.5g}-{float(max(t.E)):.5g}, isotropy index "
                   f"{t.isotropy_index:.4f}")
+
+
+def _stepping(row: dict | None) -> str:
+    """A stage breakdown row's stepping (docs/results.md), or nothing for a stage without steps."""
+    if not row or not row.get("particle_steps"):
+        return ""
+    plain = row.get("plain_rate")
+    share = f", {row['fraction']:.0%} of the plain step rate {plain:.3g}/s" if plain else ""
+    return f"  [{row['particle_steps']:.3g} particle-steps at {row['rate']:.3g}/s{share}]"
 
 
 def _paper(args) -> int:

@@ -45,6 +45,9 @@ class Result:
     linear: LinearReport | None = None
     settled: Settled | None = None  # the specimens settled (shared by the linear stage and a quasi-static test)
     seconds: dict[str, float] = field(default_factory=dict)  # wall time of each stage
+    # each stage's seconds, particle-steps and share of the engine's plain step rate, and the
+    # job's total (``stage_breakdown``; docs/results.md)
+    breakdown: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)  # the quality gates' (grfsim.quality): a result not as promised
 
     @property
@@ -63,7 +66,7 @@ class Result:
         prov = provenance()  # the version, commit, packages, host and time; and the scene that ran
         out = {"grfsim_version": prov["grfsim_version"], "provenance": prov, "scene": self.scene.to_dict(),
                "specimens": [], "isotropic_deviation": self.isotropic_deviation, "units": None, "protocol": None,
-               "warnings": list(self.warnings)}
+               "warnings": list(self.warnings), "breakdown": self.breakdown}
         if self.test is None:
             if self.linear is not None:
                 out["linear"] = self.linear.to_dict()
@@ -129,13 +132,14 @@ def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | No
     runs (``LimitError``, ``TimeLimitError``): particles after the fill, each stage's steps, the
     job's wall time.  ``files``: the run folder (``grfsim.runfiles.RunFiles``) the dynamic
     stages write their trajectories and checkpoints to, and resume from."""
+    t0 = time.perf_counter()
     if isinstance(scene, dict):
         scene = Scene.from_dict(scene)
     elif not isinstance(scene, Scene):
         scene = Scene.from_file(scene)
     device = resolve_device(device or scene.device)
     res = Result(scene=scene, device=device)
-    job = Ticker(limits=limits, files=files)
+    clock = Ticker(limits=limits, files=files)
 
     def ticker(stage):
         def update(done, total):
@@ -143,20 +147,50 @@ def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | No
                 raise Cancelled(stage)
             if progress is not None:
                 progress(stage, done, total)
-        return job.for_stage(update, stage)
+        return clock.for_stage(update, stage)
 
-    run_stages(Job(scene, res, device, ticker, body))
+    run_stages(Job(scene, res, device, ticker, body, clock.meter))
     res.warnings = quality.warnings(res)
+    res.breakdown["total"] = total_breakdown(res.breakdown["stages"], time.perf_counter() - t0)
     return res
 
 
 def run_stages(job: Job) -> None:
-    """The stages the job's scene asks for (``stages.STAGES``), in order, each timed."""
+    """The stages the job's scene asks for (``stages.STAGES``), in order, each timed, with
+    its share of the stepping (``Result.breakdown['stages']``)."""
+    meter = job.meter
+    rows = job.result.breakdown.setdefault("stages", {})
     for stage in stages.STAGES:
         if stage.asked(job.scene):
+            before = meter.totals()
             t = time.perf_counter()
             stage.run(job)
-            job.result.seconds[stage.name] = time.perf_counter() - t
+            meter.close()
+            seconds = time.perf_counter() - t
+            job.result.seconds[stage.name] = seconds
+            rows[stage.name] = breakdown_row(seconds, *(a - b for a, b in zip(meter.totals(), before)))
+
+
+def breakdown_row(seconds: float, particle_steps: int, stepping: float, ideal: float) -> dict:
+    """One stage's (or the job's) figures: its wall seconds; the particle-steps it took;
+    stepping_seconds, the share of them inside its step calls; rate, particle-steps per wall
+    second; plain_rate, the rate its simulations' plain steps reach (``stages.driver.Meter``:
+    particle_steps over the seconds they take at it); fraction = rate / plain_rate.  The
+    rates are None for a stage that takes no steps."""
+    stepped = particle_steps > 0
+    return {"seconds": seconds, "particle_steps": int(particle_steps), "stepping_seconds": stepping,
+            "rate": particle_steps / seconds if stepped and seconds > 0 else None,
+            "plain_rate": particle_steps / ideal if stepped and ideal > 0 else None,
+            "fraction": ideal / seconds if stepped and seconds > 0 else None}
+
+
+def total_breakdown(rows: dict, seconds: float) -> dict:
+    """The job's row: its whole wall time (the stages', and reading the scene, the device's
+    start and the quality gates), its stages' particle-steps at their plain rates."""
+    ps = sum(r["particle_steps"] for r in rows.values())
+    stepping = sum(r["stepping_seconds"] for r in rows.values())
+    ideal = sum(r["particle_steps"] / r["plain_rate"] for r in rows.values() if r["plain_rate"])
+    return breakdown_row(seconds, ps, stepping, ideal)
 
 
 class Cancelled(Exception):

@@ -69,6 +69,7 @@ def write_job_result(path, result, xdmf: bool = True) -> None:
             write_root_attrs(f, result.scene.to_dict(), result.scene.seed, result.device, body)
             f.attrs["stages"] = json.dumps(result.scene.stages)
             f.attrs["seconds"] = json.dumps(result.seconds)
+            f.attrs["breakdown"] = json.dumps(getattr(result, "breakdown", {}))  # docs/results.md
             f.attrs["warnings"] = json.dumps(list(getattr(result, "warnings", [])))  # grfsim.quality's
             write_body(f.create_group("particles"), body)
             for stage in STAGES:

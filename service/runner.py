@@ -256,7 +256,7 @@ def _summary(result) -> dict:
     (``Stage.summary``; the whole of each is in the result files)."""
     from grfsim.stages import STAGES
 
-    s = {"n": result.body.n, "seconds": result.seconds, "device": result.device,
+    s = {"n": result.body.n, "seconds": result.seconds, "breakdown": result.breakdown, "device": result.device,
          "isotropic_deviation": result.isotropic_deviation, "warnings": list(result.warnings)}
     for stage in STAGES:
         if stage.summary is not None and stage.ran(result):

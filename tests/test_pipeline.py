@@ -218,6 +218,33 @@ def test_stress_strain_json(tiny_result):
     assert doc["isotropic_deviation"] == tiny_result.isotropic_deviation
 
 
+def test_stage_breakdown_adds_up_to_the_total(tiny_result, tmp_path):
+    """Every stage's seconds sum to the job's total within 5% (the rest: reading the scene,
+    the quality gates); each dynamic stage's particle-steps are the steps it reports times
+    its particles (the plain-rate block after it is not counted); its fraction of the plain
+    step rate lies in (0, 1]; the same rows reach the JSON, the HDF5 and the service."""
+    r = tiny_result
+    rows, total = r.breakdown["stages"], r.breakdown["total"]
+    assert list(rows) == list(r.seconds) == ["fill", "cure", "cut", "test", "isotropy"]
+    assert sum(row["seconds"] for row in rows.values()) == pytest.approx(total["seconds"], rel=0.05)
+    assert total["seconds"] > sum(row["seconds"] for row in rows.values())
+    assert rows["cure"]["particle_steps"] == r.cure.steps * r.body.n
+    n_spec = sum(s.n for s in r.specimens)
+    assert rows["test"]["particle_steps"] == (r.test.steps + r.test.relax.steps) * n_spec
+    assert total["particle_steps"] == rows["cure"]["particle_steps"] + rows["test"]["particle_steps"]
+    for name in ("cure", "test"):
+        row = rows[name]
+        assert 0 < row["stepping_seconds"] < row["seconds"]
+        assert 0 < row["fraction"] <= 1 and row["rate"] == pytest.approx(row["fraction"] * row["plain_rate"])
+    assert rows["fill"]["particle_steps"] == 0 and rows["fill"]["fraction"] is None
+    assert json.loads(json.dumps(r.stress_strain()))["breakdown"] == json.loads(json.dumps(r.breakdown))
+    r.write(tmp_path / "b.h5", xdmf=False)
+    assert json.loads(read_job_result(tmp_path / "b.h5")["attrs"]["breakdown"]) == json.loads(json.dumps(r.breakdown))
+    from service.runner import _summary
+
+    assert _summary(r)["breakdown"] is r.breakdown
+
+
 def test_start_from_a_body(tiny_result, tmp_path):
     """Cure once, cut and test again from the stored body: the same specimens."""
     path = tmp_path / "cured.h5"
@@ -239,6 +266,9 @@ def test_cli_run_and_plot(tmp_path):
                        capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 0, p.stderr
     assert "isotropic deviation" in p.stdout
+    # the stage breakdown: each dynamic stage's particle-steps and share of the plain step rate, and the total
+    assert re.search(r"cure: .*particle-steps at .*% of the plain step rate", p.stdout)
+    assert re.search(r"total: +[0-9.]+ s  \[", p.stdout)
     assert out.exists() and (tmp_path / "r.h5.xdmf").exists() and (tmp_path / "ss.svg").stat().st_size > 1000
     assert json.loads((tmp_path / "ss.json").read_text())["specimens"]
 

@@ -24,7 +24,7 @@ def sampled_run(sim, total: int, every: int, on_sample, *, advance=None, tick=No
             if n > 1:
                 advance(sim, n - 1, done, total)
             sim.reset_wall_forces()
-            sim.step(1)
+            advance(sim, 1, done + n - 1, total)  # (through advance: every step is counted where steps are)
         else:
             advance(sim, n, done, total)
         done += n

@@ -321,8 +321,10 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
     start, steps = _resumed(files, rec, sampler, steps)
     steps = sampled_run(sim, steps, every, sampler, advance=ticker.advance, tick=ticker.tick, last_step_alone=True,
                         start=start, observe=files and files.observe)
-    return compression_result(spec, sim, body, rec, steps, every, relax_result, duration, walls,
-                              time.perf_counter() - t0)
+    result = compression_result(spec, sim, body, rec, steps, every, relax_result, duration, walls,
+                                time.perf_counter() - t0)
+    ticker.done_with(sim)  # (the breakdown's plain step rate: after the result is taken)
+    return result
 
 
 def _resumed(files, rec: CurveRecorder, sampler, total: int) -> tuple[int, int]:

@@ -167,6 +167,7 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
     res.fire = _fire_state(sim, spec)
     res.precision = precision
     res.seconds = phases.total()
+    ticker.done_with(sim)  # (the breakdown's plain step rate: after the result is taken)
     return out, res
 
 

@@ -7,12 +7,67 @@ is read inside a chunk).
 """
 from __future__ import annotations
 
+import math
 import time
 
-from ..errors import LimitError, TimeLimitError
+import warp as wp
+
+from ..errors import GrfsimError, LimitError, TimeLimitError
 from ..limits import Limits
 
 TICK_SECONDS = 0.5
+# the plain step rate: a block of plain steps on a stage's own simulation once the stage is
+# done with it, of PLAIN_SHARE of the steps it took (in whole graphs of PLAIN_BLOCK steps),
+# within [PLAIN_BLOCK, PLAIN_MAX] steps and never more than the stage took
+PLAIN_SHARE, PLAIN_BLOCK, PLAIN_MAX = 0.02, 64, 4096
+
+
+class Meter:
+    """A job's stepping, for the stage breakdown: the particle-steps its stages took in
+    ``Ticker.advance`` and the seconds they spent there, and each simulation's plain step
+    rate.  ``plain(sim)``, once a stage is done with ``sim``, times a block of plain steps
+    on it (its results already taken: the steps change nothing returned) and counts the
+    seconds its particle-steps would have taken at that rate (``ideal``); a simulation never
+    timed so counts at its own stepping's rate (``close``)."""
+
+    def __init__(self):
+        self.particle_steps = 0
+        self.stepping = 0.0  # seconds inside the stages' step calls
+        self.ideal = 0.0  # seconds the particle-steps take at their simulations' plain rates
+        self.open = {}  # id(sim) -> [steps, particle-steps, seconds] not yet timed plain
+
+    def stepped(self, sim, steps: int, seconds: float) -> None:
+        rec = self.open.setdefault(id(sim), [0, 0, 0.0])
+        rec[0] += steps
+        rec[1] += sim.n * steps
+        rec[2] += seconds
+        self.particle_steps += sim.n * steps
+        self.stepping += seconds
+
+    def plain(self, sim) -> None:
+        """Time ``sim``'s plain steps (a block after the stage's last) and close its record."""
+        rec = self.open.pop(id(sim), None)
+        if rec is None or rec[0] == 0:
+            return
+        n = min(rec[0], PLAIN_MAX, max(PLAIN_BLOCK, PLAIN_BLOCK * math.ceil(PLAIN_SHARE * rec[0] / PLAIN_BLOCK)))
+        try:
+            wp.synchronize_device(sim.device)
+            t = time.perf_counter()
+            sim.step(n)
+            wp.synchronize_device(sim.device)
+            seconds = time.perf_counter() - t
+        except GrfsimError:  # (a stopped body's further steps are not the stage's): its own rate stands
+            seconds = 0.0
+        self.ideal += rec[0] * seconds / n if seconds > 0 else rec[2]  # its steps at the plain block's pace
+
+    def close(self) -> None:
+        """Every simulation not timed plain counts at its stepping's own rate."""
+        for rec in self.open.values():
+            self.ideal += rec[2]
+        self.open.clear()
+
+    def totals(self) -> tuple[int, float, float]:
+        return self.particle_steps, self.stepping, self.ideal
 
 
 class Ticker:
@@ -20,8 +75,9 @@ class Ticker:
     time since ``start`` (a job's start: one clock for all its stages)."""
 
     def __init__(self, progress=None, limits: Limits | None = None, start: float | None = None, files=None,
-                 stage: str | None = None):
+                 stage: str | None = None, meter: Meter | None = None):
         self.progress = progress
+        self.meter = meter or Meter()  # one for the job: its stages' stepping (the breakdown)
         self.files, self.stage = files, stage  # the job's run folder (grfsim.runfiles.RunFiles) or None
         self.limits = limits or Limits()
         self.start = time.perf_counter() if start is None else start
@@ -29,7 +85,7 @@ class Ticker:
 
     def for_stage(self, progress, stage: str | None = None) -> "Ticker":
         """The same job clock, limits and run folder, another stage's progress."""
-        return Ticker(progress, self.limits, self.start, self.files, stage)
+        return Ticker(progress, self.limits, self.start, self.files, stage, self.meter)
 
     def stage_files(self, name: str, sim, host=None):
         """The run folder's files of this stage (``grfsim.runfiles.StageFiles``), or None
@@ -50,6 +106,11 @@ class Ticker:
             raise LimitError(field, f"{what} would take {steps} steps, over the limit of {cap} steps per stage",
                              steps, cap)
 
+    def done_with(self, sim) -> None:
+        """The stage is done with ``sim`` (its results taken): its plain step rate
+        (``Meter.plain``)."""
+        self.meter.plain(sim)
+
     def advance(self, sim, n: int, done: int, total: int) -> None:
         """``sim.step(n)`` in chunks of about TICK_SECONDS, ticking between them (the tick
         after the last chunk is the caller's)."""
@@ -58,7 +119,10 @@ class Ticker:
             m = 1 if self.rate is None else max(1, min(left, int(TICK_SECONDS / max(self.rate, 1e-12))))
             t = time.perf_counter()
             sim.step(m)
-            self.rate = (time.perf_counter() - t) / m
+            wp.synchronize_device(sim.device)  # (the GPU's steps land in the time they are counted in)
+            seconds = time.perf_counter() - t
+            self.rate = seconds / m
+            self.meter.stepped(sim, m, seconds)
             left -= m
             if left > 0:
                 self.tick(done + n - left, total)

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from .driver import Ticker
+from .driver import Meter, Ticker
 
 
 @dataclass(frozen=True)
@@ -54,13 +54,15 @@ class Stage:
 class Job:
     """What a stage's run reads and writes: the scene, the result it fills in (a
     ``grfsim.Result``), the device, the starting body (``body=``: instead of the fill) and
-    ``ticker(phase)``, the job's ``Ticker`` for a progress phase."""
+    ``ticker(phase)``, the job's ``Ticker`` for a progress phase, which records its stepping
+    on ``meter``."""
 
     scene: object
     result: object
     device: str
     ticker: Callable[[str], Ticker]
     body: object = None
+    meter: Meter | None = None  # the job's stepping (the tickers' meter; the stage breakdown)
 
     @property
     def kw(self) -> dict:

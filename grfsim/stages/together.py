@@ -91,8 +91,10 @@ def cure_together(bodies: list[Body], specs: list[Cure], *, integrator: Integrat
         ticker.tick(done, limit)
     seconds = time.perf_counter() - t0
     outs = ens.member_bodies()
-    return [(outs[b], cure_result(body, outs[b], _member(ens, b), reasons[b], ends[b] or done, histories[b],
-                                   specs[b], zetas[b], seconds)) for b, body in enumerate(bodies)]
+    out = [(outs[b], cure_result(body, outs[b], _member(ens, b), reasons[b], ends[b] or done, histories[b],
+                                  specs[b], zetas[b], seconds)) for b, body in enumerate(bodies)]
+    ticker.done_with(ens)  # (the breakdown's plain step rate: after the results are taken)
+    return out
 
 
 def settle_together(specimen_sets: list[list[Body]], relax: Cure | None = None, *,
@@ -137,8 +139,10 @@ def compression_together(specimen_sets: list[list[Body]], spec: Test, *, integra
     t0 = time.perf_counter()
     _run_tests(ens, plans, ticker)
     seconds = time.perf_counter() - t0
-    return [compression_result(spec, _member(ens, k), p["body"], p["rec"], p["steps"], p["every"], p["relax"],
-                               p["duration"], p["walls"], seconds) for k, p in enumerate(plans)]
+    out = [compression_result(spec, _member(ens, k), p["body"], p["rec"], p["steps"], p["every"], p["relax"],
+                              p["duration"], p["walls"], seconds) for k, p in enumerate(plans)]
+    ticker.done_with(ens)  # (the breakdown's plain step rate: after the results are taken)
+    return out
 
 
 def _plan(specimens: list[Body], spec: Test, settled: Settled | None) -> dict:
