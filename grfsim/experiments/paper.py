@@ -25,7 +25,7 @@ from ..errors import InputError
 from ..io import write_json
 from .paper_body import body_job, map_jobs, run_body
 from .paper_periodic import format_comparison, paper_periodic
-from .paper_report import ANGLES, format_report, summarise
+from .paper_report import ANGLES, breakdown, format_report, summarise
 from .paper_together import run_together
 from ..scene import Scene
 
@@ -110,6 +110,7 @@ def paper(scale: str | float = "small", seeds=(0, 1, 2), protocols=("quasi_stati
         summaries = map_jobs(run_body, todo, jobs)
     report = summarise(summaries, protocols, docs["scale"])
     report["seconds"] = time.perf_counter() - t0
+    report["breakdown"] = breakdown(summaries, report["seconds"])
     report["device"] = device
     report["together"] = together
     for p in protocols if files else ():

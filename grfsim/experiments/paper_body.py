@@ -11,8 +11,9 @@ import numpy as np
 
 from .. import isotropy, quality, stages
 from ..io import write_json
-from ..pipeline import run
+from ..pipeline import breakdown_row, run
 from ..scene import Scene
+from ..stages import Ticker
 
 
 def body_job(doc, name, protocols, out, device, plot_fill=False, files=True):
@@ -36,10 +37,11 @@ def run_body(job: dict) -> dict:
     stage_log = body_log(job)
     base = run(Scene.from_dict(base_document(job["scene"])), device=job.get("device"), progress=stage_log)
 
-    def test(scene):
-        tick = None if stage_log is None else (lambda d, t: stage_log(f"test ({scene.test.protocol})", d, t))
+    def test(scene, ticker):
+        if stage_log is not None:
+            ticker.progress = lambda d, t: stage_log(f"test ({scene.test.protocol})", d, t)
         return stages.compression_test(base.specimens, scene.test, integrator=scene.integrator, device=base.device,
-                                       precision=scene.precision, settled=base.settled, progress=tick)
+                                       precision=scene.precision, settled=base.settled, ticker=ticker)
 
     try:
         return finish_body(job, base, test, t0)
@@ -67,19 +69,27 @@ def base_document(doc: dict) -> dict:
 
 
 def finish_body(job: dict, base, test, t0: float) -> dict:
-    """A body's tests (``test(scene) -> CompressionResult`` for each protocol), files and
-    summary, from its run up to the linear stage (``base``, a pipeline Result)."""
+    """A body's tests (``test(scene, ticker) -> CompressionResult`` for each protocol), files
+    and summary, from its run up to the linear stage (``base``, a pipeline Result); the
+    summary's ``breakdown``: the base's stage rows and each protocol's test's
+    (``test_<protocol>``: the ticker's stepping, where the test ran on it)."""
     doc, protocols, out, name = job["scene"], job["protocols"], Path(job["out"]), job["name"]
     summary = {"name": name, "seed": doc["seed"], "n": base.body.n,
                "fill": _plain(base.fill.to_dict() if base.fill else None),
                "cure": _plain({k: v for k, v in base.cure.to_dict().items() if k != "history"}),
                "specimen_n": [s.n for s in base.specimens], "seconds": dict(base.seconds), "protocols": {},
                "device": base.device, "fabric_anisotropy_body": base.isotropy.body_fabric.anisotropy,
-               "linear": _linear_summary(base.linear), "warnings": quality.warnings(base)}
+               "linear": _linear_summary(base.linear), "warnings": quality.warnings(base),
+               "breakdown": {"stages": dict(base.breakdown.get("stages", {}))}}
     for p in protocols:
         scene = Scene.from_dict({**doc, "test": {**doc["test"], "protocol": p}})
         t = time.perf_counter()
-        result = test(scene)
+        ticker = Ticker()
+        result = test(scene, ticker)
+        ticker.meter.close()
+        if ticker.meter.particle_steps:  # (run together, the test's row is the ensemble's, already there)
+            summary["breakdown"]["stages"][f"test_{p}"] = breakdown_row(time.perf_counter() - t,
+                                                                        *ticker.meter.totals())
         iso = isotropy.report(result, base.body, base.specimens, target_strain=scene.test.strain)
         res = replace(base, scene=scene, test=result, isotropy=iso,
                       seconds={**base.seconds, "test": time.perf_counter() - t})

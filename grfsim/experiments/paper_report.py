@@ -133,6 +133,7 @@ def format_report(rep: dict) -> list[str]:
                      f"{np.mean(list(THESIS['cp'].values())) / np.mean(list(THESIS['grf'].values())):.2f})")
     lines += [""] + _linear_lines(rep, keys)
     lines += cure_warnings(rep)
+    lines += breakdown_lines(rep)
     lines.append(f"total {rep.get('seconds', float('nan')):.1f} s on {rep.get('device', '?')}")
     return lines
 
@@ -164,3 +165,32 @@ def cure_warnings(rep: dict) -> list[str]:
                        f"kinetic energy per particle {cure.get('kinetic_per_particle', float('nan')):.3g} "
                        f"m0 (D0 omega0)^2): its deltas are of a body still moving; raise cure.max_steps")
     return out
+
+
+def breakdown(summaries: list[dict], seconds: float) -> dict:
+    """The experiment's stage breakdown (docs/results.md): each stage's rows summed over the
+    bodies (a row of bodies run together counted once), and the total against the
+    experiment's ``seconds`` (with worker processes the bodies overlap: their seconds add
+    up to more than the wall time)."""
+    from ..pipeline import breakdown_row, total_breakdown
+
+    sums = {}
+    for s in summaries:
+        for name, row in s.get("breakdown", {}).get("stages", {}).items():
+            if row.get("together") and name in sums:
+                continue
+            acc = sums.setdefault(name, [0.0, 0, 0.0, 0.0])
+            acc[0] += row["seconds"]
+            acc[1] += row["particle_steps"]
+            acc[2] += row["stepping_seconds"]
+            acc[3] += row["particle_steps"] / row["plain_rate"] if row["plain_rate"] else 0.0
+    rows = {name: breakdown_row(*acc) for name, acc in sums.items()}
+    return {"stages": rows, "total": total_breakdown(rows, seconds)}
+
+
+def breakdown_lines(rep: dict) -> list[str]:
+    """One line per stage that steps: its seconds, particle-steps and share of the plain rate."""
+    rows = rep.get("breakdown", {}).get("stages", {})
+    parts = [f"{name} {r['seconds']:.1f} s ({r['particle_steps']:.3g} particle-steps, {r['fraction']:.0%})"
+             for name, r in rows.items() if r["particle_steps"] and r["fraction"] is not None]
+    return ["stages (share of the plain step rate): " + ", ".join(parts)] if parts else []

@@ -11,7 +11,7 @@ from .compression import (CURVE_FIELDS, QUASI_STATIC_TRANSITS, THESIS_DAMPING_RA
 from .cure import CureResult, cure, cure_line, cure_steps, cure_summary, run_cure, slowest_mode_damping, wave_speed
 from .cure import write_cure
 from .cut import cut, cut_line, run_cut, subset, write_cut
-from .driver import Ticker
+from .driver import Meter, Ticker
 from .fill import fill, fill_line, fill_summary, run_fill, write_fill
 from .linear import LinearReport, balance, linear, linear_steps, linear_summary, run_linear, write_linear
 from .protocol import EstimateInputs, Job, Stage, always
@@ -42,7 +42,7 @@ STAGES = (
 BY_NAME = {s.name: s for s in STAGES}
 
 __all__ = ["BY_NAME", "CURVE_FIELDS", "QUASI_STATIC_TRANSITS", "STAGES", "THESIS_DAMPING_RATIO", "CompressionResult",
-           "CureResult", "EstimateInputs", "Job", "LinearReport", "Settled", "SpecimenCurves", "Stage", "Ticker",
+           "CureResult", "EstimateInputs", "Job", "LinearReport", "Meter", "Settled", "SpecimenCurves", "Stage", "Ticker",
            "balance", "beside_dynamic", "compression_test", "compression_together", "cure", "cure_together", "cut",
            "fill", "linear", "loading_duration", "loading_walls", "settle", "settle_together", "side_by_side",
            "slowest_mode_damping", "subset", "thesis_damping", "wave_speed", "zero_strain"]
