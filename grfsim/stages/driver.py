@@ -22,6 +22,12 @@ TICK_SECONDS = 0.5
 PLAIN_SHARE, PLAIN_BLOCK, PLAIN_MAX = 0.02, 64, 4096
 
 
+def _synchronize(sim) -> None:
+    device = getattr(sim, "device", None)
+    if device is not None:
+        wp.synchronize_device(device)
+
+
 class Meter:
     """A job's stepping, for the stage breakdown: the particle-steps its stages took in
     ``Ticker.advance`` and the seconds they spent there, and each simulation's plain step
@@ -38,10 +44,11 @@ class Meter:
 
     def stepped(self, sim, steps: int, seconds: float) -> None:
         rec = self.open.setdefault(id(sim), [0, 0, 0.0])
+        n = getattr(sim, "n", 0)  # (a stand-in without particles counts its seconds only)
         rec[0] += steps
-        rec[1] += sim.n * steps
+        rec[1] += n * steps
         rec[2] += seconds
-        self.particle_steps += sim.n * steps
+        self.particle_steps += n * steps
         self.stepping += seconds
 
     def plain(self, sim) -> None:
@@ -51,10 +58,10 @@ class Meter:
             return
         n = min(rec[0], PLAIN_MAX, max(PLAIN_BLOCK, PLAIN_BLOCK * math.ceil(PLAIN_SHARE * rec[0] / PLAIN_BLOCK)))
         try:
-            wp.synchronize_device(sim.device)
+            _synchronize(sim)
             t = time.perf_counter()
             sim.step(n)
-            wp.synchronize_device(sim.device)
+            _synchronize(sim)
             seconds = time.perf_counter() - t
         except GrfsimError:  # (a stopped body's further steps are not the stage's): its own rate stands
             seconds = 0.0
@@ -119,7 +126,7 @@ class Ticker:
             m = 1 if self.rate is None else max(1, min(left, int(TICK_SECONDS / max(self.rate, 1e-12))))
             t = time.perf_counter()
             sim.step(m)
-            wp.synchronize_device(sim.device)  # (the GPU's steps land in the time they are counted in)
+            _synchronize(sim)  # (the GPU's steps land in the time they are counted in)
             seconds = time.perf_counter() - t
             self.rate = seconds / m
             self.meter.stepped(sim, m, seconds)
