@@ -163,7 +163,7 @@ def estimate(scene, *, body=None, source=None) -> Estimate:
     else:
         n, proxy = _source_body(scene, body, source)
         flds["particles"] = "fill.from_job" if f.from_job is not None else "fill.path"
-    steps, test_n, dt = _steps(scene, n, proxy, flds)
+    steps, test_n, dt, plans = _steps(scene, n, proxy, flds)
     particles = max(n, test_n)
     if test_n > n:
         flds["particles"] = "cut.angles"
@@ -178,31 +178,26 @@ def estimate(scene, *, body=None, source=None) -> Estimate:
     return Estimate(particles=particles, body=n, trials=trials, steps=steps,
                     bytes=max(sim, fill_bytes) + sum(host.values()), fields=flds, dt=dt,
                     causes={k: v for k, v in causes.items() if v},
-                    output_bytes=trajectory_bytes(scene, steps, n, test_n))
+                    output_bytes=trajectory_bytes(scene, plans, n, test_n))
 
 
 FRAME_VECTORS = 3  # a frame's per-particle rows: position, velocity, force (float64)
 
 
-def trajectory_bytes(scene, steps: dict, n: float, test_n: float) -> float:
+def trajectory_bytes(scene, plans: dict, n: float, test_n: float) -> float:
     """The trajectory's size, uncompressed: a frame is taken at a sample, at most one every
-    ``output.every`` steps, and at each stage's start and end, so a stage writes at most
-    min(steps / every, samples) + 2 frames of FRAME_VECTORS float64 rows a particle."""
-    from .scene import Cure
-
+    ``output.every`` steps, and at each run's start and end, so a stage's run writes at most
+    min(steps / every, samples) + 2 frames of FRAME_VECTORS float64 rows a particle.
+    ``plans``: each stage's ``stages.Steps`` (its steps, runs and samples)."""
     out = scene.output
     if out is None or (out.every is None and out.every_seconds is None):
         return 0.0
     total = 0.0
-    # the linear stage: a settle and two FIRE balances (the specimens', the body's), each a cure
-    stages = {"cure": 1, "settle": 1, "test": 1, "linear": 3}
-    for stage, count in steps.items():
-        if stage not in stages:
+    for plan in plans.values():
+        if plan.samples is None:  # (a share with no trajectory)
             continue
-        samples = (scene.test.samples if stage == "test" else
-                   count / (scene.cure.check_every if stage == "cure" else Cure().check_every))
-        frames = min(samples, count / out.every if out.every is not None else math.inf) + 2
-        total += stages[stage] * frames * max(n, test_n) * scene.dimension * 8 * FRAME_VECTORS
+        frames = min(plan.samples, plan.count / out.every if out.every is not None else math.inf) + 2
+        total += plan.runs * frames * max(n, test_n) * scene.dimension * 8 * FRAME_VECTORS
     return total
 
 
@@ -259,24 +254,25 @@ def _proxy(scene, radii: np.ndarray, r_ref: float | None = None):
 
 
 # ---- steps ------------------------------------------------------------------------------------------
-def _steps(scene, n: float, proxy, flds: dict) -> tuple[dict, float, tuple | None]:
-    """(steps per stage, particles of the test's body, (test dt, what limits it)): each
-    stage's own share (``Stage.steps``), in the pipeline's order."""
+def _steps(scene, n: float, proxy, flds: dict) -> tuple[dict, float, tuple | None, dict]:
+    """(steps per stage, particles of the test's body, (test dt, what limits it), each
+    stage's ``Steps`` by key): each stage's own share (``Stage.steps``), in the pipeline's
+    order."""
     from .stages import STAGES, EstimateInputs
 
     inputs = EstimateInputs(n=n, proxy=proxy, test_steps=_test_steps)
-    steps = {}
+    steps, plans = {}, {}
     for stage in STAGES:
         if stage.steps is not None and stage.asked(scene):
-            for key, (count, fld) in stage.steps(scene, inputs).items():
-                steps[key], flds[key] = count, fld
+            for key, plan in stage.steps(scene, inputs).items():
+                steps[key], flds[key], plans[key] = plan.count, plan.field, plan
     cut = scene.cut
     if scene.test is None or cut is None:
-        return steps, 0.0, None
+        return steps, 0.0, None, plans
     share = cut.width * cut.height * ((cut.depth or cut.width) if scene.dimension == 3 else 1.0)
     test_n = n * min(1.0, share / _body_measure(scene, n, proxy if inputs.usable else None)) * len(cut.angles) \
         if math.isfinite(n) else n
-    return steps, test_n, inputs.dt
+    return steps, test_n, inputs.dt, plans
 
 
 def _body_measure(scene, n, proxy) -> float:

@@ -14,7 +14,7 @@ from .cut import cut, cut_line, run_cut, subset, write_cut
 from .driver import Meter, Ticker
 from .fill import fill, fill_line, fill_summary, run_fill, write_fill
 from .linear import LinearReport, balance, linear, linear_steps, linear_summary, run_linear, write_linear
-from .protocol import EstimateInputs, Job, Stage, always
+from .protocol import EstimateInputs, Job, Stage, Steps, always
 from .report import run_isotropy, write_isotropy
 from .secants import beside_dynamic
 from .together import (compression_together, cure_jobs, cure_together, linear_jobs, settle_together,
@@ -42,7 +42,7 @@ STAGES = (
 BY_NAME = {s.name: s for s in STAGES}
 
 __all__ = ["BY_NAME", "CURVE_FIELDS", "QUASI_STATIC_TRANSITS", "STAGES", "THESIS_DAMPING_RATIO", "CompressionResult",
-           "CureResult", "EstimateInputs", "Job", "LinearReport", "Meter", "Settled", "SpecimenCurves", "Stage", "Ticker",
+           "CureResult", "EstimateInputs", "Job", "LinearReport", "Meter", "Settled", "SpecimenCurves", "Stage", "Steps", "Ticker",
            "balance", "beside_dynamic", "compression_test", "compression_together", "cure", "cure_together", "cut",
            "fill", "linear", "loading_duration", "loading_walls", "settle", "settle_together", "side_by_side",
            "slowest_mode_damping", "subset", "thesis_damping", "wave_speed", "zero_strain"]

@@ -19,6 +19,7 @@ from ..units import units_for
 from .cure import CureResult, cure, slowest_mode_damping, wave_speed
 from .driver import Ticker
 from .platens import GluedPlatens
+from .protocol import Steps
 from .secants import beside_dynamic
 
 QUASI_STATIC_TRANSITS = 40  # the test lasts this many compression-wave transits of the specimen
@@ -441,12 +442,14 @@ def test_steps(scene, inputs) -> dict:
     at the engine's step (``inputs.test_steps``); unbounded without a stand-in body."""
     if scene.cut is None:
         return {}
-    out = {"settle": (float(Cure().max_steps), "test.settle")} if scene.test.settles else {}
+    c, samples = Cure(), scene.test.samples
+    out = {"settle": Steps(float(c.max_steps), "test.settle", samples=c.max_steps / c.check_every)} \
+        if scene.test.settles else {}
     if not inputs.usable:
-        return {**out, "test": (math.inf, "fill")}
+        return {**out, "test": Steps(math.inf, "fill", samples=samples)}
     total, inputs.dt = inputs.test_steps(scene, inputs.proxy)
-    return {**out, "test": (total, "test.wall_speed" if scene.test.wall_speed is not None
-                            else "integrator.steps_per_period")}
+    return {**out, "test": Steps(total, "test.wall_speed" if scene.test.wall_speed is not None
+                                 else "integrator.steps_per_period", samples=samples)}
 
 
 def test_line(res) -> str:

@@ -19,6 +19,7 @@ from ..log import note
 from ..scene import Cure, Integrator
 from ..units import units_for
 from .driver import Ticker
+from .protocol import Steps
 
 HISTORY_FIELDS = ("step", "kinetic_per_particle", "max_speed", "elastic", "max_force")
 # the rounding floor: after 2 windows of checks past the start, the best value of the last
@@ -335,7 +336,8 @@ def write_cure(f, res) -> None:
 
 
 def cure_steps(scene, inputs) -> dict:
-    return {"cure": (float(scene.cure.max_steps), "cure.max_steps")}
+    c = scene.cure
+    return {"cure": Steps(float(c.max_steps), "cure.max_steps", samples=c.max_steps / c.check_every)}
 
 
 def cure_line(res) -> str:

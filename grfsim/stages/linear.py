@@ -13,6 +13,7 @@ from ..linear import ElasticTensor, linear_isotropic_deviation, linear_response,
 from ..scene import Cure, Linear
 from .compression import settle
 from .cure import cure
+from .protocol import Steps
 
 
 @dataclass
@@ -145,8 +146,10 @@ def write_linear(f, res) -> None:
 
 
 def linear_steps(scene, inputs) -> dict:
-    """The settle and the FIRE balances: each a cure of the default limit."""
-    return {"linear": (float(Cure().max_steps), "linear")}
+    """The settle and the two FIRE balances (the specimens', the body's): each a cure of the
+    default limit."""
+    c = Cure()
+    return {"linear": Steps(float(c.max_steps), "linear", runs=3, samples=c.max_steps / c.check_every)}
 
 
 def linear_summary(res) -> dict:

@@ -11,7 +11,7 @@ figures in the service's summary."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, NamedTuple
 
 from .driver import Meter, Ticker
 
@@ -24,8 +24,8 @@ class Stage:
     scene section, that section's name); asked(scene): whether the scene runs it; run(job):
     runs it, storing its result on ``job.result`` (the attribute ``record`` names: a typed
     record with ``to_dict``); write(h5 file, result): its HDF5 group; steps(scene, inputs):
-    its share of the estimate, {stage key: (steps, scene field)} (``inputs``: an
-    ``EstimateInputs``); together(jobs): its run on several jobs at once (one simulation,
+    its share of the estimate, {stage key: ``Steps``} (``inputs``: an ``EstimateInputs``);
+    together(jobs): its run on several jobs at once (one simulation,
     ``grfsim.stages.together``), None where each job runs alone; phases(scene): the progress
     phases it reports, [(name, weight)] (the service's progress); line(result): its figures
     on the command line's summary; summary(result): its headline figures in the service's
@@ -69,6 +69,17 @@ class Job:
         """The keywords every dynamic stage takes: integrator, device, precision."""
         s = self.scene
         return dict(integrator=s.integrator, device=self.device, precision=s.precision)
+
+
+class Steps(NamedTuple):
+    """A stage's share of the estimate: ``count`` steps a run (at most), set by the scene's
+    ``field``; ``runs`` such runs (the linear stage: its settle and two FIRE balances);
+    ``samples``: the samples a run takes at most (its trajectory's frames), None for none."""
+
+    count: float
+    field: str
+    runs: int = 1
+    samples: float | None = None
 
 
 @dataclass
