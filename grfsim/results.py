@@ -116,25 +116,29 @@ def write_xdmf(xdmf_path, h5_path) -> None:
 
 
 def read_job_result(path) -> dict:
-    """A job's HDF5 read back as plain data: bodies by group, curves by angle, the isotropy
-    report and the root attributes."""
+    """A job's HDF5 read back as plain data: the root attributes, the scene, the latest body,
+    then each stage's group by its reader (``Stage.read``, else ``read_group``): bodies by
+    group, specimens, curves by angle, the isotropy and linear reports."""
     out = {"bodies": {}, "test": {}, "isotropy": None, "linear": None}
     with h5py.File(path, "r") as f:
         out["attrs"] = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
         out["scene"] = json.loads(f.attrs["scene"])
         out["bodies"]["latest"] = read_body(f["particles"])
-        for st in ("fill", "cure"):
-            if st in f and "particles" in f[st]:
-                out["bodies"][st] = read_body(f[st]["particles"])
-        for k in f.get("specimens", {}):
-            out["bodies"][f"specimen/{k}"] = read_body(f["specimens"][k]["particles"])
-        for k in f.get("test", {}):
-            out["test"][k] = {d: f["test"][k][d][()] for d in f["test"][k]}
-        if "isotropy" in f:
-            out["isotropy"] = json.loads(f["isotropy"].attrs["report"])
-        if "linear" in f:
-            out["linear"] = json.loads(f["linear"].attrs["report"])
+        for stage in STAGES:
+            (stage.read or read_group)(f, stage.name, out)
     return out
+
+
+def read_group(f: h5py.File, name: str, out: dict) -> None:
+    """A stage's group read the common way: its body (``/<name>/particles``) into
+    ``out['bodies'][name]``, its JSON ``report`` attribute into ``out[name]``."""
+    g = f.get(name)
+    if g is None:
+        return
+    if "particles" in g:
+        out["bodies"][name] = read_body(g["particles"])
+    if "report" in g.attrs:
+        out[name] = json.loads(g.attrs["report"])
 
 
 def read_trajectory(path, stage: str | None = None) -> dict:

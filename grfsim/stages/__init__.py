@@ -6,11 +6,11 @@ share while they run: progress, the job's stop check, limits and clock.
 ``STAGES``: each stage declared once (``protocol.Stage``), in the pipeline's order; the
 pipeline, the job's HDF5, the estimate, the command line and the service loop over it."""
 from .compression import (CURVE_FIELDS, QUASI_STATIC_TRANSITS, THESIS_DAMPING_RATIO, CompressionResult, Settled,
-                          SpecimenCurves, compression_test, loading_duration, loading_walls, run_test, settle,
+                          SpecimenCurves, compression_test, loading_duration, loading_walls, read_test, run_test, settle,
                           side_by_side, test_line, test_steps, test_summary, thesis_damping, write_test, zero_strain)
 from .cure import CureResult, cure, cure_line, cure_steps, cure_summary, run_cure, slowest_mode_damping, wave_speed
 from .cure import write_cure
-from .cut import cut, cut_line, run_cut, subset, write_cut
+from .cut import cut, cut_line, read_cut, run_cut, subset, write_cut
 from .driver import Meter, Ticker
 from .fill import fill, fill_line, fill_summary, run_fill, write_fill
 from .linear import LinearReport, balance, linear, linear_steps, linear_summary, run_linear, write_linear
@@ -31,11 +31,13 @@ STAGES = (
           summary=fill_summary),
     Stage("cure", lambda s: s.cure is not None, run_cure, record="cure", write=write_cure, steps=cure_steps,
           together=cure_jobs, phases=lambda s: [("cure", 3.0)], line=cure_line, summary=cure_summary),
-    Stage("cut", lambda s: s.cut is not None, run_cut, record="specimens", write=write_cut, line=cut_line),
+    Stage("cut", lambda s: s.cut is not None, run_cut, record="specimens", write=write_cut, line=cut_line,
+          read=read_cut),
     Stage("linear", lambda s: s.linear is not None, run_linear, record="linear", write=write_linear,
           steps=linear_steps, together=linear_jobs, phases=lambda s: [("settle", 1.5)], summary=linear_summary),
     Stage("test", lambda s: s.test is not None, run_test, record="test", write=write_test, steps=test_steps,
-          together=test_jobs, phases=lambda s: _settles(s) + [("test", 4.0)], line=test_line, summary=test_summary),
+          together=test_jobs, phases=lambda s: _settles(s) + [("test", 4.0)], line=test_line, summary=test_summary,
+          read=read_test),
     # the isotropy report needs only specimens: the fabric without a test, the deviation with one
     Stage("isotropy", lambda s: s.cut is not None, run_isotropy, record="isotropy", write=write_isotropy),
 )

@@ -13,6 +13,7 @@ from ..engine import Simulation, Wall
 from ..engine.ensemble import concat
 from ..engine.sampling import sampled_run
 from ..h5body import write_attrs
+from ..isotropy import angle_key
 from ..log import note
 from ..scene import Cure, Integrator, Test
 from ..units import units_for
@@ -424,8 +425,6 @@ def run_test(job) -> None:
 
 def write_test(f, res) -> None:
     """/test: the result's fields as attributes; /test/<angle>: each specimen's curves."""
-    from ..isotropy import angle_key
-
     test = res.test
     tg = f.create_group("test")
     write_attrs(tg, {k: v for k, v in test.to_dict().items() if k not in ("specimens", "relax")})
@@ -435,6 +434,12 @@ def write_test(f, res) -> None:
         one.attrs["n"] = int(c.n)
         for k in CURVE_FIELDS:
             one.create_dataset(k, data=np.asarray(getattr(c, k), dtype=np.float64))
+
+
+def read_test(f, name: str, out: dict) -> None:
+    """/test back: each specimen's curves by angle key, as ``out['test'][key]``."""
+    for k in f.get("test", {}):
+        out["test"][k] = {d: f["test"][k][d][()] for d in f["test"][k]}
 
 
 def test_steps(scene, inputs) -> dict:

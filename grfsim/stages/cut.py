@@ -8,7 +8,8 @@ import numpy as np
 
 from ..body import Body, tile_body
 from ..errors import InputError
-from ..h5body import write_body
+from ..h5body import read_body, write_body
+from ..isotropy import angle_key
 from ..scene import Cut
 
 
@@ -107,14 +108,18 @@ def run_cut(job) -> None:
 
 def write_cut(f, res) -> None:
     """/specimens/<angle>: each specimen's body, the body indices it came from, its angle."""
-    from ..isotropy import angle_key
-
     sg = f.create_group("specimens")
     for s in res.specimens:
         one = sg.create_group(angle_key(s.meta["angle"]))
         write_body(one.create_group("particles"), s)
         one.create_dataset("source_index", data=np.asarray(s.meta["source_index"], dtype=np.int64))
         one.attrs["angle"] = float(s.meta["angle"])
+
+
+def read_cut(f, name: str, out: dict) -> None:
+    """/specimens back: each specimen's body, as ``out['bodies']['specimen/<angle>']``."""
+    for k in f.get("specimens", {}):
+        out["bodies"][f"specimen/{k}"] = read_body(f["specimens"][k]["particles"])
 
 
 def cut_line(res) -> str:

@@ -29,7 +29,9 @@ class Stage:
     ``grfsim.stages.together``), None where each job runs alone; phases(scene): the progress
     phases it reports, [(name, weight)] (the service's progress); line(result): its figures
     on the command line's summary; summary(result): its headline figures in the service's
-    summary (a dict, or None)."""
+    summary (a dict, or None); read(h5 file, name, out): its group read back into
+    ``grfsim.results.read_job_result``'s plain data (None: ``results.read_group``, its body
+    and its JSON report)."""
 
     name: str
     asked: Callable
@@ -41,6 +43,7 @@ class Stage:
     phases: Callable = lambda scene: ()
     line: Callable | None = None
     summary: Callable | None = None
+    read: Callable | None = None
 
     def ran(self, result) -> bool:
         """Whether ``result`` holds this stage's record (a stage without one: always)."""
