@@ -12,19 +12,19 @@ Stages the scene leaves out are not run and build no kernels.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import isotropy, quality, stages
+from . import quality, stages
 from .body import Body
 from .device import resolve_device
-from .errors import InputError, LimitError
+from .errors import InputError
 from .fill import FillStats
 from .isotropy import IsotropyReport
 from .limits import Limits
 from .scene import Scene
-from .stages import CURVE_FIELDS, CompressionResult, CureResult, LinearReport, Settled, Ticker
+from .stages import CURVE_FIELDS, CompressionResult, CureResult, Job, LinearReport, Settled, Ticker
 
 
 @dataclass
@@ -45,6 +45,9 @@ class Result:
     linear: LinearReport | None = None
     settled: Settled | None = None  # the specimens settled (shared by the linear stage and a quasi-static test)
     seconds: dict[str, float] = field(default_factory=dict)  # wall time of each stage
+    # each stage's seconds, particle-steps and share of the engine's plain step rate, and the
+    # job's total (``stage_breakdown``; docs/results.md)
+    breakdown: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)  # the quality gates' (grfsim.quality): a result not as promised
 
     @property
@@ -63,7 +66,7 @@ class Result:
         prov = provenance()  # the version, commit, packages, host and time; and the scene that ran
         out = {"grfsim_version": prov["grfsim_version"], "provenance": prov, "scene": self.scene.to_dict(),
                "specimens": [], "isotropic_deviation": self.isotropic_deviation, "units": None, "protocol": None,
-               "warnings": list(self.warnings)}
+               "warnings": list(self.warnings), "breakdown": self.breakdown}
         if self.test is None:
             if self.linear is not None:
                 out["linear"] = self.linear.to_dict()
@@ -129,13 +132,14 @@ def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | No
     runs (``LimitError``, ``TimeLimitError``): particles after the fill, each stage's steps, the
     job's wall time.  ``files``: the run folder (``grfsim.runfiles.RunFiles``) the dynamic
     stages write their trajectories and checkpoints to, and resume from."""
+    t0 = time.perf_counter()
     if isinstance(scene, dict):
         scene = Scene.from_dict(scene)
     elif not isinstance(scene, Scene):
         scene = Scene.from_file(scene)
     device = resolve_device(device or scene.device)
     res = Result(scene=scene, device=device)
-    job = Ticker(limits=limits, files=files)
+    clock = Ticker(limits=limits, files=files)
 
     def ticker(stage):
         def update(done, total):
@@ -143,79 +147,50 @@ def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | No
                 raise Cancelled(stage)
             if progress is not None:
                 progress(stage, done, total)
-        return job.for_stage(update, stage)
+        return clock.for_stage(update, stage)
 
-    body = fill_stage(scene, res, body, device, ticker("fill"))
-    kw = dict(integrator=scene.integrator, device=device, precision=scene.precision)
-    if scene.cure is not None:
-        t = time.perf_counter()
-        body, res.cure = stages.cure(body, scene.cure, ticker=ticker("cure"), **kw)
-        res.bodies["cure"] = body
-        res.seconds["cure"] = time.perf_counter() - t
-    if scene.cut is not None:
-        t = time.perf_counter()
-        res.specimens = stages.cut(body, scene.cut)
-        res.seconds["cut"] = time.perf_counter() - t
-    if scene.linear is not None:
-        t = time.perf_counter()
-        linear_stage(scene, res, device, ticker("settle"), kw)
-        res.seconds["linear"] = time.perf_counter() - t
-    if scene.test is not None:
-        t = time.perf_counter()
-        res.test = stages.compression_test(res.specimens, scene.test, ticker=ticker("test"),
-                                           settle_ticker=ticker("settle"), settled=res.settled, **kw)
-        res.seconds["test"] = time.perf_counter() - t
-        if res.linear is not None and res.linear.specimens:  # the dynamic secants beside the linear stiffness
-            stages.beside_dynamic(res.linear, res.test, scene.test.strain)
-    if res.specimens:
-        t = time.perf_counter()
-        res.isotropy = isotropy.report(res.test, res.body, res.specimens,
-                                       target_strain=scene.test.strain if scene.test else None)
-        res.seconds["isotropy"] = time.perf_counter() - t
+    run_stages(Job(scene, res, device, ticker, body, clock.meter))
     res.warnings = quality.warnings(res)
+    res.breakdown["total"] = total_breakdown(res.breakdown["stages"], time.perf_counter() - t0)
     return res
 
 
-def linear_stage(scene: Scene, res: Result, device: str, settle_ticker: Ticker, kw: dict) -> None:
-    """Settle the specimens (as a quasi-static test would: the test then uses them too),
-    bring them and the body to force balance (FIRE, from where the cures left them) and take
-    the linear response of both."""
-    spec = scene.linear
-    specimens = []
-    at = {"integrator": kw["integrator"], "device": device}
-    if spec.specimens and res.specimens:
-        if res.settled is None:  # (settled already where several bodies settle together)
-            res.settled = stages.settle(res.specimens, ticker=settle_ticker, **kw)
-        balanced = stages.balance(res.settled.body, spec.balance_tolerance, ticker=settle_ticker, **at)
-        specimens = replace(res.settled, body=balanced).split()
-    body = stages.balance(res.body, spec.balance_tolerance, ticker=settle_ticker, **at) if spec.tensor else None
-    res.linear = stages.linear(body, specimens, spec, device=device, ticker=settle_ticker)
+def run_stages(job: Job) -> None:
+    """The stages the job's scene asks for (``stages.STAGES``), in order, each timed, with
+    its share of the stepping (``Result.breakdown['stages']``)."""
+    meter = job.meter
+    rows = job.result.breakdown.setdefault("stages", {})
+    for stage in stages.STAGES:
+        if stage.asked(job.scene):
+            before = meter.totals()
+            t = time.perf_counter()
+            stage.run(job)
+            meter.close()
+            seconds = time.perf_counter() - t
+            job.result.seconds[stage.name] = seconds
+            rows[stage.name] = breakdown_row(seconds, *(a - b for a, b in zip(meter.totals(), before)))
 
 
-def fill_stage(scene: Scene, res: Result, body: Body | None, device: str, ticker: Ticker) -> Body:
-    t = time.perf_counter()
-    if body is None and scene.fill.method == "body":
-        if scene.fill.path is None:
-            raise InputError("fill.from_job", "a body from an earlier job is resolved by the job service, "
-                                              "not by grfsim.run: pass body=... or fill.path")
-        from .results import load_body
+def breakdown_row(seconds: float, particle_steps: int, stepping: float, ideal: float) -> dict:
+    """One stage's (or the job's) figures: its wall seconds; the particle-steps it took;
+    stepping_seconds, the share of them inside its step calls; rate, particle-steps per wall
+    second; plain_rate, the rate its simulations' plain steps reach (``stages.driver.Meter``:
+    particle_steps over the seconds they take at it); fraction = rate / plain_rate.  The
+    rates are None for a stage that takes no steps."""
+    stepped = particle_steps > 0
+    return {"seconds": seconds, "particle_steps": int(particle_steps), "stepping_seconds": stepping,
+            "rate": particle_steps / seconds if stepped and seconds > 0 else None,
+            "plain_rate": particle_steps / ideal if stepped and ideal > 0 else None,
+            "fraction": ideal / seconds if stepped and seconds > 0 else None}
 
-        body = load_body(scene.fill.path)
-    if body is not None:
-        if body.dim != scene.dimension:
-            raise InputError("dimension", f"the scene is {scene.dimension}D but the starting body is {body.dim}D")
-        cap = ticker.limits.max_particles
-        if cap is not None and body.n > cap:
-            raise LimitError("fill", f"the starting body holds {body.n} particles, over the limit of {cap}",
-                             body.n, cap)
-        res.bodies["fill"] = body
-    else:
-        f, body = stages.fill(scene, device=device, ticker=ticker)
-        res.fill = f.stats
-        res.fill_rejections_before = f.rejections_before
-        res.bodies["fill"] = body
-    res.seconds["fill"] = time.perf_counter() - t
-    return body
+
+def total_breakdown(rows: dict, seconds: float) -> dict:
+    """The job's row: its whole wall time (the stages', and reading the scene, the device's
+    start and the quality gates), its stages' particle-steps at their plain rates."""
+    ps = sum(r["particle_steps"] for r in rows.values())
+    stepping = sum(r["stepping_seconds"] for r in rows.values())
+    ideal = sum(r["particle_steps"] / r["plain_rate"] for r in rows.values() if r["plain_rate"])
+    return breakdown_row(seconds, ps, stepping, ideal)
 
 
 class Cancelled(Exception):

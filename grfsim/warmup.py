@@ -12,7 +12,7 @@ import time
 
 from .device import resolve_device
 from .engine.integrators import FIRE
-from .paper import paper, scenes
+from .experiments.paper import paper, scenes
 from .scene import Cure, Scene
 from . import stages
 

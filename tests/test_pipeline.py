@@ -218,6 +218,33 @@ def test_stress_strain_json(tiny_result):
     assert doc["isotropic_deviation"] == tiny_result.isotropic_deviation
 
 
+def test_stage_breakdown_adds_up_to_the_total(tiny_result, tmp_path):
+    """Every stage's seconds sum to the job's total within 5% (the rest: reading the scene,
+    the quality gates); each dynamic stage's particle-steps are the steps it reports times
+    its particles (the plain-rate block after it is not counted); its fraction of the plain
+    step rate lies in (0, 1]; the same rows reach the JSON, the HDF5 and the service."""
+    r = tiny_result
+    rows, total = r.breakdown["stages"], r.breakdown["total"]
+    assert list(rows) == list(r.seconds) == ["fill", "cure", "cut", "test", "isotropy"]
+    assert sum(row["seconds"] for row in rows.values()) == pytest.approx(total["seconds"], rel=0.05)
+    assert total["seconds"] > sum(row["seconds"] for row in rows.values())
+    assert rows["cure"]["particle_steps"] == r.cure.steps * r.body.n
+    n_spec = sum(s.n for s in r.specimens)
+    assert rows["test"]["particle_steps"] == (r.test.steps + r.test.relax.steps) * n_spec
+    assert total["particle_steps"] == rows["cure"]["particle_steps"] + rows["test"]["particle_steps"]
+    for name in ("cure", "test"):
+        row = rows[name]
+        assert 0 < row["stepping_seconds"] < row["seconds"]
+        assert 0 < row["fraction"] <= 1 and row["rate"] == pytest.approx(row["fraction"] * row["plain_rate"])
+    assert rows["fill"]["particle_steps"] == 0 and rows["fill"]["fraction"] is None
+    assert json.loads(json.dumps(r.stress_strain()))["breakdown"] == json.loads(json.dumps(r.breakdown))
+    r.write(tmp_path / "b.h5", xdmf=False)
+    assert json.loads(read_job_result(tmp_path / "b.h5")["attrs"]["breakdown"]) == json.loads(json.dumps(r.breakdown))
+    from service.runner import _summary
+
+    assert _summary(r)["breakdown"] is r.breakdown
+
+
 def test_start_from_a_body(tiny_result, tmp_path):
     """Cure once, cut and test again from the stored body: the same specimens."""
     path = tmp_path / "cured.h5"
@@ -239,6 +266,9 @@ def test_cli_run_and_plot(tmp_path):
                        capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 0, p.stderr
     assert "isotropic deviation" in p.stdout
+    # the stage breakdown: each dynamic stage's particle-steps and share of the plain step rate, and the total
+    assert re.search(r"cure: .*particle-steps at .*% of the plain step rate", p.stdout)
+    assert re.search(r"total: +[0-9.]+ s  \[", p.stdout)
     assert out.exists() and (tmp_path / "r.h5.xdmf").exists() and (tmp_path / "ss.svg").stat().st_size > 1000
     assert json.loads((tmp_path / "ss.json").read_text())["specimens"]
 
@@ -301,8 +331,8 @@ def test_paper_names_a_body_the_cure_did_not_bring_to_rest():
     """A body whose cure ended at its step limit (as a fixed limit ends the GRF cure of a body
     100x the thesis's) is named in the report beside the deltas, and the experiment's step
     limit grows with the body."""
-    from grfsim.paper import scenes
-    from grfsim.paper_report import cure_warnings
+    from grfsim.experiments.paper import scenes
+    from grfsim.experiments.paper_report import cure_warnings
     rep = {"bodies": [{"name": "grf_seed0", "cure": {"cured": False, "reason": "step_limit", "steps": 200000,
                                                       "kinetic_per_particle": 3e-6}},
                       {"name": "cp", "cure": {"cured": True, "reason": "tolerance", "steps": 200}}]}
@@ -337,7 +367,7 @@ def test_a_cured_body_is_at_rest():
     body's slowest mode (a fixed ratio of 0.05) stops on the kinetic energy while the body
     still creeps (this 952-particle body: 1.1e-4 r1 rms in the 5,000 steps after; 0.5-1.3%
     of r1 at the thesis's size); the default, critical for that mode, leaves 1.2e-5."""
-    from grfsim.paper import scenes
+    from grfsim.experiments.paper import scenes
     from grfsim.scene import Scene
 
     doc = scenes(0.2, seeds=[0], device="cpu")["grf"][0]

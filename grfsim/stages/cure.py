@@ -13,11 +13,13 @@ from ..body import Body
 from ..engine import FireParameters, Simulation, integrators
 from ..engine.setup import default_force
 from ..engine.sampling import sampled_run
+from ..h5body import write_attrs, write_body
 from ..integrity import Integrity, integrity
 from ..log import note
 from ..scene import Cure, Integrator
 from ..units import units_for
 from .driver import Ticker
+from .protocol import Steps
 
 HISTORY_FIELDS = ("step", "kinetic_per_particle", "max_speed", "elastic", "max_force")
 # the rounding floor: after 2 windows of checks past the start, the best value of the last
@@ -166,6 +168,7 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
     res.fire = _fire_state(sim, spec)
     res.precision = precision
     res.seconds = phases.total()
+    ticker.done_with(sim)  # (the breakdown's plain step rate: after the result is taken)
     return out, res
 
 
@@ -322,3 +325,34 @@ def cure_result(before: Body, out: Body, sim, reason: str, steps: int, history: 
                       background_damping=zeta if spec.accelerator == "background" else None,
                       dt=sim.dt / u.omega0, dt_limited_by=sim.dt_limited_by, units=u.as_dict(), history=history,
                       method=spec.method, max_force=h["max_force"], phases=dict(phases.seconds))
+
+
+# ---- the cure as a pipeline stage (grfsim.stages.STAGES) ------------------------------------------
+def run_cure(job) -> None:
+    res = job.result
+    body, res.cure = cure(res.body, job.scene.cure, ticker=job.ticker("cure"), **job.kw)
+    res.bodies["cure"] = body
+
+
+def write_cure(f, res) -> None:
+    """/cure: the cured body, the result's fields as attributes, the history as datasets."""
+    g = f.create_group("cure")
+    write_body(g.create_group("particles"), res.bodies["cure"])
+    write_attrs(g, {k: v for k, v in res.cure.to_dict().items() if k != "history"})
+    hg = g.create_group("history")
+    for k, v in res.cure.history_arrays().items():
+        hg.create_dataset(k, data=v)
+
+
+def cure_steps(scene, inputs) -> dict:
+    c = scene.cure
+    return {"cure": Steps(float(c.max_steps), "cure.max_steps", samples=c.max_steps / c.check_every)}
+
+
+def cure_line(res) -> str:
+    c = res.cure
+    return f"{c.reason} after {c.steps} steps ({c.periods:.1f} periods)"
+
+
+def cure_summary(res) -> dict:
+    return {k: getattr(res.cure, k) for k in ("reason", "steps", "periods", "cured", "fragmented", "warning")}
