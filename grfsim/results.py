@@ -14,7 +14,6 @@ import json
 from pathlib import Path
 
 import h5py
-import numpy as np
 
 from .body import Body
 from .h5body import load_body, read_body, write_body  # noqa: F401  (load_body: read a result's body)
