@@ -76,7 +76,7 @@ def fma_rate(device, threads):
 
 def pair_kernel(spec):
     """The step's per-pair work on synthetic neighbours held in registers."""
-    from grfsim.kernels.pair import band_chain, edge_func
+    from grfsim.laws.banded import band_chain, edge_func
     from grfsim.kernels.spec import BAND_TAIL
 
     s = spec.scalar

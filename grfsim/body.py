@@ -12,7 +12,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .cell import Cell, tiled
+from . import material as defaults
+from . import laws
 from .errors import InputError
+from .laws.mixing import series  # noqa: F401  (the series rule, eq. 12: grfsim.body.series)
 
 MATERIAL_FIELDS = ("k_c", "k_t", "c_c", "c_t", "beta")
 Scalar = float | np.ndarray
@@ -52,16 +55,22 @@ class Body:
     position: np.ndarray
     radius: Scalar
     mass: Scalar
-    k_c: Scalar
+    k_c: Scalar | None = None  # (a Hertz body: its reference stiffness, derived when not given)
     k_t: Scalar = 0.0
     c_c: Scalar = 0.0
     c_t: Scalar = 0.0
-    beta: Scalar = 50.0
-    attraction_ratio: float | None = 1.5
+    beta: Scalar = defaults.BETA
+    attraction_ratio: float | None = defaults.ATTRACTION_RATIO
     attraction_radius: np.ndarray | None = None
     velocity: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
     cell: Cell | None = None  # a periodic cell (grfsim.cell): pair vectors by the minimum image
+    # the contact law (grfsim.laws): "banded" (k_c ... beta above) or "hertz" (the fields below)
+    law: str = "banded"
+    youngs_modulus: Scalar = 0.0  # E (force / length^2), Hertz only
+    poisson_ratio: Scalar = defaults.POISSON_RATIO  # nu, Hertz only
+    restitution: float = defaults.RESTITUTION  # e in (0, 1], Hertz only (1: undamped)
+    overlap: float = defaults.HERTZ_OVERLAP  # the largest overlap expected, in D0 (Hertz: sets the step)
 
     def __post_init__(self):
         pos = np.asarray(self.position, dtype=np.float64)
@@ -88,6 +97,11 @@ class Body:
             raise InputError("radius", f"must be > 0 and finite; particle {k} has {r[k]}")
         self.radius = r
         self.mass = _as_field("mass", self.mass, n, positive=True)
+        laws.get(self.law, "law")
+        if self.law == "hertz":
+            self._hertz(n)
+        elif self.k_c is None:
+            raise InputError("k_c", "must be given for the banded law")
         self.k_c = _as_field("k_c", self.k_c, n, positive=True)
         self.k_t = _as_field("k_t", self.k_t, n, positive=True, allow_zero=True)
         self.c_c = _as_field("c_c", self.c_c, n, positive=True, allow_zero=True)
@@ -104,12 +118,41 @@ class Body:
             else:
                 self.attraction_radius, self.attraction_ratio = R, None
         else:
-            lam = 1.5 if self.attraction_ratio is None else float(self.attraction_ratio)
+            lam = defaults.ATTRACTION_RATIO if self.attraction_ratio is None else float(self.attraction_ratio)
             if not np.isfinite(lam) or lam < 1:
                 raise InputError("attraction_ratio", f"must be >= 1 (R >= r), got {lam}")
             self.attraction_ratio = lam
         if self.cell is not None and (not isinstance(self.cell, Cell) or self.cell.dim != pos.shape[1]):
             raise InputError("cell", f"must be a {pos.shape[1]}D grfsim.cell.Cell, got {self.cell!r}")
+
+    def _hertz(self, n: int) -> None:
+        """A Hertz body: E > 0, -1 < nu < 0.5, 0 < e <= 1, 0 < overlap <= 0.5; no attraction
+        range (R = r), no band constants; k_c its reference stiffness (grfsim.laws.hertz)."""
+        from .laws.hertz import particle_stiffness
+
+        self.youngs_modulus = _as_field("youngs_modulus", self.youngs_modulus, n, positive=True)
+        nu = _as_field("poisson_ratio", self.poisson_ratio, n, positive=False)
+        if np.any(np.asarray(nu) <= -1.0) or np.any(np.asarray(nu) >= 0.5):
+            raise InputError("poisson_ratio", f"must be > -1 and < 0.5, got {nu}")
+        self.poisson_ratio = nu
+        for name, lo, hi in (("restitution", 0.0, 1.0), ("overlap", 0.0, 0.5)):
+            v = float(getattr(self, name))
+            if not (lo < v <= hi):
+                raise InputError(name, f"must be > {lo:g} and <= {hi:g}, got {v}")
+            setattr(self, name, v)
+        self.attraction_ratio, self.attraction_radius = 1.0, None
+        self.k_t, self.c_c, self.c_t = 0.0, 0.0, 0.0
+        if self.k_c is None:
+            delta = self.overlap * 2.0 * float(np.min(self.radius))
+            self.k_c = particle_stiffness(self.contact_modulus(), self.radius, delta)
+
+    def contact_modulus(self) -> Scalar:
+        """E' = E / (1 - nu^2) per particle (the Hertz law's; 0 for a banded body): pairs mix
+        it in series, 1/E* = 1/E'_i + 1/E'_j."""
+        if self.law != "hertz":
+            return 0.0
+        e = np.asarray(self.youngs_modulus, np.float64) / (1.0 - np.asarray(self.poisson_ratio, np.float64) ** 2)
+        return float(e) if e.ndim == 0 else e
 
     @property
     def n(self) -> int:
@@ -132,7 +175,12 @@ class Body:
         return np.broadcast_to(np.asarray(self.mass, dtype=np.float64), (self.n,))
 
     def material(self, name: str) -> Scalar:
-        return getattr(self, name)
+        return self.contact_modulus() if name == "modulus" else getattr(self, name)
+
+    def law_fields(self) -> dict:
+        """The contact law's own fields, for copies of the body."""
+        return {"law": self.law, "youngs_modulus": self.youngs_modulus, "poisson_ratio": self.poisson_ratio,
+                "restitution": self.restitution, "overlap": self.overlap}
 
     @property
     def has_tension(self) -> bool:
@@ -149,20 +197,16 @@ class Body:
                     mass=pick(self.mass), k_c=pick(self.k_c), k_t=pick(self.k_t), c_c=pick(self.c_c),
                     c_t=pick(self.c_t), beta=pick(self.beta), attraction_ratio=self.attraction_ratio,
                     attraction_radius=None if self.attraction_radius is None else self.attraction_radius[index],
-                    meta=dict(self.meta), cell=self.cell)
+                    meta=dict(self.meta), cell=self.cell, **self._law_picked(pick))
+
+    def _law_picked(self, pick) -> dict:
+        out = self.law_fields()
+        out["youngs_modulus"], out["poisson_ratio"] = pick(self.youngs_modulus), pick(self.poisson_ratio)
+        return out
 
     def with_state(self, position: np.ndarray, velocity: np.ndarray) -> "Body":
         return replace(self, position=np.asarray(position), velocity=np.asarray(velocity),
                        meta=dict(self.meta))
-
-
-def series(a, b):
-    """Pair constant of two particles in series, 1/k = 1/a + 1/b (0 if either is 0)."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = np.where((a > 0) & (b > 0), a * b / (a + b), 0.0)
-    return out
 
 
 def tile_body(body, reach: float):
@@ -179,5 +223,5 @@ def tile_body(body, reach: float):
                k_c=pick(body.k_c), k_t=pick(body.k_t), c_c=pick(body.c_c), c_t=pick(body.c_t), beta=pick(body.beta),
                attraction_ratio=body.attraction_ratio,
                attraction_radius=None if body.attraction_radius is None else body.attraction_radius[src],
-               meta=dict(body.meta))
+               meta=dict(body.meta), **body._law_picked(pick))
     return out, src, 0.5 * (np.asarray(cell.lo) + np.asarray(cell.hi))

@@ -244,6 +244,7 @@ def _proxy(scene, radii: np.ndarray, r_ref: float | None = None):
     """A small body with the given radii (fill order) and the scene's material, made by the
     fill's own rule (make_body): it stands for the body in the step estimate."""
     from .fill import make_body
+    from .fill.properties import material_args
 
     m = scene.material
     radii = np.maximum(np.asarray(radii, dtype=np.float64), np.finfo(np.float64).tiny)
@@ -251,9 +252,7 @@ def _proxy(scene, radii: np.ndarray, r_ref: float | None = None):
     pos[:, 0] = np.cumsum(2.0 * radii)  # apart (only the material matters)
     try:
         with np.errstate(all="ignore"):
-            return make_body(SimpleNamespace(position=pos, radius=radii, stats={}), density=m.density, k_c=m.k_c,
-                             k_t=m.k_t, c_c=m.c_c, c_t=m.c_t, beta=m.beta, attraction_ratio=m.attraction_ratio,
-                             stiffness_law=m.stiffness_law, r_ref=r_ref)
+            return make_body(SimpleNamespace(position=pos, radius=radii, stats={}), **material_args(m), r_ref=r_ref)
     except InputError as e:  # masses or constants past float64's range: no step estimate
         return e
 
@@ -306,7 +305,7 @@ def _body_measure(scene, n, proxy) -> float:
 
 def _test_steps(scene, proxy) -> tuple[float, tuple]:
     """Steps of the compression test and its step (non-dimensional, limited by)."""
-    from .bands import BandedForce
+    from . import laws
     from .engine import band_slope_ratio
     from .stages import THESIS_DAMPING_RATIO, loading_duration, thesis_damping
     from .units import units_for
@@ -319,16 +318,13 @@ def _test_steps(scene, proxy) -> tuple[float, tuple]:
         heights = [cut.height + 2.0 * float(np.max(body.radius))]
         duration = loading_duration(test, body, heights)
         u = units_for(body, [None])  # the walls: rigid, the particle's k_c
-        force = BandedForce.bilinear(tension=body.has_tension)
-        damped = any(np.any(np.asarray(body.material(c)) > 0) for c in ("c_c", "c_t"))
-        if not damped:
-            force = force.without_damping()
+        force = laws.of(body).default_force(body)
         dt, limited = 2.0 * math.pi / scene.integrator.steps_per_period, "stiffness"
         ratio = band_slope_ratio(body, force, u)
         if ratio > 1.0 + 1e-9:
             dt, limited = dt / math.sqrt(ratio), "band slope"
         c_max = max(float(np.max(body.material(c))) for c in ("c_c", "c_t") if c == "c_c" or c in force.fields)
-        rate = c_max / u.damping  # masses in m0 are >= 1
+        rate = max(c_max / u.damping, laws.of(body).damping_rate(body, force, u))  # masses in m0 are >= 1
         if rate * dt > 1.0:
             dt, limited = 1.0 / rate, "damping"
         if rate > 0 and rate * dt > 0.05:

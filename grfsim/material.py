@@ -13,6 +13,10 @@ DAMPING = "critical_middle"  # c_c and c_t
 BETA = 50.0  # band sharpness, per D0
 ATTRACTION_RATIO = 1.5  # R = 1.5 r (the thesis code's 1.5 "diameters")
 STIFFNESS_LAW = "constant"
+LAW = "banded"  # the contact law (grfsim.laws)
+POISSON_RATIO = 0.3  # nu (the Hertz law)
+RESTITUTION = 1.0  # e (the Hertz law's dashpot; 1: none)
+HERTZ_OVERLAP = 0.05  # the largest overlap expected, in D0: the Hertz law's step is set at it
 
 THESIS_K_C = 20.0 * math.pi  # the thesis text, r1 = 1
 THESIS_K_T = THESIS_K_C / 3.0

@@ -54,6 +54,7 @@ def provenance() -> dict[str, str]:
 UNITS = {
     "position": "L", "velocity": "L / T", "radius": "L", "attraction_radius": "L", "mass": "M",
     "k_c": "M / T^2", "k_t": "M / T^2", "c_c": "M / T", "c_t": "M / T", "beta": "1 / D0",
+    "youngs_modulus": "M / (L T^2)", "poisson_ratio": "1",
     "source_index": "1 (index)", "rejections": "1 (count)", "accepted": "1 (count)",
     "rejections_before": "1 (count)", "step": "1 (count)",
     "kinetic_per_particle": "m0 (D0 omega0)^2", "max_speed": "D0 omega0", "elastic": "M L^2 / T^2",

@@ -41,6 +41,12 @@ def write_body(g: h5py.Group, body: Body) -> None:
             g.attrs[f] = float(v)
         else:
             g.create_dataset(f, data=v)
+    if body.law != "banded":  # the contact law's own fields (grfsim.laws)
+        for f, v in body.law_fields().items():
+            if np.ndim(v) == 0:
+                g.attrs[f] = v if isinstance(v, str) else float(v)
+            else:
+                g.create_dataset(f, data=v)
     if body.cell is not None:  # a periodic body: its cell (grfsim.cell)
         g.attrs["cell_min"] = np.asarray(body.cell.lo)
         g.attrs["cell_max"] = np.asarray(body.cell.hi)
@@ -59,6 +65,10 @@ def read_body(g: h5py.Group) -> Body:
 
         cell = Cell(tuple(g.attrs["cell_min"]), tuple(g.attrs["cell_max"]),
                     tuple(bool(p) for p in g.attrs["cell_periodic"]))
+    if "law" in g.attrs:
+        for f in ("law", "youngs_modulus", "poisson_ratio", "restitution", "overlap"):
+            v = g[f][()] if f in g else g.attrs[f]
+            mat[f] = str(v) if f == "law" else v if np.ndim(v) else float(v)
     return Body(position=g["position"][()], velocity=g["velocity"][()], radius=g["radius"][()],
                 mass=mass, attraction_ratio=None if ratio is None else float(ratio),
                 attraction_radius=None if ratio is not None else g["attraction_radius"][()], cell=cell, **mat)

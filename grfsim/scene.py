@@ -22,6 +22,7 @@ from pydantic_core import PydanticCustomError
 
 from .documents import (MAX_DEPTH, MAX_DOCUMENT_BYTES, MAX_INT_DIGITS, MAX_POLYGON_VERTICES,  # noqa: F401
                         check_depth, parse, polygon_problem)
+from . import material as defaults
 from .errors import InputError
 from .scene_doc import SCENE_DOC
 from .scene_errors import scene_error
@@ -35,15 +36,26 @@ Critical = Literal["critical_middle"]
 Damping = Annotated[Union[float, Critical], BeforeValidator(word_or_number("critical_middle"))]
 
 
+HERTZ_FIELDS = ("law", "youngs_modulus", "poisson_ratio", "restitution", "overlap")
+
+
 class Material(StrictModel):
-    density: Num = Field(1.0, gt=0)
-    k_c: Num = Field(62.83, gt=0)
-    k_t: Num = Field(20.94, ge=0)
-    c_c: Damping = "critical_middle"
-    c_t: Damping = "critical_middle"
-    beta: Num = Field(50.0, gt=0, description="band sharpness, per D0 (non-dimensional)")
-    attraction_ratio: Num = Field(1.5, ge=1.0, le=100.0, description="R = attraction_ratio * r")
-    stiffness_law: Literal["constant", "proportional_to_mass"] = "constant"
+    density: Num = Field(defaults.DENSITY, gt=0)
+    k_c: Num = Field(defaults.K_C, gt=0)
+    k_t: Num = Field(defaults.K_T, ge=0)
+    c_c: Damping = defaults.DAMPING
+    c_t: Damping = defaults.DAMPING
+    beta: Num = Field(defaults.BETA, gt=0, description="band sharpness, per D0 (non-dimensional)")
+    attraction_ratio: Num = Field(defaults.ATTRACTION_RATIO, ge=1.0, le=100.0, description="R = attraction_ratio * r")
+    stiffness_law: Literal["constant", "proportional_to_mass"] = defaults.STIFFNESS_LAW
+    # the contact law (grfsim.laws, docs/contact_laws.md); the fields below are the Hertz law's
+    law: Literal["banded", "hertz"] = defaults.LAW
+    youngs_modulus: Num | None = Field(None, gt=0, description="E (force / length^2), law = 'hertz'")
+    poisson_ratio: Num = Field(defaults.POISSON_RATIO, gt=-1.0, lt=0.5, description="nu, law = 'hertz'")
+    restitution: Num = Field(defaults.RESTITUTION, gt=0.0, le=1.0,
+                             description="restitution coefficient e of the Hertz dashpot (1: undamped)")
+    overlap: Num = Field(defaults.HERTZ_OVERLAP, gt=0.0, le=0.5,
+                         description="the largest overlap expected, in D0: the Hertz law's step is set at it")
 
     @model_validator(mode="after")
     def _damping(self):
@@ -51,7 +63,18 @@ class Material(StrictModel):
             v = getattr(self, name)
             if not isinstance(v, str) and not v >= 0:
                 raise ValueError(f"{name} must be >= 0 or 'critical_middle'")
+        if self.law == "hertz" and self.youngs_modulus is None:
+            raise ValueError("youngs_modulus must be given for law = 'hertz'")
         return self
+
+    @model_serializer(mode="wrap")
+    def _law_fields(self, handler):
+        """A banded material's document leaves the Hertz law's fields out (as before they existed)."""
+        d = handler(self)
+        if self.law == "banded":
+            for name in HERTZ_FIELDS:
+                d.pop(name, None)
+        return d
 
 
 class Integrator(StrictModel):

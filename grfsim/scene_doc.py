@@ -15,10 +15,12 @@ Top level
     device      "auto", "cpu", "cuda" or "cuda:N" (default "auto")
     precision   "float32" or "float64": the engine's floats (default "float32")
 
-[material]  the banded bilinear force (SPEC section 2)
-    density (1.0), k_c (62.83), k_t (20.94): compression and tension stiffness,
-    c_c, c_t: damping, a number or "critical_middle" (default), beta (50.0): band slope,
-    attraction_ratio (1.5), stiffness_law ("constant")
+[material]  the contact law: law ("banded" | "hertz", docs/contact_laws.md)
+    banded (SPEC section 1): density (1.0), k_c (62.83), k_t (20.94): compression and
+    tension stiffness, c_c, c_t: damping, a number or "critical_middle" (default), beta
+    (50.0): band slope, attraction_ratio (1.5), stiffness_law ("constant")
+    hertz (SPEC section 11): youngs_modulus (required), poisson_ratio (0.3), restitution
+    (1.0: undamped), overlap (0.05 D0: the largest overlap expected, sets the step)
 
 [integrator]
     method ("rk2"), steps_per_period (50.0), skin (0.3 D0): the neighbour lists' buffer

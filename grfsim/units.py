@@ -1,7 +1,8 @@
 """Non-dimensional units of SPEC section 2 (thesis eq. 13).
 
 D0 = min(2 r_i), m0 = min(m_i), omega0 = sqrt(2 max(k_ij) / m0) over every pair stiffness
-(compressive, tensile and wall contacts).  Time is t_bar = omega0 t, so one period of the
+(compressive, tensile and wall contacts; for the Hertz law dF/d delta at the reference
+overlap, docs/contact_laws.md).  Time is t_bar = omega0 t, so one period of the
 stiffest pair of lightest particles is 2 pi and dt_bar = 2 pi / steps_per_period.
 """
 from __future__ import annotations
@@ -11,7 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .body import Body, series
+from . import laws
+from .body import Body
+from .laws.mixing import largest_pair_constant  # noqa: F401  (the units' name for it)
 
 
 @dataclass(frozen=True)
@@ -37,6 +40,11 @@ class Units:
         return self.m0 * self.omega0**2
 
     @property
+    def modulus(self) -> float:
+        """Young's modulus (force / length^2; the Hertz law's E)."""
+        return self.stiffness / self.D0
+
+    @property
     def damping(self) -> float:
         return self.m0 * self.omega0
 
@@ -48,25 +56,11 @@ class Units:
         return {"D0": self.D0, "m0": self.m0, "omega0": self.omega0}
 
 
-def largest_pair_constant(values) -> float:
-    """Largest series combination over distinct pairs: series is increasing in both
-    arguments, so it is the series of the two largest values."""
-    a = np.atleast_1d(np.asarray(values, dtype=np.float64))
-    if a.size == 1:
-        return float(a[0]) / 2.0
-    top = np.partition(a, -2)[-2:]
-    return float(series(top[0], top[1]))
-
-
 def stiffest_pair(body: Body, wall_stiffness: list[float | None] = (), uses_tension: bool = True) -> float:
-    """max k_ij over particle pairs (k_c, k_t) and particle-wall contacts (user units)."""
-    k = largest_pair_constant(body.k_c)
-    if uses_tension:
-        k = max(k, largest_pair_constant(body.k_t))
-    kc_max = float(np.max(body.k_c))
-    for kw in wall_stiffness:
-        k = max(k, kc_max if kw is None else float(series(kc_max, kw)))
-    return k
+    """max k_ij over particle pairs and particle-wall contacts (user units), by the body's
+    contact law (``grfsim.laws``: the banded law's k_c and k_t in series, the Hertz law's
+    dF/d delta at its reference overlap)."""
+    return laws.of(body).stiffest_pair(body, wall_stiffness, uses_tension)
 
 
 def units_for(body: Body, wall_stiffness: list[float | None] = (), uses_tension: bool = True) -> Units:

@@ -19,10 +19,11 @@ import math
 import numpy as np
 import warp as wp
 
+from .. import laws
 from ..body import Body
 from ..cell import FREE_LENGTH
 from ..errors import InstabilityError
-from ..kernels.spec import BAND_TAIL, MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, N_MAXIMA
+from ..kernels.spec import MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, N_MAXIMA
 from ..units import Units
 from .state import State, column
 
@@ -35,9 +36,7 @@ def reach_cutoff(body: Body, force, units: Units, skin: float) -> float:
     top = force.edges[-1]
     rmax, Rmax = float(np.max(body.radius / u.D0)), float(np.max(body.attraction_radii() / u.D0))
     reach = top.scale * (2 * rmax if top.base == "contact" else 2 * Rmax if top.base == "attraction" else 0.0)
-    beta_min = body.least_beta()
-    # pair beta is a series value, >= beta_min / 2: the widest tail is 6 / (beta_min / 2)
-    return reach + BAND_TAIL / (beta_min / 2.0) + skin
+    return reach + laws.of(body).reach_tail(body) + skin
 
 
 def grid_dims(body: Body, units: Units, cell: float) -> tuple:

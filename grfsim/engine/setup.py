@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 
-from ..bands import BandedForce
-from ..body import MATERIAL_FIELDS, Body
+from .. import laws
+from ..body import Body
 from ..errors import InputError
 from ..kernels import KernelSpec
 from .integrate import METHODS
-from .state import nondim
+from .state import KERNEL_FIELDS, nondim
 
 
 def validate(precision, steps_per_period, skin, erf_tails, method: str = "rk2") -> None:
@@ -42,29 +42,21 @@ def wall_groups(groups, n: int, n_walls: int):
     return g
 
 
-def default_force(body: Body) -> BandedForce:
-    force = BandedForce.bilinear(tension=body.has_tension)
-    damped = any(np.any(np.asarray(body.material(c)) > 0) for c in ("c_c", "c_t"))
-    return force if damped else force.without_damping()
+def default_force(body: Body):
+    """The body's contact law's default force description (``grfsim.laws``)."""
+    return laws.of(body).default_force(body)
 
 
-def kernel_spec(body: Body, force: BandedForce, units, precision: str, walls, grouped: bool, drag: bool,
+def kernel_spec(body: Body, force, units, precision: str, walls, grouped: bool, drag: bool,
                 erf_tails: str | None, module_options: tuple, device: str, method: str = "rk2",
                 pair_once: bool = False, bodies: bool = False) -> KernelSpec:
     """What a scene's kernels are specialised to: band edges, laws (material fields or
     non-dimensional constants), the uniform fields, walls, drag, the erf tails."""
-    def ref(x, kind):
-        if x is None:
-            return None
-        if isinstance(x, str):
-            return ("f", x)
-        return ("v", float(x) / (units.stiffness if kind == "k" else units.damping))
-
     # (an ensemble's units are per particle: a field uniform in the user's units is then not)
-    uniform = frozenset(f for f in ("mass",) + MATERIAL_FIELDS if np.ndim(nondim(f, body.material(f), units)) == 0)
-    laws = tuple((ref(b.k, "k"), ref(b.c, "c")) for b in force.bands)
+    uniform = frozenset(f for f in KERNEL_FIELDS if np.ndim(nondim(f, body.material(f), units)) == 0)
+    law = laws.of(body)
     wall_damped = any(w.damping > 0 for w in walls) and bool(np.any(np.asarray(body.c_c) > 0))
-    return KernelSpec(dim=body.dim, dtype=precision, edges=tuple((e.base, e.scale) for e in force.edges), laws=laws,
+    return KernelSpec(dim=body.dim, dtype=precision, **law.spec_parts(body, force, units), law=law.NAME,
                       uniform=uniform, attraction="ratio" if body.attraction_ratio is not None else "array",
                       n_walls=len(walls), wall_damping=wall_damped, wall_groups=grouped, drag=drag,
                       erf_tails=erf_tails or ("none" if device.startswith("cuda") else "all"),

@@ -13,7 +13,10 @@ from ..body import MATERIAL_FIELDS, Body
 from ..kernels import EngineKernels
 from ..units import Units
 
-UNIT_OF = {"mass": "m0", "k_c": "stiffness", "k_t": "stiffness", "c_c": "damping", "c_t": "damping", "beta": None}
+UNIT_OF = {"mass": "m0", "k_c": "stiffness", "k_t": "stiffness", "c_c": "damping", "c_t": "damping", "beta": None,
+           "modulus": "modulus"}
+# the material fields the kernels' Material struct carries (modulus: E' of the Hertz law)
+KERNEL_FIELDS = ("mass",) + MATERIAL_FIELDS + ("modulus",)
 
 
 def column(a):
@@ -52,7 +55,7 @@ class State:
         self.a1 = wp.zeros_like(self.v)
         self.ids = wp.array(np.arange(self.n, dtype=np.int32), dtype=wp.int32, device=device)
         self.mat = self._material(body, drag, wall_groups)
-        self.per_particle = [name for name in ("radius", "attraction", "mass") + MATERIAL_FIELDS
+        self.per_particle = [name for name in ("radius", "attraction") + KERNEL_FIELDS
                              if getattr(self.mat, name).shape[0] == self.n]
         self.scalar_scratch = wp.zeros(self.n, dtype=k.scalar, device=device)
         self.has_groups = wall_groups is not None
@@ -83,7 +86,7 @@ class State:
         else:
             m.ratio = k.scalar(0.0)
             m.attraction = self._scalars(body.attraction_radius / u.D0)
-        for f in ("mass",) + MATERIAL_FIELDS:
+        for f in KERNEL_FIELDS:
             val = nondim(f, body.material(f), u)
             if val.ndim == 0:
                 setattr(m, f, self._scalars(np.zeros(1)))

@@ -10,10 +10,12 @@ import numpy as np
 from scipy.sparse import csr_matrix
 
 from ..bands import BandedForce
+from .. import laws
 from ..body import Body
+from ..laws.banded import band_slope_bound  # noqa: F401  (grfsim.engine.band_slope_bound)
 from ..kernels.spec import BAND_TAIL
 from ..pairs import contact_pairs
-from ..units import Units, largest_pair_constant
+from ..units import Units
 
 SAMPLE_LIMIT = 200_000  # particles the network damping estimate looks at
 DAMPING_REFRESH_GROWTH = 1.1  # listed pairs grown by this factor since the last bound: bound it again
@@ -38,7 +40,7 @@ def largest_damping_rate(body: Body, force: BandedForce, units: Units, walls, dr
     """Largest velocity-decay rate (non-dimensional).  A pair dashpot decays the relative
     velocity at c_ij (1/m_i + 1/m_j) <= (c_max / 2)(2 / m0) = c_max / m0 (series values are
     at most half the larger constant); a wall contact at c_iw / m_i <= c_max / m0."""
-    rate = drag
+    rate = max(drag, laws.of(body).damping_rate(body, force, units))
     for name in ("c_c", "c_t"):
         if name in force.fields or (name == "c_c" and walls):
             rate = max(rate, float(np.max(np.asarray(body.material(name), dtype=np.float64) / units.damping)))
@@ -62,7 +64,7 @@ def choose_dt(body: Body, force: BandedForce, units: Units, walls=(), steps_per_
         dt = PAIR_RATE_DT / rate
         limited_by = "damping"
     network = None
-    if rate > 0 and rate * dt > 0.05:
+    if rate > 0 and rate * dt > 0.05 and laws.of(body).NETWORK_DAMPING:
         network = network_damping_rate(body, units, force, walls) + drag
         if network * dt > NETWORK_RATE_DT:
             dt = NETWORK_RATE_DT / network
@@ -80,55 +82,10 @@ def refreshed_damping(body: Body, force: BandedForce, units: Units, walls, drag:
     return dt, rate, False
 
 
-def _pair_value(body: Body, value, scale: float) -> float:
-    """Largest pair value of a band law's k (a material field in series, or a constant)."""
-    if isinstance(value, str):
-        return largest_pair_constant(body.material(value)) / scale
-    return float(value) / scale
-
-
-def band_slope_ratio(body: Body, force: BandedForce, units: Units) -> float:
-    """How much stiffer the banded force can be than the thesis's step rule assumes:
-    band_slope_bound(sharp=True) over the same bound with the beta-growing terms left out and
-    the largest k taken as the material's (what omega0 is built on: 1/2, non-dimensional).
-    1 for the bilinear model at any beta; above 1 for a stiffening edge away from contact or
-    a band constant stiffer than the material."""
-    return max(1.0, band_slope_bound(body, force, units) / band_slope_bound(body, force, units, sharp=False))
-
-
-def band_slope_bound(body: Body, force: BandedForce, units: Units, sharp: bool = True) -> float:
-    """Upper bound of the slope df/dD of the banded pair force (non-dimensional stiffness).
-
-    f = sum_r k_r g B_r(D), g = D - (r_i + r_j), B_r = (E_r - E_r+1) / 2, E_e = erf(beta (D - e)):
-        df/dD = sum_r k_r B_r + g sum_e dk_e (beta / sqrt(pi)) exp(-beta^2 (D - e)^2),
-    dk_e = k(band starting at e) - k(band ending at e).  The first sum is at most max_r k_r.
-    Near edge e, g = g_e + u and the edge's term is at most
-        max(0, g_e dk_e) beta / sqrt(pi) + 0.242 |dk_e|     (max |u| beta exp(-beta^2 u^2) = e^-1/2 / sqrt 2).
-    Only an edge away from contact where the force steps up in the restoring sense
-    (g_e dk_e > 0) grows with beta.  The bilinear model has none: at contact g_e = 0 (a
-    bounded 0.242 |k_c - k_t|), at the attraction edge the tension ends (g_e > 0, dk < 0:
-    softening, and a pair just inside is pulled away from the edge, so none rests there).
-    Summed over edges (an upper bound when edges are close).  ``sharp=False``: without the
-    beta-growing terms, with the material's stiffest pair (1/2) as the largest k."""
-    u = units
-    ks = [_pair_value(body, b.k, u.stiffness) for b in force.bands]
-    r = np.asarray(body.radius, np.float64) / u.D0
-    R = np.broadcast_to(np.asarray(body.attraction_radii(), np.float64) / u.D0, r.shape)
-    beta = largest_pair_constant(body.beta)  # the kernels' pair beta: the series value, largest over pairs
-    bound = max(ks) if sharp else 0.5
-    for e_idx, edge in enumerate(force.edges):
-        k_in = ks[e_idx - 1] if e_idx > 0 else 0.0
-        k_out = ks[e_idx] if e_idx < len(ks) else 0.0
-        dk = k_out - k_in
-        if edge.base == "zero":
-            g = -2.0 * r  # pairs of equal particles: the extremes of g_e over the body
-        elif edge.base == "contact":
-            g = (edge.scale - 1.0) * 2.0 * r
-        else:
-            g = edge.scale * 2.0 * R - 2.0 * r
-        steep = max(0.0, float(np.max(g * dk))) if sharp else 0.0
-        bound += steep * beta / math.sqrt(math.pi) + 0.242 * abs(dk)
-    return bound
+def band_slope_ratio(body: Body, force, units: Units) -> float:
+    """How much stiffer the pair force can be than the step rule's omega0 assumes (1: not at
+    all): the contact law's own bound (``grfsim.laws``: the banded law's band-slope bound)."""
+    return laws.of(body).slope_ratio(body, force, units)
 
 
 def _network_pairs(body: Body, units: Units):

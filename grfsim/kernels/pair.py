@@ -1,5 +1,6 @@
-"""The pair law as Warp functions: the series rule, the band chain of the banded force
-(SPEC section 1, eq. 5-9) and its elastic energy.
+"""The pair law as Warp functions: the pair's geometry (the seam bands, the minimum image,
+the attraction sum) here, and the contact law's constants, range, force and energy from its
+module in ``grfsim.laws`` (``spec.law``).
 
 ``pair_law(spec)`` returns the functions a scene's kernels call per pair; everything the
 scene does not use is decided here, at code-generation time, through ``wp.static``.
@@ -9,38 +10,9 @@ from dataclasses import dataclass
 
 import warp as wp
 
-from .spec import BAND_TAIL, KernelSpec, material_struct
-
-
-def series_func(uniform: bool, s):
-    """Pair value of a material field: series rule 1/k = 1/k_i + 1/k_j (eq. 12)."""
-    if uniform:
-        @wp.func
-        def pair(arr: wp.array(dtype=s), v0: s, i: int, j: int) -> s:
-            return s(0.5) * v0
-    else:
-        @wp.func
-        def pair(arr: wp.array(dtype=s), v0: s, i: int, j: int) -> s:
-            a = arr[i]
-            b = arr[j]
-            out = s(0.0)
-            if a + b > s(0.0):
-                out = a * b / (a + b)
-            return out
-    return pair
-
-
-def own_func(uniform: bool, s):
-    """A particle's own value of a material field."""
-    if uniform:
-        @wp.func
-        def own(arr: wp.array(dtype=s), v0: s, i: int) -> s:
-            return v0
-    else:
-        @wp.func
-        def own(arr: wp.array(dtype=s), v0: s, i: int) -> s:
-            return arr[i]
-    return own
+from .. import laws
+from ..laws.mixing import own_func
+from .spec import KernelSpec, material_struct
 
 
 @functools.lru_cache(maxsize=None)
@@ -103,142 +75,6 @@ def min_image_func(dim: int, dtype: str, periodic: tuple = (), with_axes: bool =
     return min_image_axes if with_axes else min_image
 
 
-def edge_func(base: str, scale: float, s):
-    """Edge distance of a pair from its contact (r_i + r_j) and attraction (R_i + R_j) sums."""
-    c = s(scale)
-    if base == "zero":
-        @wp.func
-        def edge(rs: s, Rs: s) -> s:
-            return s(0.0)
-    elif base == "contact":
-        @wp.func
-        def edge(rs: s, Rs: s) -> s:
-            return wp.static(c) * rs
-    else:
-        @wp.func
-        def edge(rs: s, Rs: s) -> s:
-            return wp.static(c) * Rs
-    return edge
-
-
-def coef_func(ref, s, v4):
-    """A law coefficient: a pair material value (component of pm) or a constant."""
-    comp = {"k_c": 0, "k_t": 1, "c_c": 2, "c_t": 3}
-    if ref is None:
-        @wp.func
-        def coef(pm: v4) -> s:
-            return s(0.0)
-    elif ref[0] == "f":
-        idx = comp[ref[1]]
-
-        @wp.func
-        def coef(pm: v4) -> s:
-            return pm[wp.static(idx)]
-    else:
-        val = s(ref[1])
-
-        @wp.func
-        def coef(pm: v4) -> s:
-            return wp.static(val)
-    return coef
-
-
-@functools.lru_cache(maxsize=None)
-def erf_func(dtype: str, tails: bool):
-    """erf, or erf with its tails cut where it rounds to +-1 in this precision:
-    erfc(6) = 2e-17 is under half a float64 ulp of 1, erfc(4) = 1.5e-8 under half a float32
-    ulp, so the cut changes no result; most pairs sit far from a band edge."""
-    s = wp.float64 if dtype == "float64" else wp.float32
-    T = 6.0 if dtype == "float64" else 4.0
-    if not tails:
-        @wp.func
-        def erf_full(x: s) -> s:
-            return wp.erf(x)
-        return erf_full
-
-    @wp.func
-    def erf_cut(x: s) -> s:
-        if x >= s(T):
-            return s(1.0)
-        if x <= s(-T):
-            return s(-1.0)
-        return wp.erf(x)
-    return erf_cut
-
-
-def band_chain(spec: KernelSpec, r: int):
-    """f-sum of bands r..p-1 and erf at edge r, as a vec2 (recursion unrolls the patchwork)."""
-    s = spec.scalar
-    erf = erf_func(spec.dtype, spec.erf_tails == "all" or (spec.erf_tails == "zero" and spec.edges[r][0] == "zero"))
-    v2 = wp.types.vector(2, s)
-    v4 = wp.types.vector(4, s)
-    edge = edge_func(*spec.edges[r], s)
-    p = len(spec.laws)
-    if r == p:
-        @wp.func
-        def link(D: s, beta: s, rs: s, Rs: s, g: s, gd: s, pm: v4) -> v2:
-            e = wp.static(erf)(beta * (D - wp.static(edge)(rs, Rs)))
-            return v2(s(0.0), e)
-        return link
-    nxt = band_chain(spec, r + 1)
-    kf = coef_func(spec.laws[r][0], s, v4)
-    cf = coef_func(spec.laws[r][1], s, v4)
-    damped = spec.laws[r][1] is not None
-
-    @wp.func
-    def link(D: s, beta: s, rs: s, Rs: s, g: s, gd: s, pm: v4) -> v2:
-        e = wp.static(erf)(beta * (D - wp.static(edge)(rs, Rs)))
-        rest = wp.static(nxt)(D, beta, rs, Rs, g, gd, pm)
-        law = wp.static(kf)(pm) * g
-        if wp.static(damped):
-            law = law + wp.static(cf)(pm) * gd
-        return v2(law * s(0.5) * (e - rest[1]) + rest[0], e)
-    return link
-
-
-def energy_chain(spec: KernelSpec, r: int):
-    """Elastic energy of bands r..p-1 for one pair (float64), exact for erf bands.
-
-    U(D) = int_{Dc}^{D} f_el(s) ds with f_el = sum_r k_r (s - rs) band_r(s) and Dc the end of
-    the pair's range, so that dU/dD = f (positive f attracts) and U(Dc) = 0.  Uses
-    H(s; e) = int (s - rs) erf(beta (s - e)) ds
-            = (u^2/2 - 1/(4 beta^2)) erf(beta u) + u exp(-beta^2 u^2)/(2 beta sqrt(pi))
-              + (e - rs) (u erf(beta u) + exp(-beta^2 u^2)/(beta sqrt(pi))),   u = s - e.
-    """
-    d = wp.float64
-    v4 = wp.types.vector(4, d)
-    p = len(spec.laws)
-    if r == p:
-        @wp.func
-        def link(D: d, Dc: d, beta: d, rs: d, Rs: d, pm: v4) -> d:
-            return d(0.0)
-        return link
-    a_edge = edge_func(*spec.edges[r], d)
-    b_edge = edge_func(*spec.edges[r + 1], d)
-    kf = coef_func(spec.laws[r][0], d, v4)
-    nxt = energy_chain(spec, r + 1)
-
-    @wp.func
-    def link(D: d, Dc: d, beta: d, rs: d, Rs: d, pm: v4) -> d:
-        a = wp.static(a_edge)(rs, Rs)
-        b = wp.static(b_edge)(rs, Rs)
-        k = wp.static(kf)(pm)
-        du = (H(D, a, rs, beta) - H(D, b, rs, beta)) - (H(Dc, a, rs, beta) - H(Dc, b, rs, beta))
-        return d(0.5) * k * du + wp.static(nxt)(D, Dc, beta, rs, Rs, pm)
-    return link
-
-
-@wp.func
-def H(x: wp.float64, e: wp.float64, rs: wp.float64, beta: wp.float64) -> wp.float64:
-    u = x - e
-    ef = wp.erf(beta * u)
-    ex = wp.exp(-beta * beta * u * u)
-    sp = wp.float64(1.7724538509055159)  # sqrt(pi)
-    t1 = (wp.float64(0.5) * u * u - wp.float64(0.25) / (beta * beta)) * ef + u * ex / (wp.float64(2.0) * beta * sp)
-    t2 = (e - rs) * (u * ef + ex / (beta * sp))
-    return t1 + t2
-
-
 @dataclass(frozen=True)
 class PairLaw:
     """The per-pair Warp functions of one scene (call them through ``wp.static``).
@@ -248,10 +84,12 @@ class PairLaw:
     separation(m, near, xi, xj) -> x_j - x_i, by the minimum image on the axes of near (i's
     seam) (every kernel forms its pair vectors through it: the minimum image costs ~a third of
     a pair's time on a CPU, so particles inside the bands skip it);
-    material(m, i, j) -> vec4 (k_c, k_t, c_c, c_t) in series; attraction_sum(m, i, j, rs) ->
-    R_i + R_j; beta(m.beta, m.beta0, i, j) -> the pair's beta; range(rs, Rs, beta) -> the
-    distance beyond which the force is zero to rounding (last edge + BAND_TAIL / beta);
-    chain(D, beta, rs, Rs, g, g', pm) -> vec2 (f, erf at edge 0): f > 0 attracts;
+    attraction_sum(m, i, j, rs) -> R_i + R_j;
+    from the contact law (``grfsim.laws``, e.g. the banded law's): material(m, i, j) -> vec4,
+    the pair's constants mixed (banded: k_c, k_t, c_c, c_t in series); beta(m.beta, m.beta0,
+    i, j) -> the pair's band sharpness (it sets the contact rule's width, CONTACT_WIDTHS /
+    beta); range(rs, Rs, beta) -> the distance beyond which the force is zero to rounding;
+    chain(D, beta, rs, Rs, g, g', pm) -> vec2 (f, law-specific): f > 0 attracts;
     energy(D, Dc, beta, rs, Rs, pm) -> the pair's elastic energy (float64), 0 at Dc;
     own_mass, own_k_c, own_c_c(arr, v0, i) -> a particle's own value."""
 
@@ -269,8 +107,8 @@ class PairLaw:
 
 
 def used_fields(spec: KernelSpec) -> set:
-    """The material fields a scene's laws (and its walls) read."""
-    used = {ref[1] for law in spec.laws for ref in law if ref is not None and ref[0] == "f"}
+    """The material fields a scene's law (and its walls) read."""
+    used = set(laws.get(spec.law).used_fields(spec))
     if spec.n_walls:
         used |= {"k_c"} | ({"c_c"} if spec.wall_damping else set())
     return used
@@ -278,16 +116,10 @@ def used_fields(spec: KernelSpec) -> set:
 
 def pair_law(spec: KernelSpec) -> PairLaw:
     s = spec.scalar
-    v4 = wp.types.vector(4, s)
     Material = material_struct(spec.dtype)
     U = spec.uniform
     use = {f: (f in used_fields(spec)) for f in ("k_c", "k_t", "c_c", "c_t")}
-    pair_k_c = series_func("k_c" in U, s)
-    pair_k_t = series_func("k_t" in U, s)
-    pair_c_c = series_func("c_c" in U, s)
-    pair_c_t = series_func("c_t" in U, s)
-    top = edge_func(*spec.edges[-1], s)
-    tail = s(BAND_TAIL)
+    law = laws.get(spec.law).kernel_funcs(spec, use, Material)
     ratio_mode = spec.attraction == "ratio"
     vec = spec.vec
     periodic = any(spec.periodic)
@@ -318,29 +150,11 @@ def pair_law(spec: KernelSpec) -> PairLaw:
         return d
 
     @wp.func
-    def pair_material(m: Material, i: int, j: int) -> v4:
-        pm = v4()
-        if wp.static(use["k_c"]):
-            pm[0] = wp.static(pair_k_c)(m.k_c, m.k_c0, i, j)
-        if wp.static(use["k_t"]):
-            pm[1] = wp.static(pair_k_t)(m.k_t, m.k_t0, i, j)
-        if wp.static(use["c_c"]):
-            pm[2] = wp.static(pair_c_c)(m.c_c, m.c_c0, i, j)
-        if wp.static(use["c_t"]):
-            pm[3] = wp.static(pair_c_t)(m.c_t, m.c_t0, i, j)
-        return pm
-
-    @wp.func
     def attraction_sum(m: Material, i: int, j: int, rs: s) -> s:
         if wp.static(ratio_mode):
             return m.ratio * rs
         return m.attraction[i] + m.attraction[j]
 
-    @wp.func
-    def pair_range(rs: s, Rs: s, beta: s) -> s:
-        return wp.static(top)(rs, Rs) + tail / beta
-
-    return PairLaw(seam=seam, separation=separation, material=pair_material, attraction_sum=attraction_sum, beta=series_func("beta" in U, s),
-                   range=pair_range, chain=band_chain(spec, 0), energy=energy_chain(spec, 0),
+    return PairLaw(seam=seam, separation=separation, attraction_sum=attraction_sum,
                    own_mass=own_func("mass" in U, s), own_k_c=own_func("k_c" in U, s),
-                   own_c_c=own_func("c_c" in U, s))
+                   own_c_c=own_func("c_c" in U, s), **law)

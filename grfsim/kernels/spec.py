@@ -63,6 +63,8 @@ class KernelSpec:
     # body m.body[i] gives its step m.body_dt, its clock and its drag m.body_drag, so every
     # body runs in its own time as if alone; no pair is listed across bodies
     bodies: bool = False
+    # the contact law (grfsim.laws): "banded" (edges and laws above) or "hertz"
+    law: str = "banded"
 
     @property
     def damping(self) -> bool:
@@ -99,6 +101,8 @@ def material_struct(dtype_name: str):
         c_t0: s
         beta: wp.array(dtype=s)
         beta0: s
+        modulus: wp.array(dtype=s)  # E' = E / (1 - nu^2) (the Hertz law, grfsim.laws.hertz)
+        modulus0: s
         group: wp.array(dtype=wp.int32)  # wall group of each particle (wall_groups only)
         drag: s  # background drag rate gamma: a -= gamma v (drag only)
         cell: wp.types.vector(3, s)  # the periodic cell's edge lengths (periodic only; grfsim.cell)

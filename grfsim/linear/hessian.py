@@ -6,7 +6,9 @@ attracts), ``n = (x_j - x_i) / D``:
     K_ij = phi''(D) n n^T + (phi'(D) / D) (I - n n^T)                        (dim x dim)
     H_ii += K_ij,  H_jj += K_ij,  H_ij = H_ji = -K_ij                        (H = d^2 U / dx dx)
 
-For the banded force (no dashpots: the elastic part), with band r on edges e_r < e_r+1,
+The pair's f and df/dD come from its contact law (``grfsim.laws``: ``hessian_pair``); the
+Hertz law's are f = -(4/3) E* sqrt(R*) delta^(3/2), df/dD = 2 E* sqrt(R* delta).  For the
+banded force (no dashpots: the elastic part), with band r on edges e_r < e_r+1,
 ``B_r = (E_r - E_r+1) / 2``, ``E_e = erf(beta (D - e))``, ``g = D - (r_i + r_j)``:
 
     phi'(D)  = sum_r k_r g B_r
@@ -30,14 +32,13 @@ import numpy as np
 import warp as wp
 import warp.sparse as wsp
 
-from ..bands import BandedForce
 from ..body import Body
 from ..kernels.pair import min_image_func
-from .pairs import EDGE_CODES, edge_at, pair_list, series
+from .. import laws
+from ..laws import banded as banded_law, hertz as hertz_law
+from ..laws.banded import series
+from .pairs import pair_list
 
-LAW_FIELDS = ("k_c", "k_t", "c_c", "c_t")  # a law's k may name any of these (bands.py)
-CONSTANT = 4  # law kind: a pair constant (user stiffness)
-SQRT_PI = 1.7724538509055159
 
 
 def block_type(dim: int):
@@ -77,7 +78,8 @@ class PairSystem:
 
 @functools.lru_cache(maxsize=None)
 def _kernels(dim: int, periodic: bool = False):
-    """(banded, springs): each pair's block K_ij and its force, by the pair law or a spring."""
+    """{law name: kernel, "springs": kernel}: each pair's block K_ij and its force, by the
+    contact law (its f and df/dD from grfsim.laws) or a spring."""
     vec, mat, d = vec_type(dim), block_type(dim), wp.float64
     module = f"grfsim_linear_hessian_{dim}d" + ("_periodic" if periodic else "")
     sep = min_image_func(dim, "float64", (True,) * dim if periodic else ())
@@ -106,26 +108,9 @@ def _kernels(dim: int, periodic: bool = False):
         rs = radius[i] + radius[j]
         Rs = attraction[i] + attraction[j]
         b = series(beta[i], beta[j])
-        g = D - rs
-        u = D - edge_at(edge_base[0], edge_scale[0], rs, Rs)
-        Ea = wp.erf(b * u)
-        Ga = wp.exp(-b * b * u * u)
-        f = d(0.0)
-        dfdD = d(0.0)
-        for r in range(law_kind.shape[0]):
-            u = D - edge_at(edge_base[r + 1], edge_scale[r + 1], rs, Rs)
-            Eb = wp.erf(b * u)
-            Gb = wp.exp(-b * b * u * u)
-            kind = law_kind[r]
-            k = law_value[r]
-            if kind < wp.static(CONSTANT):
-                k = series(fields[kind, i], fields[kind, j])
-            band = d(0.5) * (Ea - Eb)
-            dband = (b / d(SQRT_PI)) * (Ga - Gb)
-            f += k * g * band
-            dfdD += k * (band + g * dband)
-            Ea = Eb
-            Ga = Gb
+        fd = banded_law.hessian_pair(D, rs, Rs, b, i, j, fields, edge_base, edge_scale, law_kind, law_value)
+        f = fd[0]
+        dfdD = fd[1]
         K[q] = block(n, D, f, dfdD)
         fi = (f * length) * n  # user force: k g with g in D0
         wp.atomic_add(F, i, fi)
@@ -146,7 +131,28 @@ def _kernels(dim: int, periodic: bool = False):
         wp.atomic_add(F, i, f * n)
         wp.atomic_sub(F, j, f * n)
 
-    return banded, springs
+    @wp.kernel(enable_backward=False, module=module)
+    def hertz(X: wp.array(dtype=vec), radius: wp.array(dtype=d), modulus: wp.array(dtype=d), length: d,
+              pi: wp.array(dtype=wp.int32), pj: wp.array(dtype=wp.int32), K: wp.array(dtype=mat),
+              F: wp.array(dtype=vec), L: wp.vec3d):
+        # X, radius in D0; modulus: E' D0 (user stiffness), so f * length is the user's force
+        q = wp.tid()
+        i = pi[q]
+        j = pj[q]
+        dx = wp.static(sep)(X[j] - X[i], L)
+        D = wp.length(dx)
+        if D <= d(0.0):
+            return
+        n = dx / D
+        ri = radius[i]
+        rj = radius[j]
+        fd = hertz_law.hessian_pair(D, ri + rj, series(modulus[i], modulus[j]), ri * rj / (ri + rj))
+        K[q] = block(n, D, fd[0], fd[1])
+        fi = (fd[0] * length) * n
+        wp.atomic_add(F, i, fi)
+        wp.atomic_sub(F, j, fi)
+
+    return {"banded": banded, "hertz": hertz, "springs": springs}
 
 
 @functools.lru_cache(maxsize=None)
@@ -206,29 +212,18 @@ def _product_kernels(dim: int):
     return apply, triplets, diag_triplets
 
 
-def _law_arrays(force: BandedForce):
-    kinds, values = [], []
-    for b in force.bands:
-        if isinstance(b.k, str):
-            kinds.append(LAW_FIELDS.index(b.k))
-            values.append(0.0)
-        else:
-            kinds.append(CONSTANT)
-            values.append(float(b.k))
-    bases = [EDGE_CODES[e.base] for e in force.edges]
-    scales = [float(e.scale) for e in force.edges]
-    return kinds, values, bases, scales
+def default_force(body: Body):
+    """The engine's default force of the body's law, without dashpots (banded bilinear, with
+    the tensile band when the body has one; Hertz undamped)."""
+    return laws.of(body).default_force(body).without_damping()
 
 
-def default_force(body: Body) -> BandedForce:
-    """The engine's default: banded bilinear, with the tensile band when the body has one."""
-    return BandedForce.bilinear(tension=body.has_tension).without_damping()
-
-
-def banded_system(body: Body, *, force: BandedForce | None = None, device: str = "cpu") -> PairSystem:
-    """Pairs, blocks and residual forces of a body under the banded force (float64)."""
+def banded_system(body: Body, *, force=None, device: str = "cpu") -> PairSystem:
+    """Pairs, blocks and residual forces of a body under its contact law's elastic force
+    (float64): the banded force, or the Hertz law (``grfsim.laws``)."""
     from ..units import units_for
 
+    law = laws.of(body)
     force = force or default_force(body)
     n, dim = body.n, body.dim
     D0 = units_for(body).D0
@@ -243,22 +238,16 @@ def banded_system(body: Body, *, force: BandedForce | None = None, device: str =
 
     X = arr(position / D0, vec)
     radius = arr(body.radius / D0)
-    attraction = arr(body.attraction_radii() / D0)
-    beta = arr(np.broadcast_to(body.beta, (n,)))
-    fields = arr(np.stack([np.broadcast_to(np.asarray(body.material(f), np.float64), (n,)) for f in LAW_FIELDS]))
-    kinds, values, bases, scales = _law_arrays(force)
-    top = (force.edges[-1].base, force.edges[-1].scale)
+    (attraction, beta, top), args = law.hessian_inputs(body, force, D0, arr, device)
     cell_d0 = cell.scaled(1.0 / D0) if cell is not None else None
     pi, pj = pair_list(X, radius, attraction, beta, top, device, cell=cell_d0)
     m = pi.shape[0]
     K = wp.zeros(m, dtype=block_type(dim), device=device)
     F = wp.zeros(n, dtype=vec, device=device)
     if m:
-        banded = _kernels(dim, cell is not None)[0]
+        kernel = _kernels(dim, cell is not None)[law.NAME]
         L = wp.vec3d(*cell_d0.kernel_lengths()) if cell is not None else wp.vec3d(0.0, 0.0, 0.0)
-        wp.launch(banded, m, inputs=[X, radius, attraction, beta, fields, wp.array(bases, dtype=int, device=device),
-                                     arr(scales), wp.array(kinds, dtype=int, device=device), arr(values),
-                                     wp.float64(D0), pi, pj, K, F, L], device=device)
+        wp.launch(kernel, m, inputs=[X, radius] + args + [wp.float64(D0), pi, pj, K, F, L], device=device)
     return PairSystem(dim=dim, n=n, device=device, pi=pi, pj=pj, blocks=K, force=F,
                       position=position, stiffness_unit=float(np.max(body.k_c)), length_unit=D0, cell=cell)
 
@@ -285,7 +274,7 @@ def spring_system(position: np.ndarray, pairs: np.ndarray, k, rest=None, *, devi
     pj = wp.array(pairs[:, 1].astype(np.int32), dtype=wp.int32, device=device)
     K = wp.zeros(m, dtype=block_type(dim), device=device)
     F = wp.zeros(n, dtype=vec, device=device)
-    springs = _kernels(dim, cell is not None)[1]
+    springs = _kernels(dim, cell is not None)["springs"]
     Lw = wp.vec3d(*cell.kernel_lengths()) if cell is not None else wp.vec3d(0.0, 0.0, 0.0)
     wp.launch(springs, m, inputs=[X, wp.array(np.ascontiguousarray(k), dtype=wp.float64, device=device),
                                   wp.array(np.ascontiguousarray(rest), dtype=wp.float64, device=device),

@@ -15,28 +15,9 @@ import warp as wp
 
 from ..kernels import BAND_TAIL
 from ..kernels.pair import min_image_func
+from ..laws.banded import EDGE_CODES, edge_at, series
 
-EDGE_CODES = {"zero": 0, "contact": 1, "attraction": 2}
 QUERY_MARGIN = 0.05  # D0, far above float32 rounding of positions up to ~1e5 D0
-
-
-@wp.func
-def edge_at(base: int, scale: wp.float64, rs: wp.float64, Rs: wp.float64) -> wp.float64:
-    """An edge's distance from a pair's contact (r_i + r_j) and attraction (R_i + R_j) sums."""
-    if base == 1:
-        return scale * rs
-    if base == 2:
-        return scale * Rs
-    return wp.float64(0.0)
-
-
-@wp.func
-def series(a: wp.float64, b: wp.float64) -> wp.float64:
-    """1/k = 1/a + 1/b (eq. 12); 0 when either is 0, as the engine does."""
-    out = wp.float64(0.0)
-    if a + b > wp.float64(0.0):
-        out = a * b / (a + b)
-    return out
 
 
 @functools.lru_cache(maxsize=None)

@@ -6,6 +6,7 @@ from dataclasses import replace
 from ..body import Body
 from ..contacts import contacts_per_particle
 from ..fill import Fill, close_pack, grf, make_body
+from ..fill.properties import material_args
 from ..fill.distribution import report as distribution_report
 from ..regions import make_region
 from ..scene import Scene
@@ -33,9 +34,7 @@ def fill(scene: Scene, device: str | None = None, progress=None, ticker: Ticker 
     else:
         f = close_pack(region, radius=spec.radius, count=spec.count, max_particles=limits.max_particles)
     m = scene.material
-    body = make_body(f, density=m.density, k_c=m.k_c, k_t=m.k_t, c_c=m.c_c, c_t=m.c_t, beta=m.beta,
-                     attraction_ratio=m.attraction_ratio, stiffness_law=m.stiffness_law,
-                     r_ref=getattr(spec, "r1", None))
+    body = make_body(f, **material_args(m), r_ref=getattr(spec, "r1", None))
     f.stats = replace(f.stats, contacts_per_particle=contacts_per_particle(body))
     body.meta["fill"] = f.stats
     return f, body
