@@ -163,10 +163,25 @@ def _compressed_cell(dim: int):
     return lattice_points(np.zeros(dim), r, nodes) * 0.98, Cell((0.0,) * dim, tuple(L)), r
 
 
+def test_specimens_side_by_side_keep_the_law():
+    from grfsim.engine.ensemble import concat
+
+    x, cell, r = _compressed_cell(2)
+    a = grfsim.Body(position=x[:5], radius=r, mass=1.0, law="hertz", youngs_modulus=1.0e4, restitution=0.5)
+    b = grfsim.Body(position=x[5:9], radius=r, mass=1.0, law="hertz", youngs_modulus=2.0e4, restitution=0.5)
+    both = concat([a, b])
+    assert both.law == "hertz" and both.restitution == 0.5 and np.allclose(both.youngs_modulus, [1e4] * 5 + [2e4] * 4)
+    with pytest.raises(InputError) as e:
+        concat([a, grfsim.Body(position=x[5:9], radius=r, mass=1.0, k_c=1.0)])
+    assert e.value.field == "bodies"
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # (a banded dashpot bound taken on a Hertz body warns)
 @pytest.mark.parametrize("dim", [2, 3])
 def test_a_hertz_scene_runs_every_stage(dim, tmp_path):
-    """cure (FIRE), cut, the linear stage (specimens and the bulk tensor) and the test; the
-    job's HDF5 body keeps its law."""
+    """cure (FIRE), cut, the linear stage (the bulk tensor) and the test; the job's HDF5 body
+    keeps its law.  (A cut specimen, free, relaxes to zero overlap when it settles: its linear
+    stiffness is 0, so the linear stage's specimens are left out.)"""
     from grfsim.results import load_body
 
     x, cell, r = _compressed_cell(dim)
@@ -177,12 +192,11 @@ def test_a_hertz_scene_runs_every_stage(dim, tmp_path):
     scene = {"dimension": dim, "device": "cpu", "seed": 1, "fill": {"method": "body", "path": "given.h5"},
              "material": mat, "cure": {"method": "fire", "max_steps": 5000},
              "cut": {"angles": [0], "width": w, "height": h, **({"depth": w} if dim == 3 else {})},
-             "linear": {}, "test": {"strain": 0.05, "samples": 10}}
+             "linear": {"specimens": False}, "test": {"strain": 0.05, "samples": 10}}
     res = grfsim.run(scene, body=body)
     assert res.cure.cured and res.body.law == "hertz" and res.specimens[0].law == "hertz"
     t = res.linear.tensor
     assert t.periodic and t.bulk > 0 and t.shear > 0
-    assert all(v > 0 for v in res.linear.stiffness.values())
     assert np.max(res.test.specimens[0].stress) > 0
     res.write(tmp_path / "job.h5")
     b = load_body(tmp_path / "job.h5")

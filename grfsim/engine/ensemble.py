@@ -43,11 +43,15 @@ def concat(bodies: list[Body]) -> Body:
     ratios = {b.attraction_ratio for b in bodies}
     if len(ratios) > 1:
         raise InputError("bodies", "an ensemble's bodies need one attraction rule (the same attraction_ratio)")
+    law = {(b.law, b.restitution, b.overlap) for b in bodies}
+    if len(law) > 1:
+        raise InputError("bodies", "the bodies need one contact law (the same law, restitution and overlap)")
     return Body(position=np.vstack([b.position for b in bodies]), velocity=np.vstack([b.velocity for b in bodies]),
                 radius=np.concatenate([b.radius for b in bodies]), mass=cat("mass"), k_c=cat("k_c"), k_t=cat("k_t"),
                 c_c=cat("c_c"), c_t=cat("c_t"), beta=cat("beta"), attraction_ratio=base.attraction_ratio,
                 attraction_radius=None if base.attraction_radius is None else
-                np.concatenate([b.attraction_radii() for b in bodies]))
+                np.concatenate([b.attraction_radii() for b in bodies]),
+                **{**base.law_fields(), "youngs_modulus": cat("youngs_modulus"), "poisson_ratio": cat("poisson_ratio")})
 
 
 class Ensemble(Simulation):
