@@ -201,3 +201,20 @@ def test_a_hertz_scene_runs_every_stage(dim, tmp_path):
     res.write(tmp_path / "job.h5")
     b = load_body(tmp_path / "job.h5")
     assert b.law == "hertz" and b.youngs_modulus == 1.0e4 and b.restitution == 0.5
+
+
+def test_the_estimate_takes_the_step_from_the_hertz_law():
+    """The work estimate's stand-in body is a Hertz body: its test step is the stiffness
+    rule's 2 pi / 50 (omega0 built on k(delta_ref); no band slope, no c_c dashpot), and a
+    damped one's dashpot bound alpha(e) dt stays under 1."""
+    from grfsim.estimate import estimate
+    from grfsim.scene import Scene
+
+    for e in (1.0, 0.3):
+        s = Scene.from_dict({"dimension": 2, "device": "cpu",
+                             "material": {"law": "hertz", "youngs_modulus": 1.0e4, "restitution": e},
+                             "fill": {"method": "close_pack", "region": {"shape": "disk", "radius": 8.0}, "radius": 0.5},
+                             "cut": {"angles": [0], "width": 4.0, "height": 8.0}, "test": {"strain": 0.01, "samples": 10}})
+        est = estimate(s)
+        assert est.dt == (pytest.approx(2.0 * math.pi / 50.0), "stiffness")
+        assert 0 < est.steps["test"] < math.inf
