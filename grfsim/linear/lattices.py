@@ -18,6 +18,7 @@ import numpy as np
 from scipy.special import erf
 
 from ..body import Body
+from ..material import BETA
 
 
 def hex_patch(side: int, a: float = 1.0) -> np.ndarray:
@@ -50,7 +51,7 @@ def bonds(x: np.ndarray, length: float, rtol: float = 1e-9) -> np.ndarray:
     return p[np.abs(d - length) <= rtol * length]
 
 
-def hex_body(radius: float, r: float = 0.5, *, k_c: float = 1.0, k_t: float = 1.0, beta: float = 50.0,
+def hex_body(radius: float, r: float = 0.5, *, k_c: float = 1.0, k_t: float = 1.0, beta: float = BETA,
              attraction_ratio: float = 1.5) -> Body:
     """A disk of touching equal disks (radius r) on a hexagonal lattice, at force balance."""
     x = hex_disk(radius, 2 * r)
