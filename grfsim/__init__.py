@@ -7,7 +7,7 @@
 Each stage is also a function on plain data: ``fill(scene)``, ``cure(body, spec)``,
 ``cut(body, spec)``, ``test(specimens, spec)`` (``grfsim.stages``); the linear response:
 ``linear_response(body)``, ``specimen_stiffness(specimen)`` (``grfsim.linear``)."""
-__version__ = "0.1.0"
+from .version import __version__  # noqa: E402
 
 from .bands import Band, BandedForce, Edge  # noqa: E402
 from .body import Body  # noqa: E402

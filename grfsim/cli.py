@@ -5,7 +5,7 @@ import argparse
 import sys
 import time
 
-from . import __version__
+from .version import __version__
 
 
 def _relax(args) -> int:

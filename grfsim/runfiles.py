@@ -135,7 +135,7 @@ class StageFiles:
     def fingerprint(self) -> dict:
         """What the stage started from: the grfsim version and a hash of its input body
         (positions, velocities, radii): a checkpoint resumes only the same stage."""
-        from . import __version__
+        from .version import __version__
 
         if self._fingerprint is None:
             b = self.sim.body
