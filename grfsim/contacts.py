@@ -3,7 +3,8 @@
 
 A pair is **in contact** when its gap g = D - (r_i + r_j) is below one width of the
 compression band's edge: g < CONTACT_WIDTHS / beta_ij, beta_ij the pair's band sharpness
-(the series value of the particles' beta, per length).  The compression band's weight there
+(the series value of the particles' beta, per length; the contact law's ``contact_beta``:
+for the Hertz law so sharp that a contact is an overlap).  The compression band's weight there
 is still 0.5 erfc(1) = 0.079 of its law; beyond two widths it is under 0.3%.  Rounding can
 no longer decide a lattice's bonds: the tolerance (2% of D0 at the default beta D0 = 50) is
 far above float rounding of D, so a lattice at exact touching, or compressed or stretched
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import laws
 from .body import series
 from .kernels.spec import CONTACT_WIDTHS  # band widths 1 / beta_ij beyond contact that still count as contact
 from .pairs import contact_pairs
@@ -27,7 +29,7 @@ SAMPLE_LIMIT = 1_000_000  # particles counted on the host; a larger body is coun
 def gap_tolerance(body, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """CONTACT_WIDTHS / beta_ij for pairs (i, j), in the user's length (beta is per D0)."""
     d0 = 2.0 * float(np.min(body.radius))
-    beta = np.broadcast_to(np.asarray(body.beta, dtype=np.float64), (body.n,))
+    beta = laws.of(body).contact_beta(body)
     return CONTACT_WIDTHS * d0 / series(beta[i], beta[j])
 
 
@@ -45,7 +47,7 @@ def _pairs_within(body, reach: np.ndarray, extra: np.ndarray) -> tuple[np.ndarra
 def _widest(body) -> np.ndarray:
     """Half the largest gap tolerance of any pair a particle is in (a search margin)."""
     d0 = 2.0 * float(np.min(body.radius))
-    beta = np.broadcast_to(np.asarray(body.beta, dtype=np.float64), (body.n,))
+    beta = laws.of(body).contact_beta(body)
     return np.full(body.n, 0.5 * CONTACT_WIDTHS * d0 / series(beta.min(), beta.min()) * (1 + 1e-9))
 
 

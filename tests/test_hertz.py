@@ -218,3 +218,17 @@ def test_the_estimate_takes_the_step_from_the_hertz_law():
         est = estimate(s)
         assert est.dt == (pytest.approx(2.0 * math.pi / 50.0), "stiffness")
         assert 0 < est.steps["test"] < math.inf
+
+
+def test_the_contact_count_asks_the_law():
+    """grfsim.contacts (the fabric tensors' contacts) takes its rule from the law: a periodic
+    hexagonal lattice 1% of D0 apart is in contact by the banded rule (a gap under one band
+    width, 2% of D0 at beta D0 = 50), not by the Hertz one (an overlap); 2% compressed, both."""
+    from grfsim.contacts import contacts_per_particle
+    from grfsim.linear.lattices import hex_cell
+
+    for a, hertz, banded in ((1.01, 0.0, 6.0), (0.98, 6.0, 6.0)):
+        x, cell = hex_cell(6, 6, a)
+        h = grfsim.Body(position=x, radius=0.5, mass=1.0, law="hertz", youngs_modulus=1e4, poisson_ratio=0.25, cell=cell)
+        b = grfsim.Body(position=x, radius=0.5, mass=1.0, k_c=1.0, k_t=1.0, cell=cell)
+        assert (contacts_per_particle(h), contacts_per_particle(b)) == (hertz, banded)

@@ -379,6 +379,12 @@ def damping_rate(body, force, units) -> float:
     return 0.0
 
 
+def contact_beta(body) -> np.ndarray:
+    """(n,) each particle's band sharpness for the contact rule (grfsim.contacts: a gap under
+    CONTACT_WIDTHS / beta_ij is a contact): the material's beta, per D0."""
+    return np.broadcast_to(np.asarray(body.beta, dtype=np.float64), (body.n,))
+
+
 def reach_tail(body) -> float:
     """How far past its last edge a pair's force reaches (D0): the pair beta is a series
     value, >= beta_min / 2, so the widest tail is BAND_TAIL / (beta_min / 2)."""

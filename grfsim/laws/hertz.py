@@ -226,6 +226,12 @@ def hessian_inputs(body, force, D0: float, arr, device):
     return (radius, beta, ("contact", 1.0)), [modulus]
 
 
+def contact_beta(body) -> np.ndarray:
+    """(n,) the contact rule's sharpness (grfsim.contacts): CONTACT_BETA, so that a contact
+    is an overlap (or exact touching), as the engine's diagnostics count it."""
+    return np.full(body.n, CONTACT_BETA)
+
+
 def reach_tail(body) -> float:
     """How far past contact a pair's force reaches (D0): nowhere."""
     return 0.0
