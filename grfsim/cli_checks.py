@@ -10,6 +10,7 @@ import os
 from pathlib import Path
 
 from .errors import InputError
+from .regions import ROUND_SHAPES, spec_bounds
 
 
 def positive_int(text: str) -> int:
@@ -132,33 +133,23 @@ def cut_fits_region(scene) -> None:
         th = math.radians(ang)
         ex = hw * abs(math.cos(th)) + hh * abs(math.sin(th))  # half extents of the rotated box
         ey = hw * abs(math.sin(th)) + hh * abs(math.cos(th))
-        if reg.shape in ("disk", "sphere", "cylinder"):
+        if reg.shape in ROUND_SHAPES:
             half_diag = math.hypot(hw, hh) if reg.shape != "sphere" else math.sqrt(hw**2 + hh**2 + half_depth**2)
             room = reg.radius + reach
             if half_diag > room:
                 _too_big(ang, f"its corners lie {half_diag:.6g} from the centre, beyond the region's radius "
                               f"{reg.radius:g} (+ {reach:g}, two largest diameters)")
             continue
-        lo, hi = _bounds(reg)
+        lo, hi = spec_bounds(reg)
         room = [(b - a) / 2 + reach for a, b in zip(lo, hi)]
         if ex > room[0] or ey > room[1]:
             _too_big(ang, f"rotated, it spans {2 * ex:.6g} x {2 * ey:.6g}, more than the region's "
                           f"{hi[0] - lo[0]:.6g} x {hi[1] - lo[1]:.6g} (+ {2 * reach:g})")
     if scene.dimension == 3 and reg.shape in ("box", "cylinder"):
-        lo, hi = _bounds(reg)
+        lo, hi = spec_bounds(reg)
         if half_depth > (hi[2] - lo[2]) / 2 + reach:
             raise InputError("cut.depth", f"the specimens' depth {2 * half_depth:g} is more than the region's "
                                           f"{hi[2] - lo[2]:g} (+ {2 * reach:g}): make cut.depth smaller")
-
-
-def _bounds(reg) -> tuple[list, list]:
-    if reg.shape == "polygon":
-        xs, ys = [v[0] for v in reg.vertices], [v[1] for v in reg.vertices]
-        return [min(xs), min(ys)], [max(xs), max(ys)]
-    if reg.shape == "cylinder":
-        return ([reg.center[0] - reg.radius, reg.center[1] - reg.radius, reg.z_min],
-                [reg.center[0] + reg.radius, reg.center[1] + reg.radius, reg.z_min + reg.height])
-    return list(reg.min), list(reg.max)
 
 
 def _too_big(ang, why: str):

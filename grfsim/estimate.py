@@ -62,9 +62,9 @@ from types import SimpleNamespace
 import numpy as np
 
 from .errors import InputError, LimitError
-from .estimate_fill import (PROXY, close_pack_estimate, grf_estimate, proxy_radii, region_measures,
-                            size_distribution_estimate)
+from .estimate_fill import PROXY, close_pack_estimate, grf_estimate, proxy_radii, size_distribution_estimate
 from .limits import ENV, Limits
+from .regions import region_measures
 
 # bytes per particle of a simulation (positions, velocities, RK2 stages, neighbour lists, cell
 # sort, each pair once's half list and pair buffer), at the default attraction ratio 1.5:

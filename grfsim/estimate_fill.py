@@ -1,11 +1,13 @@
 """The fill's share of the work estimate (``grfsim.estimate``, whose docstring gives the
-bounds): region measures, the GRF particle and trial bounds (a geometric series of radii
+bounds): the GRF particle and trial bounds (a geometric series of radii
 or a size distribution's sequence) and the close pack's count, each with the fill's bytes."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+from .regions import region_measures
 
 
 FILL_BYTES = 192  # the fill's arrays per particle (device, numpy, the result) with room to grow
@@ -15,62 +17,6 @@ LATTICE_BYTES = 64  # per lattice point the close pack builds (coordinates, rows
 BLOCKS = 64  # blocks of the rejection sums
 N_CAP = float(1 << 62)
 PROXY = 65  # particles that stand for the body in the step estimate
-
-
-# ---- regions ------------------------------------------------------------------------------------
-def region_measures(region, scale: float) -> tuple[float, float, callable]:
-    """(measure, bounding-box measure, grown(rho)) of a region spec with lengths divided by
-    ``scale``; grown(rho) is the measure of the region grown by rho (Steiner's formula; for a
-    polygon an upper bound: A + 2 L rho + m pi rho^2, or the grown box if less).  A figure
-    past float64's range is math.inf."""
-    with np.errstate(all="ignore"):
-        area, box, grown = _measures(region, np.float64(scale))
-
-    def grown_by(r):
-        with np.errstate(all="ignore"):
-            return _real(grown(np.float64(r)))
-    return _real(area), _real(box), grown_by
-
-
-def _real(x) -> float:
-    x = float(x)
-    return math.inf if math.isnan(x) else x
-
-
-def _measures(region, scale):
-    sh = region.shape
-    pi = np.float64(math.pi)
-
-    def L(x):
-        return np.float64(x) / scale
-
-    if sh in ("disk", "sphere"):
-        a = L(region.radius)
-        if sh == "disk":
-            return pi * a * a, 4 * a * a, lambda r: pi * (a + r) ** 2
-        return 4 / 3 * pi * a**3, 8 * a**3, lambda r: 4 / 3 * pi * (a + r) ** 3
-    if sh == "periodic_box":  # a torus: no boundary to grow
-        a = np.prod([max(L(h) - L(l), np.float64(0.0)) for l, h in zip(region.min, region.max)])
-        return a, a, lambda r: a
-    if sh in ("rectangle", "box"):
-        e = [max(L(h) - L(l), np.float64(0.0)) for l, h in zip(region.min, region.max)]
-        if sh == "rectangle":
-            w, h = e
-            return w * h, w * h, lambda r: w * h + 2 * (w + h) * r + pi * r * r
-        a, b, c = e
-        return (a * b * c, a * b * c,
-                lambda r: a * b * c + 2 * (a * b + b * c + c * a) * r + pi * (a + b + c) * r * r + 4 / 3 * pi * r**3)
-    if sh == "cylinder":
-        a, h = L(region.radius), L(region.height)
-        return (pi * a * a * h, 4 * a * a * h,
-                lambda r: pi * a * a * h + 2 * pi * a * (a + h) * r + pi * (h + pi * a) * r * r + 4 / 3 * pi * r**3)
-    v = np.asarray(region.vertices, dtype=np.float64) / scale
-    w = np.roll(v, -1, axis=0)
-    area = abs(0.5 * np.sum(v[:, 0] * w[:, 1] - w[:, 0] * v[:, 1]))
-    perim = np.sum(np.hypot(*(w - v).T))
-    bw, bh = np.ptp(v, axis=0)
-    m = len(v)
-    return area, bw * bh, lambda r: min(area + 2 * perim * r + m * pi * r * r, (bw + 2 * r) * (bh + 2 * r))
 
 
 def _finite_or_inf(x: float) -> float:

@@ -5,6 +5,12 @@ A region knows its bounding box, its area (2D) or volume (3D), whether points li
 (numpy, float64, written so that the fill kernel's test is the same sequence of IEEE
 operations), and the numbers the fill kernel needs (``kind`` and a flat parameter list).
 A centre on the boundary counts as inside.
+
+Before any region is built, the estimate and the command line's checks read a region from
+its scene-document spec alone, here too: ``region_measures`` (measure, bounding box, the
+measure grown by a margin) and ``spec_bounds``; ``ROUND_SHAPES`` says which shapes are round
+about their ``center`` with their ``radius``.  A new shape is its model in ``scene.py``, its
+inside test in ``kernels/fill_stream.py`` and its entries here.
 """
 from __future__ import annotations
 
@@ -18,6 +24,7 @@ from .cell import Cell
 from .kernels.fill_stream import (REGION_BOX, REGION_CYLINDER, REGION_DISK, REGION_PERIODIC, REGION_POLYGON,
                                   REGION_RECTANGLE, REGION_SPHERE)
 
+ROUND_SHAPES = ("disk", "sphere", "cylinder")  # round about center, of radius (a cylinder: across z)
 KINDS = {"disk": REGION_DISK, "rectangle": REGION_RECTANGLE, "polygon": REGION_POLYGON, "sphere": REGION_SPHERE,
          "box": REGION_BOX, "cylinder": REGION_CYLINDER, "periodic_box": REGION_PERIODIC}
 
@@ -170,3 +177,72 @@ def _polygon_inradius_bound(v: np.ndarray, area: float) -> float:
     if np.all(turn >= 0) or np.all(turn <= 0):  # convex
         bound = min(bound, 2 * area / float(np.sum(np.linalg.norm(e, axis=1))))
     return bound
+
+
+# ---- a region from its scene-document spec alone (the estimate, the command line's checks) --------
+def region_measures(region, scale: float) -> tuple[float, float, callable]:
+    """(measure, bounding-box measure, grown(rho)) of a region spec with lengths divided by
+    ``scale``; grown(rho) is the measure of the region grown by rho (Steiner's formula; for a
+    polygon an upper bound: A + 2 L rho + m pi rho^2, or the grown box if less).  A figure
+    past float64's range is math.inf."""
+    with np.errstate(all="ignore"):
+        area, box, grown = _measures(region, np.float64(scale))
+
+    def grown_by(r):
+        with np.errstate(all="ignore"):
+            return _real(grown(np.float64(r)))
+    return _real(area), _real(box), grown_by
+
+
+def _real(x) -> float:
+    x = float(x)
+    return math.inf if math.isnan(x) else x
+
+
+def _measures(region, scale):
+    sh = region.shape
+    pi = np.float64(math.pi)
+
+    def L(x):
+        return np.float64(x) / scale
+
+    if sh in ("disk", "sphere"):
+        a = L(region.radius)
+        if sh == "disk":
+            return pi * a * a, 4 * a * a, lambda r: pi * (a + r) ** 2
+        return 4 / 3 * pi * a**3, 8 * a**3, lambda r: 4 / 3 * pi * (a + r) ** 3
+    if sh == "periodic_box":  # a torus: no boundary to grow
+        a = np.prod([max(L(h) - L(l), np.float64(0.0)) for l, h in zip(region.min, region.max)])
+        return a, a, lambda r: a
+    if sh in ("rectangle", "box"):
+        e = [max(L(h) - L(l), np.float64(0.0)) for l, h in zip(region.min, region.max)]
+        if sh == "rectangle":
+            w, h = e
+            return w * h, w * h, lambda r: w * h + 2 * (w + h) * r + pi * r * r
+        a, b, c = e
+        return (a * b * c, a * b * c,
+                lambda r: a * b * c + 2 * (a * b + b * c + c * a) * r + pi * (a + b + c) * r * r + 4 / 3 * pi * r**3)
+    if sh == "cylinder":
+        a, h = L(region.radius), L(region.height)
+        return (pi * a * a * h, 4 * a * a * h,
+                lambda r: pi * a * a * h + 2 * pi * a * (a + h) * r + pi * (h + pi * a) * r * r + 4 / 3 * pi * r**3)
+    v = np.asarray(region.vertices, dtype=np.float64) / scale
+    w = np.roll(v, -1, axis=0)
+    area = abs(0.5 * np.sum(v[:, 0] * w[:, 1] - w[:, 0] * v[:, 1]))
+    perim = np.sum(np.hypot(*(w - v).T))
+    bw, bh = np.ptp(v, axis=0)
+    m = len(v)
+    return area, bw * bh, lambda r: min(area + 2 * perim * r + m * pi * r * r, (bw + 2 * r) * (bh + 2 * r))
+
+
+def spec_bounds(reg) -> tuple[list, list]:
+    """(lo, hi) corners of a region spec's bounding box (a periodic box: its cell)."""
+    if reg.shape in ("disk", "sphere"):
+        return ([c - reg.radius for c in reg.center], [c + reg.radius for c in reg.center])
+    if reg.shape == "polygon":
+        xs, ys = [v[0] for v in reg.vertices], [v[1] for v in reg.vertices]
+        return [min(xs), min(ys)], [max(xs), max(ys)]
+    if reg.shape == "cylinder":
+        return ([reg.center[0] - reg.radius, reg.center[1] - reg.radius, reg.z_min],
+                [reg.center[0] + reg.radius, reg.center[1] + reg.radius, reg.z_min + reg.height])
+    return list(reg.min), list(reg.max)

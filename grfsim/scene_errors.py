@@ -7,10 +7,10 @@ import re
 from pydantic import ValidationError
 
 from .errors import InputError
+from .regions import KINDS
 
 # the schema's own names for the members of a tagged union: not fields of the document
-_TAGS = {"grf", "close_pack", "body", "disk", "rectangle", "polygon", "sphere", "box", "cylinder", "periodic_box",
-         "table", "lognormal"}
+_TAGS = {"grf", "close_pack", "body", *KINDS, "table", "lognormal"}
 
 
 class SceneError(InputError):
