@@ -89,20 +89,16 @@ def registered(allowed):
     return check
 
 
+def method_names(allowed):
+    """A method name checked against ``allowed()`` when validated; the schema lists the names
+    registered when the scene module is imported."""
+    return Annotated[str, BeforeValidator(registered(allowed)), WithJsonSchema({"type": "string", "enum": list(allowed())})]
+
+
 # the methods by name, from the registry: the dynamics for integrator.method, the minimisers
 # (beside the cure's own 'auto' and 'damped') for cure.method
-# (the schema lists the names registered when the scene module is imported)
-def _dynamics():
-    return integrators.names(minimiser=False)
-
-
-def _cure_methods():
-    return ("auto", "damped") + integrators.names(minimiser=True)
-
-
-Dynamics = Annotated[str, BeforeValidator(registered(_dynamics)), WithJsonSchema({"type": "string", "enum": list(_dynamics())})]
-CureMethod = Annotated[str, BeforeValidator(registered(_cure_methods)),
-                       WithJsonSchema({"type": "string", "enum": list(_cure_methods())})]
+Dynamics = method_names(lambda: integrators.names(minimiser=False))
+CureMethod = method_names(lambda: ("auto", "damped") + integrators.names(minimiser=True))
 
 
 class Integrator(StrictModel):
