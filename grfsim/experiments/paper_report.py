@@ -189,8 +189,9 @@ def breakdown(summaries: list[dict], seconds: float) -> dict:
 
 
 def breakdown_lines(rep: dict) -> list[str]:
-    """One line per stage that steps: its seconds, particle-steps and share of the plain rate."""
+    """One line per stage that steps: its seconds, particle-steps and share of the plain rate,
+    summed over the bodies (bodies run in several processes add up to more than the wall time)."""
     rows = rep.get("breakdown", {}).get("stages", {})
     parts = [f"{name} {r['seconds']:.1f} s ({r['particle_steps']:.3g} particle-steps, {r['fraction']:.0%})"
              for name, r in rows.items() if r["particle_steps"] and r["fraction"] is not None]
-    return ["stages (share of the plain step rate): " + ", ".join(parts)] if parts else []
+    return ["stages, summed over the bodies (share of the plain step rate): " + ", ".join(parts)] if parts else []
