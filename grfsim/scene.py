@@ -66,6 +66,9 @@ class Material(StrictModel):
                 raise ValueError(f"{name} must be >= 0 or 'critical_middle'")
         if self.law == "hertz" and self.youngs_modulus is None:
             raise ValueError("youngs_modulus must be given for law = 'hertz'")
+        stray = sorted((set(HERTZ_FIELDS) - {"law"}) & self.model_fields_set) if self.law == "banded" else []
+        if stray:  # a field the banded law never reads is a mistaken document, not a default
+            raise ValueError(f"{', '.join(stray)}: read only by law = 'hertz' (this material's law is 'banded')")
         return self
 
     @model_serializer(mode="wrap")

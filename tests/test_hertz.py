@@ -75,6 +75,13 @@ def test_an_unknown_law_and_bad_hertz_fields_are_refused_naming_the_field():
         with pytest.raises(InputError) as e:
             grfsim.Body(position=x, radius=0.5, mass=1.0, law="hertz", **kw)
         assert e.value.field == field and limit in str(e.value)
+    doc = {"dimension": 2, "fill": {"method": "grf", "region": {"shape": "disk", "radius": 3.0}}}
+    for material, field, words in (({"law": "hooke"}, "material.law", "'hertz'"),
+                                   ({"law": "hertz"}, "material", "youngs_modulus must be given"),
+                                   ({"youngs_modulus": 1.0e4}, "material", "read only by law = 'hertz'")):
+        with pytest.raises(InputError) as e:
+            grfsim.Scene.from_dict({**doc, "material": material})
+        assert e.value.field == field and words in str(e.value), str(e.value)
 
 
 def test_alpha_gives_the_requested_restitution_in_the_impact_equation():
