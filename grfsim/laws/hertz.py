@@ -74,8 +74,7 @@ def restitution_of(alpha: float) -> float:
     def out(t, z):
         return z[0]
     out.terminal, out.direction = True, -1
-    sol = solve_ivp(rhs, (0.0, 50.0), [0.0, 1.0], events=out, rtol=1e-11, atol=1e-13, first_step=1e-6,
-                    max_step=0.01)
+    sol = solve_ivp(rhs, (0.0, 50.0), [0.0, 1.0], events=out, rtol=1e-11, atol=1e-13, first_step=1e-6)
     return float(-sol.y_events[0][0][1]) if sol.y_events[0].size else 0.0
 
 
