@@ -222,7 +222,7 @@ def test_stage_breakdown_adds_up_to_the_total(tiny_result, tmp_path):
     """Every stage's seconds sum to the job's total within 5% (the rest: reading the scene,
     the quality gates); each dynamic stage's particle-steps are the steps it reports times
     its particles (the plain-rate block after it is not counted); its fraction of the plain
-    step rate lies in (0, 1]; the same rows reach the JSON, the HDF5 and the service."""
+    step rate is rate / plain_rate; the same rows reach the JSON, the HDF5 and the service."""
     r = tiny_result
     rows, total = r.breakdown["stages"], r.breakdown["total"]
     assert list(rows) == list(r.seconds) == ["fill", "cure", "cut", "test", "isotropy"]
@@ -235,7 +235,9 @@ def test_stage_breakdown_adds_up_to_the_total(tiny_result, tmp_path):
     for name in ("cure", "test"):
         row = rows[name]
         assert 0 < row["stepping_seconds"] < row["seconds"]
-        assert 0 < row["fraction"] <= 1 and row["rate"] == pytest.approx(row["fraction"] * row["plain_rate"])
+        # a ratio of two timings: no bound but > 0 is certain (a short plain block timed on a
+        # busy machine can be slower than the stage's own stepping, the fraction then above 1)
+        assert 0 < row["fraction"] < math.inf and row["rate"] == pytest.approx(row["fraction"] * row["plain_rate"])
     assert rows["fill"]["particle_steps"] == 0 and rows["fill"]["fraction"] is None
     assert json.loads(json.dumps(r.stress_strain()))["breakdown"] == json.loads(json.dumps(r.breakdown))
     r.write(tmp_path / "b.h5", xdmf=False)
