@@ -89,6 +89,15 @@ def _kernels(dim: int, periodic: bool = False):
         nn = wp.outer(n, n)
         return dfdD * nn + (f / D) * (wp.identity(n=wp.static(dim), dtype=d) - nn)
 
+    @wp.func
+    def store(q: int, i: int, j: int, n: vec, D: d, f: d, dfdD: d, length: d, K: wp.array(dtype=mat),
+              F: wp.array(dtype=vec)):
+        # a law's pair: its block, and its force on i and j (user force: f per D0 times D0)
+        K[q] = block(n, D, f, dfdD)
+        fi = (f * length) * n
+        wp.atomic_add(F, i, fi)
+        wp.atomic_sub(F, j, fi)
+
     @wp.kernel(enable_backward=False, module=module)
     def banded(X: wp.array(dtype=vec), radius: wp.array(dtype=d), attraction: wp.array(dtype=d),
                beta: wp.array(dtype=d), fields: wp.array(dtype=d, ndim=2), edge_base: wp.array(dtype=int),
@@ -111,10 +120,7 @@ def _kernels(dim: int, periodic: bool = False):
         fd = banded_law.hessian_pair(D, rs, Rs, b, i, j, fields, edge_base, edge_scale, law_kind, law_value)
         f = fd[0]
         dfdD = fd[1]
-        K[q] = block(n, D, f, dfdD)
-        fi = (f * length) * n  # user force: k g with g in D0
-        wp.atomic_add(F, i, fi)
-        wp.atomic_sub(F, j, fi)
+        store(q, i, j, n, D, f, dfdD, length, K, F)
 
     @wp.kernel(enable_backward=False, module=module)
     def springs(X: wp.array(dtype=vec), k: wp.array(dtype=d), rest: wp.array(dtype=d),
@@ -147,10 +153,7 @@ def _kernels(dim: int, periodic: bool = False):
         ri = radius[i]
         rj = radius[j]
         fd = hertz_law.hessian_pair(D, ri + rj, series(modulus[i], modulus[j]), ri * rj / (ri + rj))
-        K[q] = block(n, D, fd[0], fd[1])
-        fi = (fd[0] * length) * n
-        wp.atomic_add(F, i, fi)
-        wp.atomic_sub(F, j, fi)
+        store(q, i, j, n, D, fd[0], fd[1], length, K, F)
 
     return {"banded": banded, "hertz": hertz, "springs": springs}
 
