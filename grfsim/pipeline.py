@@ -140,6 +140,7 @@ def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | No
     device = resolve_device(device or scene.device)
     res = Result(scene=scene, device=device)
     clock = Ticker(limits=limits, files=files)
+    setup = time.perf_counter() - t0  # reading the scene, the device's start
 
     def ticker(stage):
         def update(done, total):
@@ -150,8 +151,11 @@ def run(scene: Scene | dict | str, *, device: str | None = None, body: Body | No
         return clock.for_stage(update, stage)
 
     run_stages(Job(scene, res, device, ticker, body, clock.meter))
+    t = time.perf_counter()
     res.warnings = quality.warnings(res)
+    gates = time.perf_counter() - t
     res.breakdown["total"] = total_breakdown(res.breakdown["stages"], time.perf_counter() - t0)
+    res.breakdown["total"].update(setup_seconds=setup, gates_seconds=gates)
     return res
 
 

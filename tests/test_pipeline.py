@@ -219,15 +219,16 @@ def test_stress_strain_json(tiny_result):
 
 
 def test_stage_breakdown_adds_up_to_the_total(tiny_result, tmp_path):
-    """Every stage's seconds sum to the job's total within 5% (the rest: reading the scene,
-    the quality gates); each dynamic stage's particle-steps are the steps it reports times
+    """Every stage's seconds, with the set-up before them (reading the scene, the device's
+    start) and the quality gates after, sum to the job's total within 5%; each dynamic stage's particle-steps are the steps it reports times
     its particles (the plain-rate block after it is not counted); its fraction of the plain
     step rate is rate / plain_rate; the same rows reach the JSON, the HDF5 and the service."""
     r = tiny_result
     rows, total = r.breakdown["stages"], r.breakdown["total"]
     assert list(rows) == list(r.seconds) == ["fill", "cure", "cut", "test", "isotropy"]
-    assert sum(row["seconds"] for row in rows.values()) == pytest.approx(total["seconds"], rel=0.05)
-    assert total["seconds"] > sum(row["seconds"] for row in rows.values())
+    staged = sum(row["seconds"] for row in rows.values())
+    assert staged + total["setup_seconds"] + total["gates_seconds"] == pytest.approx(total["seconds"], rel=0.05)
+    assert total["seconds"] > staged and total["setup_seconds"] >= 0 and total["gates_seconds"] >= 0
     assert rows["cure"]["particle_steps"] == r.cure.steps * r.body.n
     n_spec = sum(s.n for s in r.specimens)
     assert rows["test"]["particle_steps"] == (r.test.steps + r.test.relax.steps) * n_spec
