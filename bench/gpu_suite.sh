@@ -17,7 +17,8 @@
 #             again and one body after another (--no-together)
 #   paper10   the same at scale 10, together only
 #   paper4    the bodies in 4 processes sharing the GPU (--jobs 4 --no-together)
-#   linear    the linear response's cost against size to 1e6 (bench/linear.py)
+#   linear    the linear response's cost against size to 1e6 (bench/linear.py), Warp's CG in
+#             float64 and in float32 refined in float64
 #   delta1    the size study's bodies (bench/isotropy_size.py, one record per body) at the
 #             thesis's size: CP and 5 GRF seeds, the linear stage and both protocols
 #   delta10   at 10x: CP and 5 GRF seeds, both protocols
@@ -73,7 +74,8 @@ part() {
     paper10) paper 10 3 both 300 1 together scale10 ;;
     paper4) paper thesis 3 both 240 4 no-together jobs4 ;;
     linear)
-      timeout 240 python3 bench/linear.py --device cuda:0 --sizes 1e4 1e5 1e6 --json "$W/linear_cuda.json" 2>&1 | quiet ;;
+      timeout 300 python3 bench/linear.py --device cuda:0 --sizes 1e4 1e5 1e6 --matvecs float64 float32 \
+        --json "$W/linear_cuda.json" 2>&1 | quiet ;;
     delta1) iso 1 "0 1 2 3 4" both 300 ;;
     delta10) iso 10 "0 1 2 3 4" both 540 ;;
     delta100) iso 100 "0 1 2" none 400 ;;

@@ -1,7 +1,8 @@
 """Linear response cost against body size: pairs and blocks, assembly, CG solves and iterations.
 
     python bench/linear.py [--device cpu|cuda:0] [--sizes 1e3 1e4 1e5] [--methods host scipy warp]
-                           [--preconditioners auto block_jacobi amg] [--lattice SIZES]
+                           [--preconditioners auto block_jacobi amg] [--matvecs float64 float32]
+                           [--lattice SIZES]
                            [--dim 2] [--no-cure] [--no-check] [--json PATH]
 
 Bodies: the large2d (large3d) GRF fills of bench/fill.py scaled to each size, cured on the
@@ -68,21 +69,25 @@ def lattice_of_size(n: float, dim: int):
     return hex_body(math.sqrt(n / (2 * math.pi / math.sqrt(3))), 0.5), {"body": "hexagonal lattice"}
 
 
-def measure(body, device: str, method: str, check: bool, preconditioner: str = "auto") -> dict:
+def measure(body, device: str, method: str, check: bool, preconditioner: str = "auto",
+            matvec: str = "float64") -> dict:
     from grfsim.linear import linear_response
     from grfsim.linear import solve
 
-    # the solver's "auto" rule decides by size; the bench forces one through its threshold
-    auto = solve.AMG_FROM
+    # the solver's "auto" rule decides by size, its Warp CG's arithmetic by WARP_MATVEC; the
+    # bench forces both through them
+    auto, mv = solve.AMG_FROM, solve.WARP_MATVEC
     solve.AMG_FROM = {"amg": 0, "block_jacobi": 1 << 62}.get(preconditioner, auto)
+    solve.WARP_MATVEC = matvec
     try:
         t0 = time.perf_counter()
         t = linear_response(body, device=device, method=method, check=check, maxiter=100_000)
         wall = time.perf_counter() - t0
     finally:
-        solve.AMG_FROM = auto
+        solve.AMG_FROM, solve.WARP_MATVEC = auto, mv
     taken = "block_jacobi" if method == "warp" else preconditioner
-    return {"method": method, "preconditioner": taken, "setup_and_assembly_s": t.seconds[0], "solve_s": t.seconds[1], "wall_s": wall,
+    return {"method": method, "preconditioner": taken, "matvec": matvec if method == "warp" else "float64",
+            "setup_and_assembly_s": t.seconds[0], "solve_s": t.seconds[1], "wall_s": wall,
             "iterations": t.iterations, "residuals": t.residuals, "balance": t.balance,
             "isotropy_index": t.isotropy_index, "boundary": t.boundary}
 
@@ -94,6 +99,8 @@ def main(argv=None):
     ap.add_argument("--methods", nargs="+", default=None, help="default: host, scipy and warp on the CPU, warp on CUDA")
     ap.add_argument("--preconditioners", nargs="+", default=["auto"], choices=["auto", "block_jacobi", "amg"],
                     help="the host CG's preconditioners to time (Warp's CG: block Jacobi)")
+    ap.add_argument("--matvecs", nargs="+", default=["float64"], choices=["float64", "float32"],
+                    help="Warp's CG's arithmetic to time (float32: refined in float64, grfsim.linear.solve)")
     ap.add_argument("--warp-max", type=float, default=4e3, help="on the CPU, Warp's CG only up to this size")
     ap.add_argument("--dim", type=int, default=2, choices=[2, 3])
     ap.add_argument("--no-cure", action="store_true", help="bodies straight from the fill (CG will not converge)")
@@ -114,16 +121,18 @@ def main(argv=None):
         else:
             body, meta = body_of_size(n, a.dim, not a.no_cure, a.cache, device)
             meta = {"body": "GRF, cured" if not a.no_cure else "GRF fill", **meta}
-        for m, pc in [(m, pc) for m in methods for pc in (["auto"] if m == "warp" else a.preconditioners)]:
+        cases = [(m, pc, mv) for m in methods for pc in (["auto"] if m == "warp" else a.preconditioners)
+                 for mv in (a.matvecs if m == "warp" else ["float64"])]
+        for m, pc, mv in cases:
             if device == "cpu" and m == "warp" and body.n > a.warp_max:
                 continue
             if m not in warmed:  # compile and warm up
                 measure(body, device, m, a.check)
                 warmed.add(m)
-            r = {"n": body.n, "dim": a.dim, "device": device, **meta, **measure(body, device, m, a.check, pc),
+            r = {"n": body.n, "dim": a.dim, "device": device, **meta, **measure(body, device, m, a.check, pc, mv),
                  "load": os.getloadavg()[0]}
             rows.append(r)
-            print(f"{r['n']:>8} {m:>6} {pc:>12}  setup+assembly {r['setup_and_assembly_s']:8.3f} s  solve "
+            print(f"{r['n']:>8} {m:>6} {pc:>12} {mv:>7}  setup+assembly {r['setup_and_assembly_s']:8.3f} s  solve "
                   f"{r['solve_s']:8.3f} s  CG iterations {r['iterations']}  load {r['load']:.1f}", flush=True)
     out = {"results": rows, "device_name": device_name(device), "commit": commit(),
            "load": subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()}

@@ -76,3 +76,30 @@ def test_preconditioner_is_checked():
         S.DirichletSolver(system, free, preconditioner="ilu")
     with pytest.raises(grfsim.InputError, match="preconditioner.*host"):
         S.DirichletSolver(system, free, method="warp", preconditioner="amg")
+
+
+def test_float32_matvecs_refined_in_float64_reach_the_float64_solution():
+    """Warp's CG with the matrix in float32, refined in float64: its true residual (computed in
+    float64 by the solve) meets the same 1e-10 as the float64 CG's, and the displacements agree
+    with the host solve's to 1e-6 of the largest; the refinement takes more than one float32
+    solve (float32 alone stops near its rounding, ~1e-7)."""
+    system, free, u = _network(radius=8.0)
+    ref = S.DirichletSolver(system, free, method="host", preconditioner="block_jacobi").solve(u)
+    mixed = S.DirichletSolver(system, free, method="warp", matvec="float32")
+    calls = []
+    cg = S.wla.cg
+
+    def counted(A, *args, **kw):
+        calls.append(A.scalar_type)
+        return cg(A, *args, **kw)
+    S.wla.cg = counted
+    try:
+        got = mixed.solve(u)
+    finally:
+        S.wla.cg = cg
+    assert got.residual < 1e-9, got.residual
+    assert np.abs(got.u - ref.u).max() <= 1e-6 * np.abs(ref.u).max()
+    assert len(calls) >= 2 and set(calls) == {S.wp.float32}
+    assert np.all(got.u[-1] == 0.0)  # the rattler
+    with pytest.raises(grfsim.InputError, match="matvec"):
+        S.DirichletSolver(system, free, method="warp", matvec="float16")

@@ -34,6 +34,12 @@ from .hessian import PairSystem, assemble, assemble_triplets, hessian_apply, vec
 
 PRECONDITIONERS = ("auto", "block_jacobi", "amg")
 AMG_FROM = 20_000  # free degrees of freedom from which "auto" takes multigrid on the host
+# Warp's CG: "float64" throughout, or "float32": the matrix and the preconditioner in float32
+# (half the bytes a matvec reads), CG in float32 to INNER_TOL, refined in float64 (the true
+# residual b - A x in float64, the correction solved again) until it meets tol
+MATVECS = ("float64", "float32")
+WARP_MATVEC = "float64"
+INNER_TOL, MAX_REFINEMENTS = 1e-5, 12
 
 
 class NotConverged(GrfsimError, RuntimeError):
@@ -105,11 +111,13 @@ class DirichletSolver:
     stiffness on free degrees of freedom (user stiffness), or None; ``tol``: CG's relative
     residual; ``method``: "warp", "scipy", "host", or "auto" ("host" on the CPU, "warp" on CUDA);
     ``preconditioner``: "block_jacobi", "amg" (host methods only) or "auto" (multigrid on
-    the host from ``AMG_FROM`` free degrees of freedom, block Jacobi otherwise)."""
+    the host from ``AMG_FROM`` free degrees of freedom, block Jacobi otherwise); ``matvec``:
+    Warp's CG's arithmetic, "float64" or "float32" with float64 refinement (``MATVECS``;
+    None: ``WARP_MATVEC``)."""
 
     def __init__(self, system: PairSystem, free: np.ndarray, springs: np.ndarray | None = None, *,
                  tol: float = 1e-10, maxiter: int | None = None, method: str = "auto",
-                 preconditioner: str = "auto"):
+                 preconditioner: str = "auto", matvec: str | None = None):
         if method not in ("auto", "warp", "scipy", "host"):
             raise InputError("method", f"must be 'auto', 'warp', 'scipy' or 'host', got {method!r}")
         if preconditioner not in PRECONDITIONERS:
@@ -118,6 +126,9 @@ class DirichletSolver:
             method = "host" if str(system.device) == "cpu" else "warp"
         if preconditioner == "amg" and method == "warp":
             raise InputError("preconditioner", "'amg' runs on the host: take method 'host' or 'scipy' with it")
+        self.matvec = WARP_MATVEC if matvec is None else matvec
+        if self.matvec not in MATVECS:
+            raise InputError("matvec", f"must be one of {MATVECS}, got {self.matvec!r}")
         self.free = np.asarray(free, dtype=bool)
         if preconditioner == "auto":
             host_amg = method != "warp" and int(self.free.sum()) >= AMG_FROM
@@ -129,6 +140,9 @@ class DirichletSolver:
         if method == "warp":
             self.A = assemble(system, self.free, self.springs)
             self.M = wla.preconditioner(self.A, "block_jacobi_direct")
+            if self.matvec == "float32":
+                self.A32 = wsp.bsr_copy(self.A, scalar_type=wp.float32)
+                self.M32 = wla.preconditioner(self.A32, "block_jacobi_direct")
         else:
             self._host_setup(*assemble_triplets(system, self.free, self.springs))
         wp.synchronize_device(system.device)
@@ -209,9 +223,39 @@ class DirichletSolver:
         nb = float(np.linalg.norm(b))
         if nb == 0:
             return np.zeros_like(b), 0
-        iters, rnorm, _ = wla.cg(self.A, bw, xw, tol=self.tol, maxiter=self.maxiter, M=self.M, check_every=10)
+        if self.matvec == "float32":
+            return self._cg_refined(b, nb)
+        # atol 0: Warp's CG then stops at tol |b| (with atol None it takes atol = tol, an absolute
+        # bound that stops a small |b| early)
+        iters, rnorm, _ = wla.cg(self.A, bw, xw, tol=self.tol, atol=0.0, maxiter=self.maxiter, M=self.M,
+                                 check_every=10)
         self._check(int(iters), float(rnorm) / nb)
         return xw.numpy().reshape(b.shape), int(iters)
+
+    def _cg_refined(self, b: np.ndarray, nb: float):
+        """Mixed precision: the correction d of A d = r by float32 CG (to INNER_TOL of |r|, or
+        what brings |r| to tol |b|), x += d in float64, r = b - A x by a float64 matvec; until
+        |r| <= tol |b|.  Returns (x, the float32 CG iterations in all)."""
+        dev, d = self.system.device, self.system.dim
+        vec, vec32 = vec_type(d), (wp.vec2f if d == 2 else wp.vec3f)
+        x = np.zeros_like(b)
+        r, iters = b.copy(), 0
+        for _ in range(MAX_REFINEMENTS):
+            nr = float(np.linalg.norm(r))
+            if nr <= self.tol * nb or iters >= self.maxiter:
+                break
+            tol = max(INNER_TOL, 0.5 * self.tol * nb / nr)
+            r32 = wp.array(r.astype(np.float32), dtype=vec32, device=dev)
+            d32 = wp.zeros_like(r32)
+            k, _, _ = wla.cg(self.A32, r32, d32, tol=tol, atol=0.0, maxiter=self.maxiter - iters, M=self.M32,
+                             check_every=10)
+            iters += int(k)
+            x += d32.numpy().astype(np.float64).reshape(b.shape)
+            Ax = wp.zeros(len(x), dtype=vec, device=dev)
+            wsp.bsr_mv(self.A, wp.array(x, dtype=vec, device=dev), Ax)
+            r = b - Ax.numpy().reshape(b.shape)
+        self._check(iters, float(np.linalg.norm(r)) / nb)
+        return x, iters
 
     def _cg_host(self, b: np.ndarray):
         x, iters, rel = host_pcg(self.A_host, self.M_host.matvec, b.ravel(), self.tol, self.maxiter)
