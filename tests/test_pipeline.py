@@ -248,6 +248,30 @@ def test_stage_breakdown_adds_up_to_the_total(tiny_result, tmp_path):
     assert _summary(r)["breakdown"] is r.breakdown
 
 
+def test_a_job_through_captured_graphs_is_the_plain_jobs(tiny_result, monkeypatch):
+    """The GPU's loops (every stage's steps replayed from captured graphs, checks read between
+    blocks) give the plain launches' job bit for bit: the cure's steps and body, the settle's
+    and the test's steps, every specimen's curves."""
+    from grfsim.engine import simulation
+
+    monkeypatch.setattr(simulation, "GRAPHS", True)
+    step, captured = simulation.Simulation.step, []
+
+    def counted(sim, n=1):
+        out = step(sim, n)
+        captured.append(sim.integrator.captured)
+        return out
+    monkeypatch.setattr(simulation.Simulation, "step", counted)
+    graphed = grfsim.run(Scene.from_file(TINY), device="cpu")
+    assert max(captured) >= 1  # the steps did replay graphs
+    a, b = tiny_result, graphed
+    assert (a.cure.steps, a.test.steps, a.test.relax.steps) == (b.cure.steps, b.test.steps, b.test.relax.steps)
+    np.testing.assert_array_equal(a.body.position, b.body.position)
+    for sa, sb in zip(a.test.specimens, b.test.specimens):
+        for key in ("strain", "stress"):
+            np.testing.assert_array_equal(np.asarray(getattr(sa, key)), np.asarray(getattr(sb, key)))
+
+
 def test_start_from_a_body(tiny_result, tmp_path):
     """Cure once, cut and test again from the stored body: the same specimens."""
     path = tmp_path / "cured.h5"

@@ -31,6 +31,9 @@ from .walls import Wall, WallSet
 # (bench/RESULTS.md): 1.3-1.5x the particle-steps on the CPU, 0.75x on an H100 (there the
 # pair buffer's ~130 bytes per particle cost more than the arithmetic they save)
 PAIR_ONCE = {"cpu": True, "cuda": False}
+# steps replayed from captured graphs where a simulation does not say: None, on CUDA only;
+# True everywhere (Warp records CPU graphs too: the tests run whole jobs through them)
+GRAPHS: bool | None = None
 # ... except where every band edge is sharp (beta D0 at least this, the Hookean limit): the
 # erf of nearly every pair is then cut to +-1, a pair costs a few multiplies, and evaluating
 # it from both sides beats the buffer (bench/step.py --scene hookean, CPU, 2D, 10,000
@@ -126,8 +129,8 @@ class Simulation:
         omega = timestep.network_frequency(body, u, self.force) if integrator.needs_omega_max else 0.0
         # seconds of set-up work on the host: the step rule's bounds (with FIRE's stability bound)
         self.setup_seconds = {"step_choice": step_choice + time.perf_counter() - t0}
-        self.integrator = integrator.stepper(self.k, self.device, self.device.startswith("cuda") if graphs is None
-                                             else graphs, Start(choice.dt, omega, fire))
+        graphs = (self.device.startswith("cuda") if GRAPHS is None else GRAPHS) if graphs is None else graphs
+        self.integrator = integrator.stepper(self.k, self.device, graphs, Start(choice.dt, omega, fire))
         self.state.sort_accelerations = self.integrator.keeps_acceleration
         self._dt = choice.dt
         self.step_count, self.t = 0, 0.0  # t: non-dimensional, the host's copy of the device clock
