@@ -165,7 +165,7 @@ def execute(data_dir: str, job: dict, limits: Limits | None = None, device: str 
         _write(tmp, result, lambda done, total: progress("write", done, total, force=True))
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)  # the folder appears whole or not at all
-        ended = store.finish(job_id, _summary(result), warned=bool(result.warnings))
+        ended = store.finish(job_id, job_summary(result), warned=bool(result.warnings))
         if ended not in SUCCEEDED:  # canceled as it finished, or lost meanwhile: no files
             shutil.rmtree(final, ignore_errors=True)
         return (ended or JobStatus.FAILED).value
@@ -251,7 +251,7 @@ def overall(stage, done, total, plan) -> float:
     return min(0.999, (sum(w[:k]) + frac * w[k]) / sum(w))
 
 
-def _summary(result) -> dict:
+def job_summary(result) -> dict:
     """The job's summary: its size, seconds and deltas, and each stage's headline figures
     (``Stage.summary``; the whole of each is in the result files)."""
     from grfsim.stages import STAGES

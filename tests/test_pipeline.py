@@ -243,9 +243,9 @@ def test_stage_breakdown_adds_up_to_the_total(tiny_result, tmp_path):
     assert json.loads(json.dumps(r.stress_strain()))["breakdown"] == json.loads(json.dumps(r.breakdown))
     r.write(tmp_path / "b.h5", xdmf=False)
     assert json.loads(read_job_result(tmp_path / "b.h5")["attrs"]["breakdown"]) == json.loads(json.dumps(r.breakdown))
-    from service.runner import _summary
+    from service.runner import job_summary
 
-    assert _summary(r)["breakdown"] is r.breakdown
+    assert job_summary(r)["breakdown"] is r.breakdown
 
 
 def test_a_job_through_captured_graphs_is_the_plain_jobs(tiny_result, monkeypatch):
