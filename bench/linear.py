@@ -60,8 +60,6 @@ def lattice_of_size(n: float, dim: int):
     """The hexagonal banded body (touching equal disks, at balance by construction) of about
     n particles: a stand-in where a GRF body of that size cannot be cured in the time at hand
     (2D only)."""
-    import math
-
     from grfsim.linear.lattices import hex_body
 
     if dim != 2:
@@ -69,8 +67,15 @@ def lattice_of_size(n: float, dim: int):
     return hex_body(math.sqrt(n / (2 * math.pi / math.sqrt(3))), 0.5), {"body": "hexagonal lattice"}
 
 
+def _taken(body, matvec: str) -> str:
+    """The arithmetic "auto" takes for the body (the free degrees of freedom ~ all of them)."""
+    from grfsim.linear import solve
+
+    return matvec if matvec != "auto" else ("float32" if body.n * body.dim >= solve.FLOAT32_FROM else "float64")
+
+
 def measure(body, device: str, method: str, check: bool, preconditioner: str = "auto",
-            matvec: str = "float64") -> dict:
+            matvec: str = "auto") -> dict:
     from grfsim.linear import linear_response
     from grfsim.linear import solve
 
@@ -86,7 +91,7 @@ def measure(body, device: str, method: str, check: bool, preconditioner: str = "
     finally:
         solve.AMG_FROM, solve.WARP_MATVEC = auto, mv
     taken = "block_jacobi" if method == "warp" else preconditioner
-    return {"method": method, "preconditioner": taken, "matvec": matvec if method == "warp" else "float64",
+    return {"method": method, "preconditioner": taken, "matvec": _taken(body, matvec) if method == "warp" else "float64",
             "setup_and_assembly_s": t.seconds[0], "solve_s": t.seconds[1], "wall_s": wall,
             "iterations": t.iterations, "residuals": t.residuals, "balance": t.balance,
             "isotropy_index": t.isotropy_index, "boundary": t.boundary}
@@ -99,7 +104,7 @@ def main(argv=None):
     ap.add_argument("--methods", nargs="+", default=None, help="default: host, scipy and warp on the CPU, warp on CUDA")
     ap.add_argument("--preconditioners", nargs="+", default=["auto"], choices=["auto", "block_jacobi", "amg"],
                     help="the host CG's preconditioners to time (Warp's CG: block Jacobi)")
-    ap.add_argument("--matvecs", nargs="+", default=["float64"], choices=["float64", "float32"],
+    ap.add_argument("--matvecs", nargs="+", default=["auto"], choices=["auto", "float64", "float32"],
                     help="Warp's CG's arithmetic to time (float32: refined in float64, grfsim.linear.solve)")
     ap.add_argument("--warp-max", type=float, default=4e3, help="on the CPU, Warp's CG only up to this size")
     ap.add_argument("--dim", type=int, default=2, choices=[2, 3])

@@ -103,3 +103,10 @@ def test_float32_matvecs_refined_in_float64_reach_the_float64_solution():
     assert np.all(got.u[-1] == 0.0)  # the rattler
     with pytest.raises(grfsim.InputError, match="matvec"):
         S.DirichletSolver(system, free, method="warp", matvec="float16")
+
+
+def test_auto_matvec_takes_float32_from_its_size(monkeypatch):
+    system, free, _ = _network(radius=6.0)
+    assert S.DirichletSolver(system, free, method="warp").matvec == "float64"
+    monkeypatch.setattr(S, "FLOAT32_FROM", int(free.sum()))
+    assert S.DirichletSolver(system, free, method="warp").matvec == "float32"

@@ -36,9 +36,12 @@ PRECONDITIONERS = ("auto", "block_jacobi", "amg")
 AMG_FROM = 20_000  # free degrees of freedom from which "auto" takes multigrid on the host
 # Warp's CG: "float64" throughout, or "float32": the matrix and the preconditioner in float32
 # (half the bytes a matvec reads), CG in float32 to INNER_TOL, refined in float64 (the true
-# residual b - A x in float64, the correction solved again) until it meets tol
-MATVECS = ("float64", "float32")
-WARP_MATVEC = "float64"
+# residual b - A x in float64, the correction solved again) until it meets tol; "auto":
+# float32 from FLOAT32_FROM free degrees of freedom (H100, bench/linear.py: 0.82x float64's
+# speed at 2.1e5, 1.28x at 2.1e6, each to tol 1e-10)
+MATVECS = ("auto", "float64", "float32")
+WARP_MATVEC = "auto"
+FLOAT32_FROM = 2_000_000
 INNER_TOL, MAX_REFINEMENTS = 1e-5, 12
 
 
@@ -112,8 +115,8 @@ class DirichletSolver:
     residual; ``method``: "warp", "scipy", "host", or "auto" ("host" on the CPU, "warp" on CUDA);
     ``preconditioner``: "block_jacobi", "amg" (host methods only) or "auto" (multigrid on
     the host from ``AMG_FROM`` free degrees of freedom, block Jacobi otherwise); ``matvec``:
-    Warp's CG's arithmetic, "float64" or "float32" with float64 refinement (``MATVECS``;
-    None: ``WARP_MATVEC``)."""
+    Warp's CG's arithmetic, "float64", "float32" with float64 refinement, or "auto" (float32
+    from ``FLOAT32_FROM`` free degrees of freedom) (``MATVECS``; None: ``WARP_MATVEC``)."""
 
     def __init__(self, system: PairSystem, free: np.ndarray, springs: np.ndarray | None = None, *,
                  tol: float = 1e-10, maxiter: int | None = None, method: str = "auto",
@@ -130,6 +133,8 @@ class DirichletSolver:
         if self.matvec not in MATVECS:
             raise InputError("matvec", f"must be one of {MATVECS}, got {self.matvec!r}")
         self.free = np.asarray(free, dtype=bool)
+        if self.matvec == "auto":
+            self.matvec = "float32" if int(self.free.sum()) >= FLOAT32_FROM else "float64"
         if preconditioner == "auto":
             host_amg = method != "warp" and int(self.free.sum()) >= AMG_FROM
             preconditioner = "amg" if host_amg else "block_jacobi"
