@@ -16,8 +16,10 @@ isotropy index (max E - min E) / mean E, in %; "dynamic", the compression test's
 the wall-strain delta beside it; "fabric" and "bond_fabric", the anisotropy of the contact
 and bond fabrics (no unit).
 
-Cures: bench/isotropy_size.py's bodies have the scene's cure (the damped cure, background
-damping "auto": "default"); bench/paper.py files whose cure rows give no background damping
+Cures: bench/isotropy_size.py's bodies have the scene's cure ("default": cure.method "auto",
+the damped cure with background damping "auto" below 100,000 particles and FIRE from there;
+before that rule, the damped cure at every size; each point keeps its record's
+``cure_method``); bench/paper.py files whose cure rows give no background damping
 were cured with the fixed ratio 0.05 ("fixed 0.05": docs/findings.md, The cure), those that
 give it had the default cure.  A body is
 "not cured" when its cure did not end at rest (its record says so; older files: it used
@@ -61,7 +63,7 @@ def record_points(r: dict, path: str) -> list[dict]:
     c = r["cure"]
     base = {"scale": r["scale"], "n": r["n"], "body": r["body"], "seed": r["seed"] if r["body"] == "GRF" else None,
             "device": r["device"], "commit": r["commit"], "cured": bool(c["cured"]),
-            "cure": "default" if c["method"] == "damped" else c["method"], "cure_steps": c["steps"],
+            "cure": "default", "cure_method": c["method"], "cure_steps": c["steps"],
             "file": os.path.relpath(path, HERE)}
     base["fit"] = base["cured"] and base["cure"] == "default"
     lin, fig = r["linear"], r["figures"]
