@@ -2,7 +2,8 @@
 linear response (linear delta, tensor isotropy index), (b, c) the dynamic delta by protocol,
 (d) the fabric anisotropies.  GRF seeds as small points, the mean over cured seeds with
 error bars of one sd over seeds, CP joined by a dashed line, the fitted GRF power law thin;
-not cured: hollow; fixed-0.05 cure (older runs): triangles; the thesis's values: stars."""
+not cured: hollow; an older cure (fixed 0.05, or the default before the force-balance stop):
+triangles; the thesis's values: stars."""
 from __future__ import annotations
 
 import os
@@ -54,7 +55,7 @@ def _panel(ax, rows, fits, items):
                 if len(cp) > 1:
                     ax.plot([r["n"] for r in cp], [r["value"] for r in cp], color=colour, ls="--", lw=1)
             if old:
-                _scatter(ax, old, colour, "^", 30, 0.8, f"{body} {what}, fixed 0.05 cure (older runs)")
+                _scatter(ax, old, colour, "^", 30, 0.8, f"{body} {what}, older cure (fixed 0.05 or an older stop)")
         key = measure if protocol is None else f"{measure}_{protocol}"
         pl = (fits.get(key) or {}).get("grf_power_law")
         if pl:
@@ -65,7 +66,16 @@ def _panel(ax, rows, fits, items):
                     label=f"GRF fit: n^{pl['exponent']:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]")
 
 
-def plot(rows: list[dict], fits: dict, path: str, thesis: dict) -> None:
+def footer(rows: list[dict], meta: dict) -> str:
+    """The figure's provenance: when and by which command and commit it was drawn, and the
+    devices and commits of the records it draws."""
+    devices = ", ".join(sorted({r["device"] for r in rows}))
+    commits = ", ".join(sorted({str(r["commit"]) for r in rows}))
+    return (f"{meta.get('date', '')} · drawn at commit {meta.get('commit', 'unknown')} by "
+            f"`{meta.get('command', 'python bench/delta_size.py')}`\nrecords: {devices}; commits {commits}")
+
+
+def plot(rows: list[dict], fits: dict, path: str, thesis: dict, meta: dict | None = None) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -85,7 +95,8 @@ def plot(rows: list[dict], fits: dict, path: str, thesis: dict) -> None:
         ax.set_title(title, fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-    fig.tight_layout()
+    fig.text(0.01, 0.005, footer(rows, meta or {}), fontsize=6.5, va="bottom", ha="left", color="0.3")
+    fig.tight_layout(rect=(0, 0.035, 1, 1))
     tmp = path + ".tmp.png"
     fig.savefig(tmp, dpi=110)
     os.replace(tmp, path)

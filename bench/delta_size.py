@@ -21,14 +21,17 @@ the damped cure with background damping "auto" below 100,000 particles and FIRE 
 before that rule, the damped cure at every size; each point keeps its record's
 ``cure_method``); bench/paper.py files whose cure rows give no background damping
 were cured with the fixed ratio 0.05 ("fixed 0.05": docs/findings.md, The cure), those that
-give it had the default cure.  A body is
+give it had the default cure.  A default cure from a commit before the cure at force balance
+(``BALANCED_CURE``, affb938: cured means an elastic residual under the tolerance) is
+"default, older stop".  A body is
 "not cured" when its cure did not end at rest (its record says so; older files: it used
 its whole step limit).  Fits use the default-cure, cured bodies (a body read from two files
-counts once); the rest are drawn (fixed 0.05: triangles; not cured: hollow) and left out.
+counts once); the rest are drawn (an older cure: triangles; not cured: hollow) and left out.
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import os
@@ -40,6 +43,7 @@ import delta_fits as fits
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT = [os.path.join(HERE, "data", "size_cpu"), os.path.join(HERE, "data", "device")]
+BALANCED_CURE = "affb938"  # the cure at force balance: earlier default cures stopped by another rule
 OLD_CURE_LIMIT = 200_000  # the older files' cure step limit: a body that used it all was not cured
 THESIS = {"grf": 3.1575, "cp": 11.65, "n": 4659}  # mean over angles (SPEC section 6; CP 11.6-11.7)
 PROTOCOLS = ("quasi_static", "thesis")
@@ -63,7 +67,7 @@ def record_points(r: dict, path: str) -> list[dict]:
     c = r["cure"]
     base = {"scale": r["scale"], "n": r["n"], "body": r["body"], "seed": r["seed"] if r["body"] == "GRF" else None,
             "device": r["device"], "commit": r["commit"], "cured": bool(c["cured"]),
-            "cure": "default", "cure_method": c["method"], "cure_steps": c["steps"],
+            "cure": _default(r["commit"]), "cure_method": c["method"], "cure_steps": c["steps"],
             "file": os.path.relpath(path, HERE)}
     base["fit"] = base["cured"] and base["cure"] == "default"
     lin, fig = r["linear"], r["figures"]
@@ -77,6 +81,20 @@ def record_points(r: dict, path: str) -> list[dict]:
                             "wall_strain": _mean(d["wall_strain"]["isotropic_deviation"]),
                             "kinetic_to_elastic_max": d["kinetic_to_elastic_max"]})
     return rows
+
+
+@functools.lru_cache(maxsize=None)
+def _default(commit: str) -> str:
+    """"default" for a commit with the cure at force balance (BALANCED_CURE or after it, by
+    git), "default, older stop" before it or where git cannot tell."""
+    import subprocess
+    c = str(commit).removesuffix("+dirty")
+    try:
+        ok = subprocess.run(["git", "merge-base", "--is-ancestor", BALANCED_CURE, c], cwd=HERE,
+                            capture_output=True).returncode == 0
+    except OSError:
+        ok = False
+    return "default" if ok else "default, older stop"
 
 
 def _mean(d: dict) -> float:
@@ -93,7 +111,7 @@ def legacy_points(doc: dict, path: str) -> list[dict]:
         r = cures.get(name, {})
         cured = r["cured"] if r.get("cured") is not None else r.get("steps", 0) < OLD_CURE_LIMIT
         bg = r.get("background_damping")  # given: the default cure (its background damping "auto")
-        return bool(cured), "fixed 0.05" if bg is None else "default", r.get("steps")
+        return bool(cured), "fixed 0.05" if bg is None else _default(doc["commit"]), r.get("steps")
 
     rows = []
     for p in (p for p in PROTOCOLS if p in rep["grf"]):
@@ -214,7 +232,10 @@ def main(argv=None) -> int:
     print_fits(ft)
     if a.plot:
         from delta_plot import plot
-        plot(rows, ft, a.plot, THESIS)
+        import datetime
+        import sys
+        plot(rows, ft, a.plot, THESIS, {"date": datetime.date.today().isoformat(), "commit": _commit(),
+                                       "command": "python bench/delta_size.py " + " ".join(sys.argv[1:])})
     if a.json:
         _write_json(a.json, {"commit": _commit(), "thesis": THESIS, "points": rows, "summary": sm, "fits": ft})
     return 0
