@@ -17,7 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data" / "oracle"
 # keys whose values are not results: wall time, throughput, where files went, the device
 VOLATILE = {"seconds", "device", "particle_steps_per_s", "trials_per_s", "rate_log", "result", "total",
-            "batches", "parallel_batches", "provenance"}  # provenance: the commit, host and time of a run
+            "batches", "parallel_batches", "provenance", "breakdown"}  # provenance: the commit, host and time
+# of a run; breakdown: the stage timings (their particle-steps follow from the steps kept)
 # results left out: the linear response solves with BLAS and LAPACK (conjugate gradients, an
 # inverse), whose rounding follows the CPU, and part of it is rounding itself (a lattice's
 # off-diagonal C of 1e-15, an isotropy index of 5e-8) that no relative tolerance holds; its

@@ -3,6 +3,8 @@ residual at the positions it returns, held here against a force sum written from
 section 1 alone; the rounding-floor stop never looks back to the start; and FIRE on the
 device steps as a plain host loop of the same rules does."""
 
+import sys
+
 import numpy as np
 import pytest
 from scipy.special import erf
@@ -14,7 +16,7 @@ from grfsim.body import Body
 from grfsim.engine import FireParameters, Simulation
 from grfsim.engine.setup import default_force
 from grfsim.scene import Cure
-from grfsim.stages.cure import FLAT_WINDOW, at_rest
+from grfsim.stages.cure import FLAT_WINDOW, at_rest, stalled
 
 from fire_reference import host_fire, small_body
 
@@ -126,6 +128,31 @@ def test_rounding_floor_needs_a_flat_window_after_the_start():
     assert at_rest(floor, spec) == "rounding_floor"
     too_high = _history([0] + list(5e-5 * noise), [0] + list(2e-4 * noise))  # past 10x the force tolerance
     assert at_rest(too_high, spec) is None
+    # ... a floor above the allowance is no rest but a stall (float32's fixed point): the cure
+    # stops there instead of stepping to its limit; a residual still falling is no stall
+    assert stalled(too_high, spec) and not stalled(floor, spec)
+    assert not stalled(_history([0] + [5e-5] * 2 * w, [0] + [2e-3 * 0.97**k for k in range(2 * w)]), spec)
+    assert not stalled(_history([0] + [5e-5] * 2 * w, [0] + [2e-4] * 2 * w, ke=1e-6), spec)  # not at rest
+
+
+def test_a_float32_cure_that_stalls_goes_on_in_float64(monkeypatch, disk):
+    """Under precision 'auto' a float32 cure whose residual stalls above the floor's
+    allowance goes on in float64 from where it stopped, to the tolerance: one result, its
+    steps and history both parts' (the stall is forced here by a tolerance float32 cannot
+    reach on this disk); with float32 asked for, it stops there, not cured, and says why."""
+    C = sys.modules["grfsim.stages.cure"]
+
+    spec = Cure(force_tolerance=1e-7)
+    monkeypatch.setattr(C, "FLOOR_FACTOR", 1.0)  # (the allowance: the tolerance itself)
+    monkeypatch.setattr(C, "FLOAT32_FLOOR_ULPS", 0.0)  # (float32 chosen for the disk)
+    out, res = stages.cure(disk, spec, device="cpu", precision="float32")
+    assert res.precision == "float32, then float64" and res.cured and res.reason in ("tolerance", "rounding_floor")
+    assert spec_residual(out) < 1e-7 and res.steps == res.history[-1]["step"]
+    steps = [h["step"] for h in res.history]
+    assert steps == sorted(steps) and len(set(steps)) == len(steps)
+    _, only32 = stages.cure(disk, spec.model_copy(update={"precision": "float32"}), device="cpu", precision="float32")
+    assert not only32.cured and only32.reason == "stalled" and "precision = 'float64'" in only32.warning
+    assert only32.steps < spec.max_steps
 
 
 @pytest.mark.parametrize("rules", ["fire", "fire2"])

@@ -42,7 +42,9 @@ class CureResult:
     """How a cure ended.
 
     cured: at force balance (by tolerance or the float32 rounding floor) and still one body;
-    reason: 'tolerance' | 'rounding_floor' | 'step_limit'; fragmented, integrity_before,
+    reason: 'tolerance' | 'rounding_floor' | 'step_limit' | 'stalled' (float32, at rest, its
+    residual flat above the floor's allowance; under precision 'auto' the cure goes on in
+    float64, ``precision`` then 'float32, then float64'); fragmented, integrity_before,
     integrity, warning: whether the body came apart (pieces, largest share), or did not come
     to rest, and what to change; steps, periods (of the stiffest pair);
     kinetic_per_particle (m0 (D0 omega0)^2), max_speed (D0 omega0): at the end; seconds
@@ -53,7 +55,8 @@ class CureResult:
     of the undamped forces at zero velocity, in k_c D0 (k_c the body's largest); phases:
     seconds by phase (setup, step_choice (within setup), integrity, stepping, checks,
     read_back); fire: FIRE's state at the end (its rules, dt in user time, restarts), or
-    None; precision: the cure's ('float32' | 'float64', ``cure_precision``)."""
+    None; precision: the cure's ('float32' | 'float64' | 'float32, then float64',
+    ``cure_precision``)."""
 
     cured: bool
     reason: str
@@ -142,6 +145,8 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
         note(kinetic_per_particle=h["kinetic_per_particle"], max_speed=h["max_speed"],
              max_force=h["max_force"])  # for the log lines (grfsim.log)
         reason = at_rest(history, spec) if done > 0 else None
+        if reason is None and done > 0 and precision == "float32" and stalled(history, spec):
+            reason = "stalled"
         if reason:
             end["reason"] = reason
             return done
@@ -169,6 +174,25 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
     res.precision = precision
     res.seconds = phases.total()
     ticker.done_with(sim)  # (the breakdown's plain step rate: after the result is taken)
+    if res.reason == "stalled" and spec.precision == "auto" and steps < spec.max_steps:
+        return _in_float64(out, res, spec, integrator, device, ticker)
+    return out, res
+
+
+def _in_float64(body: Body, first: CureResult, spec: Cure, integrator, device, ticker: Ticker):
+    """A float32 cure that stalled, under precision 'auto', goes on in float64 from where it
+    stopped: one result, its steps, periods, seconds and history (steps counted on) both
+    parts'."""
+    rest = spec.model_copy(update={"precision": "float64", "max_steps": spec.max_steps - first.steps})
+    plain = Ticker(ticker.progress, ticker.limits, ticker.start, None, ticker.stage, ticker.meter)  # (no run files)
+    out, res = cure(body, rest, integrator=integrator, device=device, precision="float64", ticker=plain)
+    res.history = first.history + [dict(h, step=h["step"] + first.steps) for h in res.history[1:]]
+    res.steps += first.steps
+    res.periods += first.periods
+    res.seconds += first.seconds
+    res.integrity_before = first.integrity_before
+    res.phases = {k: res.phases.get(k, 0.0) + first.phases.get(k, 0.0) for k in {*res.phases, *first.phases}}
+    res.precision = "float32, then float64"
     return out, res
 
 
@@ -282,6 +306,17 @@ def at_rest(history: list, spec: Cure) -> str | None:
     return None
 
 
+def stalled(history: list, spec: Cure) -> bool:
+    """A float32 cure at rest (kinetic energy under its tolerance) whose residual (and speed)
+    no longer fall, the residual above the rounding floor's allowance: the body sits on a
+    fixed point of float32's arithmetic that further steps do not leave (a 0.2x body's
+    specimens side by side stayed at 1.09e-4 k_c D0 for 190,000 steps)."""
+    h = history[-1]
+    damped = spec.method == "damped"
+    return h["kinetic_per_particle"] < spec.ke_tolerance and h["max_force"] >= FLOOR_FACTOR * spec.force_tolerance \
+        and _flat(history, "max_force") and (not damped or _flat(history, "max_speed"))
+
+
 def _flat(history: list, key: str) -> bool:
     """Whether ``key`` has stopped falling: 2 windows of checks after the start, the last
     window's best no better than FLAT_GAIN x the window before's."""
@@ -311,6 +346,10 @@ def cure_result(before: Body, out: Body, sim, reason: str, steps: int, history: 
                    f"of the particles, {whole_after.isolated_particles} on their own. Its residual energy "
                    "(overlaps from the fill) exceeded what its bonds hold: lower fill.o_max, or raise the "
                    "damping (material.c_c / cure.background_damping)")
+    elif reason == "stalled":
+        warning = (f"the cure stopped falling at an elastic residual of {h['max_force']:.3g} k_c D0, above the "
+                   f"rounding floor's allowance ({FLOOR_FACTOR:g} x cure.force_tolerance {spec.force_tolerance:g}): "
+                   "float32 cannot hold this body at balance; cure with precision = 'float64' (or 'auto')")
     elif reason == "step_limit":
         warning = (f"the body is not at rest after {steps} steps (cure.max_steps): its elastic residual is "
                    f"{h['max_force']:.3g} k_c D0 (cure.force_tolerance {spec.force_tolerance:g}), its kinetic "
