@@ -67,20 +67,14 @@ def lattice_of_size(n: float, dim: int):
     return hex_body(math.sqrt(n / (2 * math.pi / math.sqrt(3))), 0.5), {"body": "hexagonal lattice"}
 
 
-def _taken(body, matvec: str) -> str:
-    """The arithmetic "auto" takes for the body (the free degrees of freedom ~ all of them)."""
-    from grfsim.linear import solve
-
-    return matvec if matvec != "auto" else ("float32" if body.n * body.dim >= solve.FLOAT32_FROM else "float64")
-
-
 def measure(body, device: str, method: str, check: bool, preconditioner: str = "auto",
             matvec: str = "auto") -> dict:
     from grfsim.linear import linear_response
     from grfsim.linear import solve
 
-    # the solver's "auto" rule decides by size, its Warp CG's arithmetic by WARP_MATVEC; the
-    # bench forces both through them
+    # the solver's "auto" rules decide by size (the preconditioner by AMG_FROM, Warp CG's
+    # arithmetic from WARP_MATVEC); the bench forces both; the record names the arithmetic taken
+    # (by all the body's degrees of freedom: nearly all are free)
     auto, mv = solve.AMG_FROM, solve.WARP_MATVEC
     solve.AMG_FROM = {"amg": 0, "block_jacobi": 1 << 62}.get(preconditioner, auto)
     solve.WARP_MATVEC = matvec
@@ -91,7 +85,7 @@ def measure(body, device: str, method: str, check: bool, preconditioner: str = "
     finally:
         solve.AMG_FROM, solve.WARP_MATVEC = auto, mv
     taken = "block_jacobi" if method == "warp" else preconditioner
-    return {"method": method, "preconditioner": taken, "matvec": _taken(body, matvec) if method == "warp" else "float64",
+    return {"method": method, "preconditioner": taken, "matvec": solve.warp_matvec(matvec, body.n * body.dim) if method == "warp" else "float64",
             "setup_and_assembly_s": t.seconds[0], "solve_s": t.seconds[1], "wall_s": wall,
             "iterations": t.iterations, "residuals": t.residuals, "balance": t.balance,
             "isotropy_index": t.isotropy_index, "boundary": t.boundary}

@@ -110,3 +110,4 @@ def test_auto_matvec_takes_float32_from_its_size(monkeypatch):
     assert S.DirichletSolver(system, free, method="warp").matvec == "float64"
     monkeypatch.setattr(S, "FLOAT32_FROM", int(free.sum()))
     assert S.DirichletSolver(system, free, method="warp").matvec == "float32"
+    assert S.DirichletSolver(system, free, method="host").matvec == "float64"  # (the host CG: float64 only)

@@ -220,9 +220,10 @@ def test_stress_strain_json(tiny_result):
 
 def test_stage_breakdown_adds_up_to_the_total(tiny_result, tmp_path):
     """Every stage's seconds, with the set-up before them (reading the scene, the device's
-    start) and the quality gates after, sum to the job's total within 5%; each dynamic stage's particle-steps are the steps it reports times
-    its particles (the plain-rate block after it is not counted); its fraction of the plain
-    step rate is rate / plain_rate; the same rows reach the JSON, the HDF5 and the service."""
+    start) and the quality gates after, sum to the job's total within 5%; each dynamic
+    stage's particle-steps are the steps it reports times its particles (the plain-rate block
+    after it is not counted); its fraction of the plain step rate is rate / plain_rate; the
+    same rows reach the JSON, the HDF5 and the service."""
     r = tiny_result
     rows, total = r.breakdown["stages"], r.breakdown["total"]
     assert list(rows) == list(r.seconds) == ["fill", "cure", "cut", "test", "isotropy"]

@@ -129,7 +129,8 @@ class Simulation:
         omega = timestep.network_frequency(body, u, self.force) if integrator.needs_omega_max else 0.0
         # seconds of set-up work on the host: the step rule's bounds (with FIRE's stability bound)
         self.setup_seconds = {"step_choice": step_choice + time.perf_counter() - t0}
-        graphs = (self.device.startswith("cuda") if GRAPHS is None else GRAPHS) if graphs is None else graphs
+        if graphs is None:
+            graphs = self.device.startswith("cuda") if GRAPHS is None else GRAPHS
         self.integrator = integrator.stepper(self.k, self.device, graphs, Start(choice.dt, omega, fire))
         self.state.sort_accelerations = self.integrator.keeps_acceleration
         self._dt = choice.dt

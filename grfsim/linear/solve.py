@@ -45,6 +45,17 @@ FLOAT32_FROM = 2_000_000
 INNER_TOL, MAX_REFINEMENTS = 1e-5, 12
 
 
+def warp_matvec(matvec: str | None, n_free: int) -> str:
+    """Warp's CG's arithmetic for ``n_free`` free degrees of freedom: ``matvec`` (None:
+    ``WARP_MATVEC``), "auto" made "float32" from ``FLOAT32_FROM``, else "float64"."""
+    matvec = WARP_MATVEC if matvec is None else matvec
+    if matvec not in MATVECS:
+        raise InputError("matvec", f"must be one of {MATVECS}, got {matvec!r}")
+    if matvec == "auto":
+        return "float32" if n_free >= FLOAT32_FROM else "float64"
+    return matvec
+
+
 class NotConverged(GrfsimError, RuntimeError):
     """CG stopped at its iteration limit above its tolerance: names both."""
 
@@ -129,12 +140,8 @@ class DirichletSolver:
             method = "host" if str(system.device) == "cpu" else "warp"
         if preconditioner == "amg" and method == "warp":
             raise InputError("preconditioner", "'amg' runs on the host: take method 'host' or 'scipy' with it")
-        self.matvec = WARP_MATVEC if matvec is None else matvec
-        if self.matvec not in MATVECS:
-            raise InputError("matvec", f"must be one of {MATVECS}, got {self.matvec!r}")
         self.free = np.asarray(free, dtype=bool)
-        if self.matvec == "auto":
-            self.matvec = "float32" if int(self.free.sum()) >= FLOAT32_FROM else "float64"
+        self.matvec = warp_matvec(matvec, int(self.free.sum())) if method == "warp" else "float64"
         if preconditioner == "auto":
             host_amg = method != "warp" and int(self.free.sum()) >= AMG_FROM
             preconditioner = "amg" if host_amg else "block_jacobi"
