@@ -183,6 +183,24 @@ def test_bonds_from_the_lists_are_the_hosts(disk):
     assert sorted(zip(i.tolist(), j.tolist())) == sorted(zip(np.minimum(hi, hj).tolist(), np.maximum(hi, hj).tolist()))
 
 
+def test_pieces_counted_on_the_device_are_the_hosts(disk):
+    """The integrity check's pieces, labelled on the device (hooking and pointer jumping),
+    are scipy's over the host's pairs: one body, a body cut in three with particles on their
+    own, and a periodic cell whose bonds cross its seam."""
+    from grfsim.integrity import integrity
+
+    x = np.asarray(disk.position, np.float64).copy()
+    x[x[:, 0] > 3.0] += [40.0, 0.0]  # a slab apart
+    x[x[:, 1] < -4.0] += [0.0, -40.0]  # and a cap: four pieces, the corner of both one
+    x[:5] = [[-100.0 - 3.0 * k, 100.0] for k in range(5)]  # five on their own
+    split = disk.with_state(x, np.zeros_like(x))
+    cell = grf_body({"shape": "periodic_box", "min": [0.0, 0.0], "max": [12.0, 12.0]}, 0.999, 2000, 1)
+    for body, pieces in ((disk, 1), (split, 4 + 5), (cell, 1)):
+        mine = Simulation(body, device="cpu", precision="float64").integrity()
+        assert mine == integrity(body) and mine.components == pieces
+    assert integrity(split).isolated_particles == 5
+
+
 def test_cure_precision_rises_to_float64_where_float32_cannot_hold_balance():
     """float32 places a coordinate x on a grid of ulp(x): at 400 D0 from the origin (the 100x
     thesis body's edge) its forces' rounding passes the rounding floor's allowance."""

@@ -13,8 +13,10 @@ from ..bands import BandedForce
 from ..body import Body
 from ..device import resolve_device
 from ..errors import InputError
+from ..integrity import Integrity
 from ..kernels import engine_kernels
 from ..kernels import fire as fire_kernels
+from ..kernels.components import bond_pieces
 from ..units import units_for
 from . import setup, timestep
 from .diagnostics import Diagnostics, bytes_per_particle, measure
@@ -300,15 +302,28 @@ class Simulation:
         attraction radii: the bond graph ``grfsim.integrity`` counts the pieces of, found
         in the lists on the device (the host reads one flag a list entry).  The lists hold
         every pair within reach (the attraction range, the band's tail and the skin)."""
+        owner = self._bond_flags(slack).numpy()
+        keep = owner > 0
+        ids = self.state.ids.numpy()
+        i, j = ids[owner[keep] - 1], ids[self.lists.struct.nbr.numpy()[keep]]
+        return np.minimum(i, j), np.maximum(i, j)
+
+    def integrity(self, slack: float = 1.0 + 1e-9) -> Integrity:
+        """``grfsim.integrity.integrity`` of the body as it stands, its bond graph's pieces
+        counted on the device (``kernels.components``): the host reads one flag a round
+        of the labelling and three counts, nothing over the particles or the bonds."""
+        pieces, largest, isolated = bond_pieces(self._bond_flags(slack), self.lists.struct.nbr, self.n, self.device)
+        return Integrity(components=pieces, largest_fraction=largest / self.n if self.n else 0.0,
+                         isolated_particles=isolated)
+
+    def _bond_flags(self, slack: float) -> wp.array:
+        """``bond_flags`` over the lists: i + 1 (sorted order) at each entry (i, j > i) that
+        is a bond, else 0."""
         lists, dev = self.lists.struct, self.device
         flags = wp.zeros(lists.nbr.shape[0], dtype=wp.int32, device=dev)  # (room no list uses stays 0)
         wp.launch(self.k.bond_flags, self.n, inputs=[self.state.x, lists, self.state.mat, self.k.scalar(slack), flags],
                   device=dev)
-        owner = flags.numpy()
-        keep = owner > 0
-        ids = self.state.ids.numpy()
-        i, j = ids[owner[keep] - 1], ids[lists.nbr.numpy()[keep]]
-        return np.minimum(i, j), np.maximum(i, j)
+        return flags
 
     def to_body(self) -> Body:
         return self.body.with_state(self.positions(), self.velocities())

@@ -131,7 +131,7 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
         sim, zeta = _simulation(body, spec, integrator, device, precision)
     phases.add("step_choice", sim.setup_seconds["step_choice"])
     with phases("integrity"):
-        whole_before = integrity(body, sim.bonded_pairs())
+        whole_before = sim.integrity()
     u = sim.units
     residual_unit = u.force / (float(np.max(body.k_c)) * u.D0)  # non-dimensional force -> k_c D0
     history, end = [], {"reason": "step_limit"}
@@ -168,7 +168,7 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
     with phases("read_back"):
         out = sim.to_body()
     with phases("integrity"):
-        wholes = whole_before, integrity(out, sim.bonded_pairs())
+        wholes = whole_before, sim.integrity()
     res = cure_result(body, out, sim, end["reason"], steps, history, spec, zeta, 0.0, phases, wholes)
     res.fire = _fire_state(sim, spec)
     res.precision = precision
