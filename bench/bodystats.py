@@ -13,8 +13,10 @@ Packing fraction, two ways, because a cured GRF body has overlaps and a rough su
   the growth by the mean radius stands for the surface particles' outer halves.
 - ``packing_interior``: the fraction of a central disk (radius INTERIOR of the hull's
   equivalent radius) covered by at least one particle, sampled on a square grid of
-  spacing GRID r_min.  It counts the union of the disks (an overlap once) and no surface,
-  so it is the bulk's own figure, independent of how the surface layer sits.
+  spacing GRID r_min, or, where that grid would pass MAX_POINTS points (bodies above ~6e4
+  particles), the coarser grid of MAX_POINTS, so its cost stays bounded at any size.  It
+  counts the union of the disks (an overlap once) and no surface, so it is the bulk's own
+  figure, independent of how the surface layer sits.
 """
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ from grfsim.isotropy import Fabric
 
 INTERIOR = 0.6  # the sampled disk's radius over the body's equivalent radius
 GRID = 0.1      # sample spacing, in the smallest radius
+MAX_POINTS = 10_000_000  # at most this many samples (the grid's spacing grows above)
 
 
 def packing_hull(position: np.ndarray, radius: np.ndarray) -> float:
@@ -46,7 +49,7 @@ def packing_interior(position: np.ndarray, radius: np.ndarray) -> float:
 
     c = position.mean(axis=0)
     R = INTERIOR * math.sqrt(ConvexHull(position).volume / math.pi)
-    h = GRID * float(np.min(radius))
+    h = max(GRID * float(np.min(radius)), R * math.sqrt(math.pi / MAX_POINTS))
     g = np.arange(-R, R + h, h)
     X, Y = np.meshgrid(g, g)
     pts = np.column_stack([X.ravel(), Y.ravel()])

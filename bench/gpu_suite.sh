@@ -24,6 +24,8 @@
 #   delta10   at 10x: CP and 5 GRF seeds, both protocols
 #   delta100  at 100x: CP and 3 GRF seeds, the linear stage only (--protocol none)
 #   delta1000 at 1000x: CP and 1 GRF seed, the linear stage only
+#   delta1000cp, delta1000grf: one body of delta1000 each (a call apiece: ~8 minutes)
+#   delta100cp at 100x, CP alone
 #   seam      the periodic cell's cost in a step (bench/step.py --seam), 2D and 3D
 #   floors    the device's memory and compute floors of a step (bench/floors.py)
 #   firecheck the device FIRE against a host loop of its rules, plain and from graphs
@@ -34,6 +36,7 @@
 #   cure1000  at 1000x (~4.6e6 particles): FIRE in float64 and float32
 #   cure      the records above that matter most, in one short call: FIRE at 100x in float64,
 #             FIRE at 1000x in float64, the damped cure at 100x in float64, firecheck
+#   firecure  the cure part's FIRE records alone (100x and 1000x, float64)
 #   cured     a cured body's rebuild share: 2D GRF at N = 1e6 after the default cure, RK2 and
 #             velocity Verlet, 3,000 timed steps (bench/step.py --cured)
 set -uo pipefail
@@ -44,8 +47,8 @@ export GRFSIM_COMMIT=${GRFSIM_COMMIT:-$(git rev-parse --short HEAD 2>/dev/null |
 export PYTHONUNBUFFERED=1
 quiet() { grep -v "^Module\|^Warp"; }
 nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null
-iso() {  # scale seeds protocol timeout: the size study's records, CP first
-  timeout "$4" python3 bench/isotropy_size.py --scale "$1" --seeds $2 --protocol "$3" --bodies cp grf \
+iso() {  # scale seeds protocol timeout [bodies]: the size study's records, CP first
+  timeout "$4" python3 bench/isotropy_size.py --scale "$1" --seeds $2 --protocol "$3" --bodies ${5:-cp grf} \
     --device cuda:0 --out "$W/bodies" --json "$W/size_cuda.json" 2>&1 | quiet
 }
 paper() {  # scale seeds protocol timeout jobs together|no-together name
@@ -80,6 +83,9 @@ part() {
     delta10) iso 10 "0 1 2 3 4" both 540 ;;
     delta100) iso 100 "0 1 2" none 400 ;;
     delta1000) iso 1000 "0" none 540 ;;
+    delta1000cp) iso 1000 "0" none 570 cp ;;
+    delta1000grf) iso 1000 "0" none 570 grf ;;
+    delta100cp) iso 100 "0" none 200 cp ;;
     seam)
       timeout 270 python3 bench/step.py --device cuda:0 --dimension 2 3 --scene banded --n 1000000 --seam 5 \
         --json "$W/seam_cuda.json" 2>&1 | quiet ;;
@@ -102,6 +108,10 @@ part() {
       cs 120 --scales 1000 --methods fire --precision float64 --max-steps 60000 --rate-steps 500
       cs 70 --scales 100 --methods damped --precision float64 --max-steps 150000 --rate-steps 1000
       timeout 60 python3 bench/fire_check.py --device cuda:0 --json "$W/fire_check.json" 2>&1 | quiet ;;
+    firecure)
+      cs() { timeout "$1" python3 bench/cure_scale.py --device cuda:0 "${@:2}" --out "$W/records" 2>&1 | quiet; }
+      cs 80 --scales 100 --methods fire --precision float64 --rate-steps 1000
+      cs 120 --scales 1000 --methods fire --precision float64 --max-steps 60000 --rate-steps 500 ;;
     cure1000)
       cs() { timeout "$1" python3 bench/cure_scale.py --device cuda:0 --scales 1000 "${@:2}" --out "$W/records" 2>&1 | quiet; }
       cs 200 --methods fire --precision float64 --max-steps 60000 --json "$W/fire_f64.json"
@@ -112,7 +122,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n '2,37p' "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n '2,41p' "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"
