@@ -26,6 +26,8 @@
 #   delta1000 at 1000x: CP and 1 GRF seed, the linear stage only
 #   delta1000cp, delta1000grf: one body of delta1000 each (a call apiece: ~8 minutes)
 #   delta100cp at 100x, CP alone
+#   qs100     at 100x: CP and 3 GRF seeds, the linear stage and the quasi-static protocol
+#             (~3 minutes a body: run it twice with WORK kept, the second call resumes)
 #   seam      the periodic cell's cost in a step (bench/step.py --seam), 2D and 3D
 #   floors    the device's memory and compute floors of a step (bench/floors.py)
 #   firecheck the device FIRE against a host loop of its rules, plain and from graphs
@@ -86,6 +88,7 @@ part() {
     delta1000cp) iso 1000 "0" none 570 cp ;;
     delta1000grf) iso 1000 "0" none 570 grf ;;
     delta100cp) iso 100 "0" none 200 cp ;;
+    qs100) iso 100 "0 1 2" quasi_static 570 ;;
     seam)
       timeout 270 python3 bench/step.py --device cuda:0 --dimension 2 3 --scene banded --n 1000000 --seam 5 \
         --json "$W/seam_cuda.json" 2>&1 | quiet ;;
@@ -122,7 +125,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n '2,41p' "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n '2,43p' "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"

@@ -63,3 +63,21 @@ def test_cure_and_test_together_match_each_body_alone(two_bodies):
             np.testing.assert_allclose(c2.time, c1.time, rtol=1e-12)
             np.testing.assert_allclose(c2.stress, c1.stress, rtol=0, atol=1e-5 * np.abs(c1.stress).max())
             np.testing.assert_allclose(c2.strain, c1.strain, rtol=0, atol=1e-6)
+
+
+def test_bodies_together_stall_and_go_on_in_float64_as_alone(monkeypatch, two_bodies):
+    """A float32 cure together that stalls above the floor's allowance is held there and, under
+    precision 'auto', goes on alone in float64 to the tolerance, as its solo cure does (the
+    stall forced by a tolerance float32 cannot reach), instead of stepping to the limit."""
+    import sys
+
+    C = sys.modules["grfsim.stages.cure"]
+    monkeypatch.setattr(C, "FLOOR_FACTOR", 1.0)
+    monkeypatch.setattr(C, "FLOAT32_FLOOR_ULPS", 0.0)
+    spec = Cure(force_tolerance=1e-7, max_steps=40000)
+    for body, res in cure_together(two_bodies, [spec, spec], device="cpu", precision="float32"):
+        assert res.precision == "float32, then float64" and res.cured, (res.reason, res.max_force)
+        assert res.max_force < 1e-7 and res.steps < spec.max_steps
+    only32 = spec.model_copy(update={"precision": "float32"})
+    for _, res in cure_together(two_bodies, [only32, only32], device="cpu", precision="float32"):
+        assert res.reason == "stalled" and not res.cured and res.steps < spec.max_steps

@@ -174,9 +174,15 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
     res.precision = precision
     res.seconds = phases.total()
     ticker.done_with(sim)  # (the breakdown's plain step rate: after the result is taken)
-    if res.reason == "stalled" and spec.precision == "auto" and steps < spec.max_steps:
-        return _in_float64(out, res, spec, integrator, device, ticker)
-    return out, res
+    return continue_in_float64(out, res, spec, integrator, device, ticker)
+
+
+def continue_in_float64(body: Body, res: CureResult, spec: Cure, integrator, device, ticker: Ticker):
+    """(body, res) as the cure left them, or, for a float32 cure that stalled under
+    precision 'auto' with steps left, the cure gone on in float64 (``_in_float64``)."""
+    if res.reason == "stalled" and spec.precision == "auto" and res.steps < spec.max_steps:
+        return _in_float64(body, res, spec, integrator, device, ticker)
+    return body, res
 
 
 def _in_float64(body: Body, first: CureResult, spec: Cure, integrator, device, ticker: Ticker):

@@ -18,7 +18,8 @@ from ..scene import Cure, Integrator, Test
 from .compression import (THESIS_DAMPING_RATIO, CompressionResult, CurveRecorder, Settled, SpecimenFrame,
                           compression_result, loading_duration, loading_walls, resolve_damping, side_by_side,
                           thesis_damping)
-from .cure import CureResult, at_rest, cure, cure_method, cure_result, resolve_method, slowest_mode_damping
+from .cure import (CureResult, at_rest, continue_in_float64, cure, cure_method, cure_precision, cure_result,
+                   resolve_method, slowest_mode_damping, stalled)
 from .driver import Ticker
 from .linear import run_linear
 from .secants import beside_dynamic
@@ -43,12 +44,16 @@ def cure_together(bodies: list[Body], specs: list[Cure], *, integrator: Integrat
                   ticker: Ticker | None = None) -> list[tuple[Body, CureResult]]:
     """``stages.cure`` of each body (its own spec: the damped method, one check_every and
     max_steps for all), in one simulation: a body at rest is held while the others go on.
-    Where a spec's method is (or resolves to) FIRE, each body is cured alone."""
+    A body whose float32 cure stalls is held too and, under precision 'auto', goes on alone
+    in float64 (as its solo cure does).  Where a spec's method is (or resolves to) FIRE, or
+    a body's precision would differ from the stage's (``cure_precision``), each body is cured
+    alone."""
     integrator = integrator or Integrator()
     ticker = ticker or Ticker()
     every, limit = specs[0].check_every, specs[0].max_steps
     specs = [resolve_method(s, b.n) for s, b in zip(specs, bodies)]
-    if any(cure_method(s, integrator).minimiser for s in specs):  # (an ensemble runs dynamics: one at a time)
+    if any(cure_method(s, integrator).minimiser or cure_precision(b, s, precision) != precision
+           for s, b in zip(specs, bodies)):  # (an ensemble runs dynamics in one precision: one at a time)
         return [cure(b, s, integrator=integrator, device=device, precision=precision, ticker=ticker)
                 for b, s in zip(bodies, specs)]
     if not all(s.method == "damped" and s.check_every == every and s.max_steps == limit for s in specs):
@@ -75,6 +80,8 @@ def cure_together(bodies: list[Body], specs: list[Cure], *, integrator: Integrat
                                  "max_speed": d.max_speed / u.velocity, "elastic": d.elastic,
                                  "max_force": float(residuals[b])})
             reason = at_rest(histories[b], specs[b]) if done > 0 else None
+            if reason is None and done > 0 and precision == "float32" and stalled(histories[b], specs[b]):
+                reason = "stalled"
             if reason:
                 reasons[b], ends[b] = reason, done
                 ens.hold(b)
@@ -93,8 +100,10 @@ def cure_together(bodies: list[Body], specs: list[Cure], *, integrator: Integrat
     outs = ens.member_bodies()
     out = [(outs[b], cure_result(body, outs[b], _member(ens, b), reasons[b], ends[b] or done, histories[b],
                                   specs[b], zetas[b], seconds)) for b, body in enumerate(bodies)]
+    for _, res in out:
+        res.precision = precision
     ticker.done_with(ens)  # (the breakdown's plain step rate: after the results are taken)
-    return out
+    return [continue_in_float64(o, res, spec, integrator, device, ticker) for (o, res), spec in zip(out, specs)]
 
 
 def settle_together(specimen_sets: list[list[Body]], relax: Cure | None = None, *,
