@@ -26,7 +26,7 @@ give it had the default cure.  A default cure from a commit before the cure at f
 "default, older stop".  A body is
 "not cured" when its cure did not end at rest (its record says so; older files: it used
 its whole step limit).  Fits use the default-cure, cured bodies (a body read from two files
-counts once); the rest are drawn (an older cure: triangles; not cured: hollow) and left out.
+counts once; one run again at a later commit, by git, counts as its later run); the rest are drawn (an older cure: triangles; not cured: hollow) and left out.
 """
 from __future__ import annotations
 
@@ -84,17 +84,21 @@ def record_points(r: dict, path: str) -> list[dict]:
 
 
 @functools.lru_cache(maxsize=None)
+def _ancestor(a: str, b: str) -> bool:
+    """Whether commit ``a`` is ``b`` or before it (git; False where git cannot tell)."""
+    import subprocess
+    a, b = (str(c).removesuffix("+dirty") for c in (a, b))
+    try:
+        return subprocess.run(["git", "merge-base", "--is-ancestor", a, b], cwd=HERE,
+                              capture_output=True).returncode == 0
+    except OSError:
+        return False
+
+
 def _default(commit: str) -> str:
     """"default" for a commit with the cure at force balance (BALANCED_CURE or after it, by
     git), "default, older stop" before it or where git cannot tell."""
-    import subprocess
-    c = str(commit).removesuffix("+dirty")
-    try:
-        ok = subprocess.run(["git", "merge-base", "--is-ancestor", BALANCED_CURE, c], cwd=HERE,
-                            capture_output=True).returncode == 0
-    except OSError:
-        ok = False
-    return "default" if ok else "default, older stop"
+    return "default" if _ancestor(BALANCED_CURE, commit) else "default, older stop"
 
 
 def _mean(d: dict) -> float:
@@ -152,7 +156,18 @@ def read(paths) -> list[dict]:
             if key not in seen:
                 seen.add(key)
                 rows.append(x)
-    return rows
+    return _newest(rows)
+
+
+def _newest(rows) -> list[dict]:
+    """One point per body, measure, protocol and device: where a body was run again at a later
+    commit (by git), the later run's (the same seed's body, measured again)."""
+    keep = {}
+    for x in rows:
+        key = (x["scale"], x["body"], x["seed"], x["measure"], x["protocol"], x["device"])
+        if key not in keep or (_ancestor(keep[key]["commit"], x["commit"]) and keep[key]["commit"] != x["commit"]):
+            keep[key] = x
+    return [x for x in rows if keep[(x["scale"], x["body"], x["seed"], x["measure"], x["protocol"], x["device"])] is x]
 
 
 def _sel(rows, measure, protocol, body, **kw):
