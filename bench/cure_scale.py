@@ -13,8 +13,9 @@ FIRE's rules), precision, steps, reason, cured, elastic_residual (k_c D0, the cu
 max_force: the largest |F_i| at zero velocity on the returned body), stage_seconds (the cure,
 set-up included), loop_seconds (its stepping), phases, fill_seconds, plain_rate (particle-
 steps per second of the integrator alone on the cured body: RK2 with the drag, or velocity
-Verlet for FIRE, ``--rate-steps`` steps after as many to warm up) and loop_fraction (the
-cure's stepping rate over that).
+Verlet for FIRE, ``--rate-steps`` steps after as many to warm up), loop_fraction (the
+cure's stepping rate over that), fire_step_rate (FIRE's own steps on the cured body) and
+loop (the loop's rebuilds, skin checks and graph captures; their seconds are in phases).
 """
 from __future__ import annotations
 
@@ -58,6 +59,19 @@ def plain_rate(body, method: str, device: str, precision: str, steps: int) -> tu
     return body.n * steps / (time.perf_counter() - t0), residual
 
 
+def fire_rate(body, device: str, precision: str, steps: int) -> float:
+    """Particle-steps per second of FIRE's own steps on the cured body (its reductions and
+    mixing included; no rebuilds once at rest): what of the loop's cost is FIRE's step."""
+    sim = Simulation(body, force=default_force(body).without_damping(), device=device, precision=precision,
+                     method="fire")
+    sim.step(steps)
+    wp.synchronize_device(sim.device)
+    t0 = time.perf_counter()
+    sim.step(steps)
+    wp.synchronize_device(sim.device)
+    return body.n * steps / (time.perf_counter() - t0)
+
+
 def one(scale: float, seed: int, method: str, precision: str, device: str, max_steps: int | None,
         rate_steps: int) -> dict:
     doc = scenes(scale, seeds=[seed], device=device)["grf"][0]
@@ -74,13 +88,15 @@ def one(scale: float, seed: int, method: str, precision: str, device: str, max_s
     loop = res.phases.get("stepping", float("nan"))
     rate, host_residual = plain_rate(out, spec.method, device, precision, rate_steps)
     loop_rate = body.n * res.steps / loop if loop > 0 else float("nan")
+    own = fire_rate(out, device, precision, rate_steps) if spec.method == "fire" else None
     return {**provenance(device), "scale": scale, "seed": seed, "n": body.n, "device_name": device_name(device),
             "method": spec.method, "fire_rules": rules if spec.method == "fire" else None, "precision": precision,
             "steps": res.steps, "reason": res.reason, "cured": res.cured, "elastic_residual": res.max_force,
             "elastic_residual_host": host_residual, "cure_precision": res.precision,
             "kinetic_per_particle": res.kinetic_per_particle, "max_speed": res.max_speed,
-            "stage_seconds": res.seconds, "loop_seconds": loop, "phases": res.phases, "fill_seconds": fill_seconds,
-            "plain_rate": rate, "loop_rate": loop_rate, "loop_fraction": loop_rate / rate, "fire": res.fire,
+            "stage_seconds": res.seconds, "loop_seconds": loop, "phases": res.phases, "loop": res.loop,
+            "fill_seconds": fill_seconds,
+            "plain_rate": rate, "fire_step_rate": own, "loop_rate": loop_rate, "loop_fraction": loop_rate / rate, "fire": res.fire,
             "warning": res.warning}
 
 

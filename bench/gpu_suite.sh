@@ -39,6 +39,7 @@
 #   cure      the records above that matter most, in one short call: FIRE at 100x in float64,
 #             FIRE at 1000x in float64, the damped cure at 100x in float64, firecheck
 #   firecure  the cure part's FIRE records alone (100x and 1000x, float64)
+#   fire100   the FIRE record at 100x alone
 #   cured     a cured body's rebuild share: 2D GRF at N = 1e6 after the default cure, RK2 and
 #             velocity Verlet, 3,000 timed steps (bench/step.py --cured)
 set -uo pipefail
@@ -115,6 +116,9 @@ part() {
       cs() { timeout "$1" python3 bench/cure_scale.py --device cuda:0 "${@:2}" --out "$W/records" 2>&1 | quiet; }
       cs 80 --scales 100 --methods fire --precision float64 --rate-steps 1000
       cs 120 --scales 1000 --methods fire --precision float64 --max-steps 60000 --rate-steps 500 ;;
+    fire100)
+      timeout 80 python3 bench/cure_scale.py --device cuda:0 --scales 100 --methods fire --precision float64 \
+        --rate-steps 1000 --out "$W/records" 2>&1 | quiet ;;
     cure1000)
       cs() { timeout "$1" python3 bench/cure_scale.py --device cuda:0 --scales 1000 "${@:2}" --out "$W/records" 2>&1 | quiet; }
       cs 200 --methods fire --precision float64 --max-steps 60000 --json "$W/fire_f64.json"
@@ -125,7 +129,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n '2,43p' "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n '2,44p' "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"

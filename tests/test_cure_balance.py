@@ -16,7 +16,7 @@ from grfsim.body import Body
 from grfsim.engine import FireParameters, Simulation
 from grfsim.engine.setup import default_force
 from grfsim.scene import Cure
-from grfsim.stages.cure import FLAT_WINDOW, at_rest, stalled
+from grfsim.stages.cure import FLAT_WINDOW, NESTED_PHASES, at_rest, stalled
 
 from fire_reference import host_fire, small_body
 
@@ -83,8 +83,13 @@ def test_damped_cure_reaches_force_balance(disk):
     assert res.max_force == pytest.approx(independent, rel=1e-6)
     assert res.max_speed < spec.speed_tolerance and res.kinetic_per_particle < spec.ke_tolerance
     assert res.history[-1]["max_force"] == res.max_force and res.history[0]["step"] == 0
-    assert set(res.phases) >= {"setup", "step_choice", "stepping", "checks", "read_back", "integrity"}
-    assert sum(v for k, v in res.phases.items() if k != "step_choice") == pytest.approx(res.seconds, rel=1e-9)
+    assert set(res.phases) >= {"setup", "step_choice", "stepping", "checks", "read_back", "integrity", "rebuilds"}
+    assert sum(v for k, v in res.phases.items() if k not in NESTED_PHASES) == pytest.approx(res.seconds, rel=1e-9)
+    # the loop's own work, inside its stepping: its rebuilds, each after a look at the motion;
+    # no graphs on the CPU
+    assert 0 < res.phases["rebuilds"] < res.phases["stepping"]
+    assert res.loop["rebuilds"] >= 1 and res.loop["skin_checks"] >= res.loop["rebuilds"]
+    assert res.loop["graph_captures"] == 0
 
 
 def test_fire_cure_reaches_force_balance_by_both_rules(disk):

@@ -148,6 +148,34 @@ def test_captured_graphs_replay_the_same_steps():
     assert fa == fb and abs(fa[0][1]) > 0  # the wall met the body
 
 
+def test_wall_force_sums_do_not_depend_on_how_the_steps_are_split():
+    """The walls' force sums stay on the device until a mean is asked for: 400 steps taken
+    as one call, or as 137 + 263, or 40 calls of 10, give the same mean force bit for bit;
+    a reset between calls starts the sum afresh on the device (the mean after it is that of
+    the steps after it alone, as a fresh sum of those steps gives)."""
+    from grfsim import Wall
+    x, r = random_body_arrays(300, seed=7, packing=0.7)
+    body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)
+    top = float(np.max(x[:, 1] + r))
+    walls = [Wall(point=(0.0, top), normal=(0.0, -1.0), velocity=(0.0, -0.01)),
+             Wall(point=(0.0, float(np.min(x[:, 1] - r))), normal=(0.0, 1.0))]
+    means = []
+    for split in ([400], [137, 263], [10] * 40):
+        sim = Simulation(body, walls=walls, device="cpu")
+        for m in split:
+            sim.step(m)
+        means.append(sim.diagnostics().wall_forces)
+    assert means[0] == means[1] == means[2] and abs(means[0][0][1]) > 0
+    a, b = Simulation(body, walls=walls, device="cpu"), Simulation(body, walls=walls, device="cpu")
+    a.step(300)
+    a.reset_wall_forces()
+    a.step(100)
+    b.step(300)
+    b.diagnostics()  # (its mean so far read and dropped: the next mean starts here)
+    b.step(100)
+    assert a.diagnostics().wall_forces == b.diagnostics().wall_forces
+
+
 def test_one_pass_rebuild_equals_count_then_fill():
     """Rebuilds that query the grid once (room from the last count, padded) give the very
     same steps as count-then-fill, and a particle outgrowing its room falls back to one more

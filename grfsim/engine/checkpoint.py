@@ -27,7 +27,7 @@ def capture(sim) -> tuple[dict, dict]:
               "clock": sim.clock.numpy(), "x_build": L.x_build.numpy(), "start": L.struct.start.numpy(),
               "nbr": L.struct.nbr.numpy(), "count": L.struct.count.numpy(),
               "wall_device_force": ws.struct.force.numpy(),
-              "wall_sum": ws._sum, "wall_steps": ws._steps}
+              "wall_sum": ws._sum, "wall_steps": ws._steps, "wall_pending": ws._pending}
     if st.image is not None:
         arrays["image"] = st.image.numpy()
     if L.pair_once:
@@ -77,6 +77,7 @@ def restore(sim, arrays: dict, scalars: dict) -> None:
     _put(ws.struct.force, arrays["wall_device_force"])
     ws._sum[...] = arrays["wall_sum"]
     ws._steps[...] = arrays["wall_steps"]
+    ws._pending[...] = arrays.get("wall_pending", 0)  # (a checkpoint from before lazy sums had none)
     sim.integrator.restore(arrays, scalars)
     sim.step_count, sim.t, sim._dt = int(scalars["step_count"]), float(scalars["t"]), float(scalars["dt"])
     sim.dt_limited_by, sim.network_damping_rate = scalars["dt_limited_by"], scalars["network_damping_rate"]

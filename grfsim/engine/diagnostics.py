@@ -46,16 +46,30 @@ def measure(state, lists, walls, clock, t: float, step: int) -> tuple[Diagnostic
 def measure_rows(state, lists, walls, clock, n_rows: int) -> tuple[list, float]:
     """The diagnostics kernel's sums, one row per body (``n_rows``: 1, or an ensemble's
     bodies): (sums (N_SUMS,), momentum (3,), largest squared speed), non-dimensional; and
-    the closest pair over all."""
+    the closest pair over all.  One buffer, kept on ``state``, holds them all: a sample is
+    one launch and one read."""
     k, dev = state.k, state.device
-    sums = wp.zeros(N_SUMS * n_rows, dtype=wp.float64, device=dev)
-    mom = wp.zeros(3 * n_rows, dtype=wp.float64, device=dev)
-    vmax2 = wp.zeros(n_rows, dtype=wp.float64, device=dev)
-    min_gap = wp.full(1, 1e300, dtype=wp.float64, device=dev)
+    buf, parts = _buffer(state, n_rows)
+    sums, mom, vmax2, min_gap = parts
+    buf.zero_()
+    min_gap.fill_(1e300)
     wp.launch(k.diagnostics, state.n, inputs=[state.x, state.v, lists.struct, state.mat, walls.struct,
                                               clock, sums, mom, vmax2, min_gap], device=dev)
-    s, p, v = sums.numpy().reshape(n_rows, N_SUMS), mom.numpy().reshape(n_rows, 3), vmax2.numpy()
-    return [(s[b], p[b], float(v[b])) for b in range(n_rows)], float(min_gap.numpy()[0])
+    host = buf.numpy().copy()  # (on the CPU numpy() is a view of the buffer the next sample refills)
+    a, b = N_SUMS * n_rows, (N_SUMS + 3) * n_rows
+    s, p, v = host[:a].reshape(n_rows, N_SUMS), host[a:b].reshape(n_rows, 3), host[b:b + n_rows]
+    return [(s[r], p[r], float(v[r])) for r in range(n_rows)], float(host[-1])
+
+
+def _buffer(state, n_rows: int):
+    """(the buffer, its views: sums, momentum, squared speed, closest pair) of ``state``."""
+    cached = getattr(state, "_diagnostics_buffer", None)
+    if cached is None or cached[0] != n_rows:
+        buf = wp.zeros((N_SUMS + 4) * n_rows + 1, dtype=wp.float64, device=state.device)
+        a, b, c = N_SUMS * n_rows, (N_SUMS + 3) * n_rows, (N_SUMS + 4) * n_rows
+        cached = (n_rows, buf, (buf[:a], buf[a:b], buf[b:c], buf[c:]))
+        state._diagnostics_buffer = cached
+    return cached[1], cached[2]
 
 
 def sample(row, u, dim: int, t: float, step: int, wall_forces: list, rebuilds: int) -> Diagnostics:

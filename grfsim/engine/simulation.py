@@ -135,11 +135,13 @@ class Simulation:
             graphs = self.device.startswith("cuda") if GRAPHS is None else GRAPHS
         self.integrator = integrator.stepper(self.k, self.device, graphs, Start(choice.dt, omega, fire))
         self.state.sort_accelerations = self.integrator.keeps_acceleration
+        self.wall_set._stages = self.integrator.stages  # (how a flush averages a step's evaluations)
         self._dt = choice.dt
         self.step_count, self.t = 0, 0.0  # t: non-dimensional, the host's copy of the device clock
         self.clock = wp.zeros(self.n_bodies, dtype=wp.float64, device=self.device)
         self.guard = Guard(body, self.force, u, self.walls, self.steps_per_period, energy_growth_tolerance)
         self._zero_v = self._partial = None  # elastic_residual's buffers
+        self.skin_checks, self.rebuild_seconds = 0, 0.0  # the stepping loop's own work (loop_counts)
         self.rebuild()
         self.integrator.prime(self.state, self.lists, self.wall_set.struct, self.clock)
         self.wall_set.reset()  # (priming evaluated the walls' force)
@@ -193,6 +195,7 @@ class Simulation:
     def _skin_rule(self) -> None:
         if not self.lists.due():
             return
+        self.skin_checks += 1
         disp, vmax, amax = self.lists.motion(self.state)
         if not all(map(math.isfinite, (disp, vmax, amax))):
             self.guard.unstable("positions or velocities became non-finite", self.step_count, self._dt)
@@ -204,9 +207,12 @@ class Simulation:
     def rebuild(self) -> None:
         """Re-sort the state by cell and rebuild the lists now; bound the damping again if
         the lists have grown."""
+        t0 = time.perf_counter()
         self.lists.build(self.state, self.step_count)
         if self.lists.reallocated:
             self.integrator.invalidate()  # captured steps point at the old lists
+        wp.synchronize_device(self.device)  # (the build's GPU work lands in its own seconds)
+        self.rebuild_seconds += time.perf_counter() - t0
         if self.network_damping_rate is None:
             return
         pairs = self.n_pairs_listed
@@ -220,6 +226,14 @@ class Simulation:
             self._refresh_pairs = timestep.DAMPING_REFRESH_GROWTH * pairs
             if shortened:
                 self.dt, self.dt_limited_by = dt, "damping"
+
+    def loop_counts(self) -> dict:
+        """The stepping loop's own work so far: lists built (``rebuilds``) and their seconds,
+        looks at the motion (``skin_checks``: each reads three maxima back) and CUDA graphs
+        captured (``graph_captures``) and the host's seconds capturing them."""
+        return {"rebuilds": self.lists.builds, "rebuild_seconds": self.rebuild_seconds,
+                "skin_checks": self.skin_checks, "graph_captures": self.integrator.captures,
+                "capture_seconds": self.integrator.capture_seconds}
 
     def run(self, steps: int, sample_every: int | None = None, progress=None, callback=None) -> list[Diagnostics]:
         """Run ``steps`` steps, sampling diagnostics every ``sample_every`` steps (checked by

@@ -66,34 +66,51 @@ class WallSet:
         self.struct = s
         self._sum = np.zeros((nw, dim))
         self._steps = np.zeros(nw, dtype=np.int64)  # per wall: an ensemble resets its bodies' walls apart
+        self._pending = np.zeros(nw, dtype=np.int64)  # steps summed on the device, not yet read
+        self._stages = N_STAGES
 
     def __len__(self) -> int:
         return len(self.walls)
 
     def accumulate(self, n_steps: int, stages: int = N_STAGES) -> None:
-        """Add the force the kernels summed over the last ``n_steps`` steps (the mean over
-        the integrator's ``stages`` force evaluations a step) to the running sum; zero the
-        device sums."""
+        """Count ``n_steps`` steps whose force the kernels have summed on the device (the
+        mean over the integrator's ``stages`` force evaluations a step); the sums are read
+        back only when a mean is asked for (``flush``), so a run of steps is not held up by a
+        read after each call."""
         if self.walls:
+            self._pending += int(n_steps)
+            self._stages = stages
+
+    def flush(self) -> None:
+        """Add the device sums to the running sum (one read) and zero them."""
+        if self.walls and self._pending.any():
             wf = self.struct.force.numpy().reshape(N_STAGES, -1, self.dim)
-            self._sum += (wf[0] + wf[1]) / 2 if stages == 2 else wf[0]
-            self._steps += int(n_steps)
+            self._sum += (wf[0] + wf[1]) / 2 if self._stages == 2 else wf[0]
+            self._steps += self._pending
+            self._pending[:] = 0
             self.struct.force.zero_()
 
     def reset(self, which=slice(None)) -> None:
-        """Forget the forces summed so far (on the walls ``which``, default all; some walls
-        only between steps, when ``accumulate`` has emptied the device sums)."""
+        """Forget the forces summed so far, on the device too (on the walls ``which``, a
+        slice; default all): no read, so it may fall between two runs of steps."""
         if self.walls:
             if which == slice(None):
                 self.struct.force.zero_()
+            else:
+                nw = len(self._steps)
+                a, b, _ = which.indices(nw)
+                for s in range(N_STAGES):
+                    self.struct.force[s * nw + a: s * nw + b].zero_()
             self._sum[which] = 0
             self._steps[which] = 0
+            self._pending[which] = 0
 
     def mean_forces(self, which=slice(None)) -> list:
         """The force ON each wall (of ``which``) averaged over the steps since the last call
         (user units)."""
         if not self.walls:
             return []
+        self.flush()
         out = (self._sum[which] / np.maximum(self._steps[which], 1)[:, None] * self.force_unit[which]).tolist()
         self._sum[which] = 0
         self._steps[which] = 0

@@ -53,9 +53,12 @@ class CureResult:
     HISTORY_FIELDS (elastic energy in user units, max_force in k_c D0); method ('damped' |
     'fire'); max_force: the elastic residual at the returned positions, the largest |F_i|
     of the undamped forces at zero velocity, in k_c D0 (k_c the body's largest); phases:
-    seconds by phase (setup, step_choice (within setup), integrity, stepping, checks,
-    read_back); fire: FIRE's state at the end (its rules, dt in user time, restarts), or
-    None; precision: the cure's ('float32' | 'float64' | 'float32, then float64',
+    seconds by phase (setup, step_choice (within setup), integrity, stepping, rebuilds and
+    graph_capture (within stepping: the lists' builds, the host's CUDA graph captures),
+    checks, read_back); loop: the stepping loop's counts (rebuilds, skin_checks,
+    graph_captures: ``Simulation.loop_counts``); fire: FIRE's state at the end (its rules,
+    dt in user time, restarts), or None; precision: the cure's ('float32' | 'float64' |
+    'float32, then float64',
     ``cure_precision``)."""
 
     cured: bool
@@ -78,6 +81,7 @@ class CureResult:
     method: str = "damped"
     max_force: float = float("nan")
     phases: dict = field(default_factory=dict)
+    loop: dict = field(default_factory=dict)
     fire: dict | None = None
     precision: str | None = None
 
@@ -130,6 +134,7 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
     with phases("setup"):
         sim, zeta = _simulation(body, spec, integrator, device, precision)
     phases.add("step_choice", sim.setup_seconds["step_choice"])
+    loop_before = sim.loop_counts()
     with phases("integrity"):
         whole_before = sim.integrity()
     u = sim.units
@@ -169,7 +174,11 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
         out = sim.to_body()
     with phases("integrity"):
         wholes = whole_before, sim.integrity()
+    loop = {k: v - loop_before[k] for k, v in sim.loop_counts().items()}  # (the set-up's first build left out)
+    phases.add("rebuilds", loop.pop("rebuild_seconds"))
+    phases.add("graph_capture", loop.pop("capture_seconds"))
     res = cure_result(body, out, sim, end["reason"], steps, history, spec, zeta, 0.0, phases, wholes)
+    res.loop = loop
     res.fire = _fire_state(sim, spec)
     res.precision = precision
     res.seconds = phases.total()
@@ -198,6 +207,7 @@ def _in_float64(body: Body, first: CureResult, spec: Cure, integrator, device, t
     res.seconds += first.seconds
     res.integrity_before = first.integrity_before
     res.phases = {k: res.phases.get(k, 0.0) + first.phases.get(k, 0.0) for k in {*res.phases, *first.phases}}
+    res.loop = {k: res.loop.get(k, 0) + first.loop.get(k, 0) for k in {*res.loop, *first.loop}}
     res.precision = "float32, then float64"
     return out, res
 
@@ -248,6 +258,9 @@ def cure_method(spec: Cure, integrator: Integrator) -> integrators.Method:
     return integrators.get(spec.method, "cure.method", minimiser=True)
 
 
+NESTED_PHASES = ("step_choice", "rebuilds", "graph_capture")
+
+
 class Phases:
     """Seconds by phase, summed over its ``with phases(name)`` blocks."""
 
@@ -269,8 +282,9 @@ class Phases:
         return self.seconds.get(name, 0.0)
 
     def total(self) -> float:
-        """All phases but those inside another (step_choice is part of setup)."""
-        return sum(v for k, v in self.seconds.items() if k != "step_choice")
+        """All phases but those inside another (step_choice is part of setup, rebuilds of
+        stepping)."""
+        return sum(v for k, v in self.seconds.items() if k not in NESTED_PHASES)
 
 
 def _fire_state(sim, spec: Cure) -> dict | None:

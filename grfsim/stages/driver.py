@@ -118,17 +118,22 @@ class Ticker:
         (``Meter.plain``)."""
         self.meter.plain(sim)
 
-    def advance(self, sim, n: int, done: int, total: int) -> None:
+    def advance(self, sim, n: int, done: int, total: int, wait: bool = True) -> None:
         """``sim.step(n)`` in chunks of about TICK_SECONDS, ticking between them (the tick
-        after the last chunk is the caller's)."""
+        after the last chunk is the caller's).  ``wait=False``: the last chunk's steps are
+        queued, not waited for (the next call that waits counts their seconds): for steps
+        that nothing is read after, so the GPU is not left idle while the host goes on."""
         left = int(n)
         while left > 0:
             m = 1 if self.rate is None else max(1, min(left, int(TICK_SECONDS / max(self.rate, 1e-12))))
             t = time.perf_counter()
             sim.step(m)
-            _synchronize(sim)  # (the GPU's steps land in the time they are counted in)
+            waits = wait or left > m
+            if waits:
+                _synchronize(sim)  # (the GPU's steps land in the time they are counted in)
             seconds = time.perf_counter() - t
-            self.rate = seconds / m
+            if waits:
+                self.rate = seconds / m
             self.meter.stepped(sim, m, seconds)
             left -= m
             if left > 0:

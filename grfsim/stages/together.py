@@ -185,7 +185,10 @@ def _run_tests(ens: Ensemble, plans: list[dict], ticker: Ticker) -> None:
             events.append(at - 1 if not p["reset"] else at)
         nxt = min(events)
         if nxt > step:
-            ticker.advance(ens, nxt - step, step, total)
+            # steps that end only in a reset of some walls' sums are queued, not waited for
+            sampled = any(p["reset"] and nxt == p["done"] + min(p["every"], p["steps"] - p["done"])
+                          for k, p in enumerate(plans) if not ens.held[k])
+            ticker.advance(ens, nxt - step, step, total, wait=sampled)
             step = nxt
         due = []
         for k, p in enumerate(plans):

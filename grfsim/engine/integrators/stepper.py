@@ -5,6 +5,8 @@ small body's kernel takes); elsewhere one step's launches are recorded with thei
 packed (``wp.launch(..., record_cmd=True)``) and replayed."""
 from __future__ import annotations
 
+import time
+
 import warp as wp
 
 GRAPH_SIZES = 6  # captured runs of 2^6 = 64, 32, ..., 1 steps
@@ -30,6 +32,7 @@ class Stepper:
     def __init__(self, k, device: str, graphs: bool, start=None):
         self.k, self.device, self.graphs = k, device, bool(graphs)
         self._cache = {}
+        self.captures, self.capture_seconds = 0, 0.0  # graphs captured so far (invalidate drops them)
         self._recorded = None  # (key, launches) of one step, replayed where there are no graphs
         self._recording = None
 
@@ -91,6 +94,7 @@ class Stepper:
             c = 1 << min(GRAPH_SIZES, m.bit_length() - 1)
             g = self._cache.get(c)
             if g is None:
+                t0 = time.perf_counter()
                 wp.capture_begin(device=self.device, force_module_load=False)
                 try:
                     for _ in range(c):
@@ -98,6 +102,8 @@ class Stepper:
                 finally:
                     g = wp.capture_end(device=self.device)
                 self._cache[c] = g
+                self.captures += 1
+                self.capture_seconds += time.perf_counter() - t0
             wp.capture_launch(g)
             m -= c
 
