@@ -98,4 +98,5 @@ def linear_summary(lin) -> dict:
             "specimens": [{k: s[k] for k in ("angle", "stiffness", "bottom", "top", "poisson_ratio", "iterations",
                                              "balance")} for s in d["specimens"]],
             "tensor": {k: t[k] for k in ("C", "isotropy_index", "distance_to_isotropic", "bulk", "shear", "E_mean",
-                                         "E_min", "E_max", "nu_mean", "balance", "stress", "rattlers", "periodic") if k in t}}
+                                         "E_min", "E_max", "nu_mean", "balance", "stress", "rattlers", "periodic",
+                                         "soft_spot") if k in t}}

@@ -16,6 +16,9 @@ service ends such a job ``succeeded_with_warnings``).
   test whose walls outran it read 102.  The thesis's protocol is dynamic by design and is
   not gated.  (The kinetic energy over the walls' work is reported beside it; small
   specimens reach 0.16 quasi-statically, so it gates nothing.)
+- A body's elastic tensor read one soft spot more than the body: holding the most
+  non-affine 1% of the free particles affine moves its isotropy index by over half of
+  itself (``grfsim.linear.soft_spot``); the warning gives both indices.
 - A fill to a size distribution missed it: the Kolmogorov distance between the placed
   particles' number distribution and the target's over DISTRIBUTION_KS.
 """
@@ -51,6 +54,20 @@ def quasi_static_warning(test) -> str | None:
             f"(test.settle), cure the body or lower test.wall_speed")
 
 
+def tensor_warning(linear) -> str | None:
+    """A linear stage whose body tensor is dominated by one soft spot."""
+    t = getattr(linear, "tensor", None) if linear is not None else None
+    spot = getattr(t, "soft_spot", None) if t is not None else None
+    if spot is None or not spot.flagged:
+        return None
+    where = ", ".join(f"{c:.4g}" for c in spot.centre)
+    return (f"linear: the body's elastic tensor reads one soft spot more than the body: {spot.particles} free "
+            f"particles around ({where}), radius {spot.radius:.3g}, carry {spot.share:.0%} of its solves' "
+            f"non-affine displacement, and with them held affine its isotropy index is "
+            f"{100 * spot.isotropy_index_held:.3g}% against {100 * t.isotropy_index:.3g}% as measured: the index "
+            f"measures that spot more than the fabric; compare bodies by the held index, or measure a larger body")
+
+
 def fill_warning(stats) -> str | None:
     """A fill to a size distribution that did not reach it."""
     d = getattr(stats, "distribution", None) if stats is not None else None
@@ -72,5 +89,6 @@ def _finite(x) -> float:
 def warnings(result) -> list[str]:
     """Every gate's warning for a pipeline ``Result``, in the order of the stages."""
     later = [s for s in result.scene.stages if s in ("cut", "linear", "test")]
-    out = [fill_warning(result.fill), cure_warning(result.cure, later), quasi_static_warning(result.test)]
+    out = [fill_warning(result.fill), cure_warning(result.cure, later), tensor_warning(result.linear),
+           quasi_static_warning(result.test)]
     return [w for w in out if w]

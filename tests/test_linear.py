@@ -126,7 +126,7 @@ def test_square_lattice_springs():
     near, diag = L.bonds(x, a), L.bonds(x, a * math.sqrt(2))
     s = spring_system(x, np.vstack([near, diag]), np.r_[np.full(len(near), k1), np.full(len(diag), k2)])
     boundary, V = outer_layer(x, 0.5 * a)
-    C, its, res, _ = elastic_tensor(s, boundary, V)
+    C, its, res = elastic_tensor(s, boundary, V)[:3]
     assert abs(V - ((m - 1) * a) ** 2) < 1e-9
     expect = np.array([[k1 * m / (m - 1) + k2, k2, 0], [k2, k1 * m / (m - 1) + k2, 0], [0, 0, k2]])
     assert np.abs(C - expect).max() < 1e-9 * k1
@@ -145,7 +145,7 @@ def test_fcc_lattice_springs_3d():
     p = L.bonds(x, c / math.sqrt(2))
     s = spring_system(x, p, k)
     boundary, V = outer_layer(x, 0.6 * c)
-    C, its, res, _ = elastic_tensor(s, boundary, V)
+    C, its, res = elastic_tensor(s, boundary, V)[:3]
     d = x[p[:, 1]] - x[p[:, 0]]
     ln = np.linalg.norm(d, axis=1)
     nn = d / ln[:, None]

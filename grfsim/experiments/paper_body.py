@@ -120,7 +120,7 @@ def _linear_summary(lin) -> dict:
     return {"stiffness": d["stiffness"], "isotropic_deviation": d["isotropic_deviation"],
             "mean": float(np.mean(list(d["isotropic_deviation"].values()))),
             "tensor": {k: t[k] for k in ("C", "isotropy_index", "distance_to_isotropic", "bulk", "shear", "E_mean",
-                                         "E_min", "E_max", "nu_mean", "angles", "E", "stress")}}
+                                         "E_min", "E_max", "nu_mean", "angles", "E", "stress", "soft_spot")}}
 
 
 def _protocol_summary(test, iso, h5) -> dict:

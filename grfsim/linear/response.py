@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -14,6 +15,7 @@ from ..device import resolve_device
 from ..errors import InputError
 from .hessian import PairSystem, banded_system
 from .periodic import bulk_tensor
+from .soft_spot import SoftSpot, non_affine, soft_spot, spot_particles
 from .solve import DirichletSolver, check_balance
 from .tensor import ElasticTensor, isotropy, strain_modes, uniaxial, voigt_stress, zero_mode_strains
 from .tensor import directions as tensor_directions
@@ -245,11 +247,24 @@ def outer_layer(position: np.ndarray, depth: float, margin: float = 0.0) -> tupl
     return within_layer(dist, depth, margin), float(hull.volume)
 
 
+class TensorSolves(NamedTuple):
+    """``elastic_tensor``'s result: C (raw Voigt, before symmetrising), CG iterations and
+    residuals per strain mode, the assembly's seconds, ``non_affine`` (n,): each particle's
+    |u - eps x|^2 summed over the unit strains, and ``affine``: the free particles' |eps x|^2
+    summed alike (its scale; ``grfsim.linear.soft_spot``)."""
+
+    C: np.ndarray
+    iterations: list
+    residuals: list
+    assembly_seconds: float
+    non_affine: np.ndarray
+    affine: float
+
+
 def elastic_tensor(system: PairSystem, boundary: np.ndarray, volume: float, *, tol: float = 1e-10,
-                   maxiter: int | None = None, method: str = "auto") -> tuple[np.ndarray, list, list, float]:
+                   maxiter: int | None = None, method: str = "auto") -> TensorSolves:
     """Voigt C of any pair system: ``u_B = eps (x_B - x_c)`` for each unit strain mode, the rest
-    relaxed, ``sigma = sym(sum_B f_b (x) (x_b - x_c)) / V``.  Returns (raw C, iterations,
-    residuals, assembly seconds)."""
+    relaxed, ``sigma = sym(sum_B f_b (x) (x_b - x_c)) / V``."""
     dim = system.dim
     x = system.position - system.position.mean(axis=0)
     free = np.repeat(~boundary[:, None], dim, axis=1)
@@ -257,14 +272,33 @@ def elastic_tensor(system: PairSystem, boundary: np.ndarray, volume: float, *, t
     modes = strain_modes(dim)
     C = np.zeros((len(modes), len(modes)))
     its, res = [], []
+    a, scale = np.zeros(system.n), 0.0
     for J, eps in enumerate(modes):
-        sol = solver.solve(x @ eps.T)
+        affine = x @ eps.T
+        sol = solver.solve(affine)
         f = sol.reaction[boundary]
         sigma = f.T @ x[boundary] / volume
         C[:, J] = voigt_stress(0.5 * (sigma + sigma.T))
         its.append(sol.iterations)
         res.append(sol.residual)
-    return C, its, res, solver.seconds_assembly
+        a += non_affine(sol.u, affine)
+        scale += float(np.sum(affine[~boundary] ** 2))
+    return TensorSolves(C, its, res, solver.seconds_assembly, a, scale)
+
+
+def soft_spot_check(system: PairSystem, boundary: np.ndarray, volume: float, solves: TensorSolves,
+                    **solve) -> SoftSpot:
+    """The soft-spot figures of a tensor's ``solves``; where the spot carries enough of the
+    relaxation, the index with it held affine (``solve``: elastic_tensor's tol, maxiter,
+    method)."""
+    a = solves.non_affine
+    spot = soft_spot(a, ~boundary, system.position, solves.affine)
+    if spot.checked:
+        held = boundary.copy()
+        held[spot_particles(a, ~boundary)] = True
+        C = elastic_tensor(system, held, volume, **solve).C
+        spot.held(isotropy(0.5 * (solves.C + solves.C.T))["spread"], isotropy(0.5 * (C + C.T))["spread"])
+    return spot
 
 
 def linear_response(body: Body, *, layer: float | None = None, balance_tol: float = BALANCE_TOL,
@@ -293,7 +327,8 @@ def linear_response(body: Body, *, layer: float | None = None, balance_tol: floa
     system = banded_system(body, force=force, device=device)
     balance = check_balance(system, ~boundary, balance_tol)[0] if check else float("nan")
     t1 = time.perf_counter()
-    Craw, its, res, t_asm = elastic_tensor(system, boundary, volume, tol=tol, maxiter=maxiter, method=method)
+    solves = elastic_tensor(system, boundary, volume, tol=tol, maxiter=maxiter, method=method)
+    Craw, its, res, t_asm = solves.C, solves.iterations, solves.residuals, solves.assembly_seconds
     C = 0.5 * (Craw + Craw.T)
     n = tensor_directions(body.dim)
     E, nu = uniaxial(C, n)
@@ -304,4 +339,6 @@ def linear_response(body: Body, *, layer: float | None = None, balance_tol: floa
                          E=E, nu=nu, isotropy_index=iso["spread"], distance_to_isotropic=iso["distance"],
                          bulk=iso["bulk"], shear=iso["shear"], iterations=its, residuals=res, balance=balance,
                          seconds=(t1 - t0 + t_asm, time.perf_counter() - t1 - t_asm),
-                         zero_modes=zero_mode_strains(C))
+                         zero_modes=zero_mode_strains(C),
+                         soft_spot=soft_spot_check(system, boundary, volume, solves, tol=tol, maxiter=maxiter,
+                                                   method=method))

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .soft_spot import SoftSpot
+
 VOIGT = {2: ((0, 0), (1, 1), (0, 1)), 3: ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))}
 
 
@@ -178,7 +180,10 @@ class ElasticTensor:
     periodic body's bulk tensor: volume the cell's, layer 0, boundary 0, and ``stress``,
     ``born``, ``rattlers``, ``periodic`` (``grfsim.linear.periodic``).
     ``balance``: the largest residual force on a free particle (k_c D0).  ``seconds``:
-    (assembly, solves)."""
+    (assembly, solves; the soft spot's held solves, when taken, are not in them).
+    ``soft_spot``: whether one soft spot dominates the free particles' relaxation, and the
+    index with it held affine (``grfsim.linear.soft_spot.SoftSpot``; None for a periodic
+    cell)."""
 
     C: np.ndarray
     asymmetry: float
@@ -204,3 +209,4 @@ class ElasticTensor:
     rattlers: int = 0
     periodic: bool = False
     zero_modes: list = field(default_factory=list)
+    soft_spot: SoftSpot | None = None  # a finite body's (grfsim.linear.soft_spot); a periodic cell's: None

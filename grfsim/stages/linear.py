@@ -62,7 +62,8 @@ def tensor_dict(t: ElasticTensor) -> dict:
             "angles": None if t.angles is None else np.asarray(t.angles).tolist(),
             "E": np.asarray(t.E).tolist(), "nu": np.asarray(t.nu).tolist(), "volume": t.volume,
             "boundary": t.boundary, "layer": t.layer, "iterations": list(t.iterations), "balance": t.balance,
-            "periodic": t.periodic, "stress": t.stress, "rattlers": t.rattlers}
+            "periodic": t.periodic, "stress": t.stress, "rattlers": t.rattlers,
+            "soft_spot": None if t.soft_spot is None else t.soft_spot.to_dict()}
 
 
 def _plain(d: dict) -> dict:
@@ -143,6 +144,9 @@ def write_linear(f, res) -> None:
         tg.create_dataset("direction", data=np.asarray(t.directions))
         for k in ("isotropy_index", "distance_to_isotropic", "bulk", "shear", "volume", "layer", "balance"):
             tg.attrs[k] = float(getattr(t, k))
+        if t.soft_spot is not None:
+            tg.attrs["soft_spot_share"] = t.soft_spot.share
+            tg.attrs["soft_spot_flagged"] = bool(t.soft_spot.flagged)
     lg.attrs["report"] = json.dumps(lin.to_dict())
 
 
