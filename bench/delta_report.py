@@ -3,7 +3,8 @@ from __future__ import annotations
 
 LABEL = {("linear", None): "linear delta (%)", ("tensor", None): "tensor isotropy index (%)",
          ("dynamic", "quasi_static"): "dynamic delta, quasi-static (%)", ("dynamic", "thesis"): "dynamic delta, thesis protocol (%)",
-         ("fabric", None): "contact fabric anisotropy", ("bond_fabric", None): "bond fabric anisotropy"}
+         ("fabric", None): "contact fabric anisotropy", ("bond_fabric", None): "bond fabric anisotropy",
+         ("tensor_held", None): "tensor index, soft spots held (%)"}
 
 
 def _g(x, fmt="{:.3g}"):

@@ -2,6 +2,7 @@
 measure, with the fits of bench/delta_fits.py; the plot and the table.
 
     python bench/delta_size.py [PATHS...] [--plot docs/delta_size.png] [--json bench/data/delta_size.json]
+        [--held bench/data/soft_spot_cpu.json]
 
 PATHS: files or folders (searched recursively; default bench/data/size_cpu and
 bench/data/device).  Read are bench/isotropy_size.py's records (schema grfsim-size-body/1,
@@ -48,7 +49,7 @@ OLD_CURE_LIMIT = 200_000  # the older files' cure step limit: a body that used i
 THESIS = {"grf": 3.1575, "cp": 11.65, "n": 4659}  # mean over angles (SPEC section 6; CP 11.6-11.7)
 PROTOCOLS = ("quasi_static", "thesis")
 MEASURES = [("linear", None), ("tensor", None), ("dynamic", "quasi_static"), ("dynamic", "thesis"),
-            ("fabric", None), ("bond_fabric", None)]
+            ("fabric", None), ("bond_fabric", None), ("tensor_held", None)]
 
 
 def _files(paths):
@@ -159,6 +160,23 @@ def read(paths) -> list[dict]:
     return _newest(rows)
 
 
+def held_points(rows, path: str) -> list[dict]:
+    """The "tensor_held" points: every tensor point, a GRF body flagged by bench/soft_spot.py's
+    check (the same scale, seed and count) at its held index."""
+    with open(path) as f:
+        checked = {(r["scale"], r["seed"], r["n"]): r for r in json.load(f)["records"]}
+    out = []
+    for x in rows:
+        if x["measure"] != "tensor":
+            continue
+        h = checked.get((x["scale"], x["seed"], x["n"])) if x["body"] == "GRF" else None
+        spot = h["soft_spot"] if h else None
+        value = 100.0 * spot["isotropy_index_held"] if spot and spot["flagged"] else x["value"]
+        out.append(x | {"measure": "tensor_held", "value": value, "spot_checked": h is not None,
+                        "spot_flagged": bool(spot and spot["flagged"])})
+    return out
+
+
 def _newest(rows) -> list[dict]:
     """One point per body, measure, protocol and device: where a body was run again at a later
     commit (by git), the later run's (the same seed's body, measured again)."""
@@ -239,8 +257,11 @@ def main(argv=None) -> int:
     ap.add_argument("paths", nargs="*", default=DEFAULT)
     ap.add_argument("--plot")
     ap.add_argument("--json")
+    ap.add_argument("--held", help="bench/soft_spot.py's JSON: add the tensor index with flagged soft spots held")
     a = ap.parse_args(argv)
-    rows = read(a.paths)
+    rows = read(tuple(a.paths))
+    if a.held:
+        rows = rows + held_points(rows, a.held)
     sm, ft = summary(rows), fit_all(rows)
     from delta_report import print_fits, print_table
     print_table(sm)

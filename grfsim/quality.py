@@ -61,9 +61,12 @@ def tensor_warning(linear) -> str | None:
     if spot is None or not spot.flagged:
         return None
     where = ", ".join(f"{c:.4g}" for c in spot.centre)
+    k = spot.least_normal_stiffness
+    edge = "" if k is None or not k < 0 else \
+        f" (a pair there is on a band's descending edge: normal stiffness {k:.3g} k_c)"
     return (f"linear: the body's elastic tensor reads one soft spot more than the body: {spot.particles} free "
-            f"particles around ({where}), radius {spot.radius:.3g}, carry {spot.share:.0%} of its solves' "
-            f"non-affine displacement, and with them held affine its isotropy index is "
+            f"particles around ({where}), radius {spot.radius:.3g}{edge}, carry {spot.share:.0%} of its "
+            f"solves' non-affine displacement, and with them held affine its isotropy index is "
             f"{100 * spot.isotropy_index_held:.3g}% against {100 * t.isotropy_index:.3g}% as measured: the index "
             f"measures that spot more than the fabric; compare bodies by the held index, or measure a larger body")
 

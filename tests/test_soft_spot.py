@@ -11,7 +11,7 @@ from grfsim import quality
 from grfsim.linear import lattices as L
 from grfsim.linear.hessian import spring_system
 from grfsim.linear.response import elastic_tensor, outer_layer, soft_spot_check
-from grfsim.linear.soft_spot import SPOT_CHECK_SHARE, SPOT_FRACTION, soft_spot
+from grfsim.linear.soft_spot import SPOT_CHECK_SHARE, SPOT_FRACTION, least_normal_stiffness, soft_spot
 from grfsim.linear.tensor import isotropy
 
 
@@ -65,6 +65,18 @@ def test_a_sound_lattice_has_no_spot_and_a_crack_is_found_and_flagged():
     assert spot.share > SPOT_CHECK_SHARE and spot.flagged
     assert spot.isotropy_index_held < 0.5 * index
     assert np.linalg.norm(np.asarray(spot.centre) - [5.0, 0.4]) < 1.5  # at the crack
+    assert abs(spot.least_normal_stiffness - 1e-4) < 1e-12  # the cut bonds (k 1e-4 of the largest)
+
+
+def test_least_normal_stiffness_of_the_pairs_at_a_spot():
+    """n . K n of the pairs touching the spot: a pair on a band's descending edge (negative
+    normal stiffness, tangential stiffness aside) is the least; pairs away from it do not count."""
+    x = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [5.0, 5.0], [6.0, 5.0]])
+    pi, pj = np.array([0, 1, 3]), np.array([1, 2, 4])
+    blocks = np.array([np.diag([0.5, 9.0]), np.diag([9.0, -0.3]), np.diag([-7.0, 0.0])])
+    assert least_normal_stiffness(pi, pj, blocks, x, np.array([1])) == -0.3  # pair 1-2 lies along y
+    assert least_normal_stiffness(pi, pj, blocks, x, np.array([0])) == 0.5
+    assert least_normal_stiffness(pi, pj, blocks, x, np.array([2, 3])) == -7.0
 
 
 def test_the_gate_names_the_spot_and_both_indices():
@@ -74,6 +86,9 @@ def test_the_gate_names_the_spot_and_both_indices():
     linear = SimpleNamespace(tensor=SimpleNamespace(soft_spot=spot, isotropy_index=0.0412))
     w = quality.tensor_warning(linear)
     assert w.startswith("linear: ") and "4.12%" in w and f"{100 * spot.isotropy_index_held:.3g}%" in w
+    assert "descending edge" not in w  # the crack's bonds are weak, not softening
+    spot.least_normal_stiffness = -0.381
+    assert "descending edge: normal stiffness -0.381 k_c" in quality.tensor_warning(linear)
     spot.flagged = False
     assert quality.tensor_warning(linear) is None
     assert quality.tensor_warning(SimpleNamespace(tensor=None)) is None and quality.tensor_warning(None) is None

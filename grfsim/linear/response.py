@@ -15,7 +15,7 @@ from ..device import resolve_device
 from ..errors import InputError
 from .hessian import PairSystem, banded_system
 from .periodic import bulk_tensor
-from .soft_spot import SoftSpot, non_affine, soft_spot, spot_particles
+from .soft_spot import SoftSpot, least_normal_stiffness, non_affine, soft_spot, spot_particles
 from .solve import DirichletSolver, check_balance
 from .tensor import ElasticTensor, isotropy, strain_modes, uniaxial, voigt_stress, zero_mode_strains
 from .tensor import directions as tensor_directions
@@ -295,9 +295,13 @@ def soft_spot_check(system: PairSystem, boundary: np.ndarray, volume: float, sol
     spot = soft_spot(a, ~boundary, system.position, solves.affine)
     if spot.checked:
         held = boundary.copy()
-        held[spot_particles(a, ~boundary)] = True
+        particles = spot_particles(a, ~boundary)
+        held[particles] = True
         C = elastic_tensor(system, held, volume, **solve).C
         spot.held(isotropy(0.5 * (solves.C + solves.C.T))["spread"], isotropy(0.5 * (C + C.T))["spread"])
+        spot.least_normal_stiffness = least_normal_stiffness(
+            system.pi.numpy(), system.pj.numpy(), system.blocks.numpy(), system.position, particles) / \
+            system.stiffness_unit
     return spot
 
 

@@ -6,7 +6,8 @@ local soft spot (a cluster with few bonds: a localised low mode of the free bloc
 stiffness matrix) takes a large share of it, and the tensor then reads the spot: 1x GRF seed
 3 of the size study (docs/findings.md) has 1% of its free particles carrying 68% of the
 non-affine displacement, and its isotropy index is 15.4% as measured but 2.7% with those
-particles held affine, where the other seeds' change by under 0.1 points.
+particles held affine.  Among them one pair sits on the descending edge of its attraction
+band (normal stiffness -0.38 k_c): without that pair's stiffness the index is 2.8%.
 
 ``soft_spot`` takes the figures from the tensor's own solves (no extra work); the tensor
 with the spot held affine costs one more solve per strain mode and is taken only where the
@@ -35,7 +36,9 @@ class SoftSpot:
     radius of gyration (user length); isotropy_index_held: the tensor's isotropy index with
     the spot's particles moved affinely with the outer layer (taken when share is over
     SPOT_CHECK_SHARE, else None); flagged: held, the index moved by over SPOT_INDEX_SHARE
-    of itself (the spot makes the index)."""
+    of itself (the spot makes the index); least_normal_stiffness: where held, the least
+    normal stiffness n . K_ij n of the pairs with a particle in the spot, in the stiffness
+    unit of the balance (k_c): a pair on a band's descending edge has a negative one."""
 
     share: float
     participation: float
@@ -44,6 +47,7 @@ class SoftSpot:
     radius: float
     isotropy_index_held: float | None = None
     flagged: bool = False
+    least_normal_stiffness: float | None = None
 
     @property
     def checked(self) -> bool:
@@ -68,6 +72,18 @@ def spot_particles(a: np.ndarray, free: np.ndarray) -> np.ndarray:
     idx = np.flatnonzero(free)
     k = max(1, int(round(SPOT_FRACTION * len(idx))))
     return idx[np.argsort(a[idx], kind="stable")[-k:]]
+
+
+def least_normal_stiffness(pi: np.ndarray, pj: np.ndarray, blocks: np.ndarray, position: np.ndarray,
+                           spot: np.ndarray) -> float:
+    """The least n . K n over the pairs (pi, pj, their (m, dim, dim) blocks) with a particle
+    in ``spot``; +inf where none."""
+    touch = np.isin(pi, spot) | np.isin(pj, spot)
+    if not touch.any():
+        return float("inf")
+    d = position[pj[touch]] - position[pi[touch]]
+    n = d / np.linalg.norm(d, axis=1)[:, None]
+    return float(np.min(np.einsum("mi,mij,mj->m", n, blocks[touch], n)))
 
 
 def soft_spot(a: np.ndarray, free: np.ndarray, position: np.ndarray, affine: float) -> SoftSpot:
