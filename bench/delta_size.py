@@ -2,7 +2,7 @@
 measure, with the fits of bench/delta_fits.py; the plot and the table.
 
     python bench/delta_size.py [PATHS...] [--plot docs/delta_size.png] [--json bench/data/delta_size.json]
-        [--held bench/data/soft_spot_cpu.json]
+        [--held bench/data/soft_spot_cpu.json ...]
 
 PATHS: files or folders (searched recursively; default bench/data/size_cpu and
 bench/data/device).  Read are bench/isotropy_size.py's records (schema grfsim-size-body/1,
@@ -160,11 +160,15 @@ def read(paths) -> list[dict]:
     return _newest(rows)
 
 
-def held_points(rows, path: str) -> list[dict]:
+def held_points(rows, paths) -> list[dict]:
     """The "tensor_held" points: every tensor point, a GRF body flagged by bench/soft_spot.py's
-    check (the same scale, seed and count) at its held index."""
-    with open(path) as f:
-        checked = {(r["scale"], r["seed"], r["n"]): r for r in json.load(f)["records"]}
+    check (files ``paths``; the same scale, seed and count, cured by the scene's cure) at its
+    held index."""
+    checked = {}
+    for path in paths:
+        with open(path) as f:
+            for r in json.load(f)["records"]:
+                checked[(r["scale"], r["seed"], r["n"])] = r
     out = []
     for x in rows:
         if x["measure"] != "tensor":
@@ -257,7 +261,8 @@ def main(argv=None) -> int:
     ap.add_argument("paths", nargs="*", default=DEFAULT)
     ap.add_argument("--plot")
     ap.add_argument("--json")
-    ap.add_argument("--held", help="bench/soft_spot.py's JSON: add the tensor index with flagged soft spots held")
+    ap.add_argument("--held", nargs="+", help="bench/soft_spot.py's JSONs: add the tensor index with flagged "
+                                              "soft spots held")
     a = ap.parse_args(argv)
     rows = read(tuple(a.paths))
     if a.held:
