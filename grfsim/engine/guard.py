@@ -35,6 +35,7 @@ class Guard:
         self.steps_per_period = steps_per_period
         self.energy_growth_tolerance = energy_growth_tolerance
         self.wall_work = 0.0
+        self._wall_velocity = None
         self.min_gap = NO_PAIRS
 
     def start(self, d, min_gap: float) -> None:
@@ -62,8 +63,12 @@ class Guard:
         if self.walls:
             # work done by the walls on the particles since the last sample: -F_on_wall . v_wall dt
             dt_s = (d.step - self.last.step) * dt
-            for w, f in zip(self.walls, d.wall_forces):
-                self.wall_work += -float(np.dot(np.asarray(f) / u.force, w.velocity / u.velocity)) * dt_s
+            if self._wall_velocity is None:  # (non-dimensional, one row a wall)
+                self._wall_velocity = np.array([w.velocity for w in self.walls]) / u.velocity
+            n = min(len(d.wall_forces), len(self.walls))
+            if n:
+                f = np.asarray(d.wall_forces[:n], dtype=np.float64) / u.force
+                self.wall_work += -float(np.sum(f * self._wall_velocity[:n])) * dt_s
         # energy may only fall (damping) or grow by the walls' work; allow a fraction of its scale
         expected = self.E_ref + self.wall_work
         scale = max(abs(expected), self.E_scale, self.body.n * 1e-6)

@@ -68,6 +68,7 @@ class WallSet:
         self._steps = np.zeros(nw, dtype=np.int64)  # per wall: an ensemble resets its bodies' walls apart
         self._pending = np.zeros(nw, dtype=np.int64)  # steps summed on the device, not yet read
         self._stages = N_STAGES
+        self._views = {}  # (first, end) -> views of the device sums' rows (reset of some walls)
 
     def __len__(self) -> int:
         return len(self.walls)
@@ -97,13 +98,21 @@ class WallSet:
             if which == slice(None):
                 self.struct.force.zero_()
             else:
-                nw = len(self._steps)
-                a, b, _ = which.indices(nw)
-                for s in range(N_STAGES):
-                    self.struct.force[s * nw + a: s * nw + b].zero_()
+                for rows in self._rows(which):
+                    rows.zero_()
             self._sum[which] = 0
             self._steps[which] = 0
             self._pending[which] = 0
+
+    def _rows(self, which: slice) -> list:
+        """The device sums' rows of walls ``which``, one view per force evaluation of a step
+        (kept: a view costs more to make than to zero)."""
+        nw = len(self._steps)
+        a, b, _ = which.indices(nw)
+        views = self._views.get((a, b))
+        if views is None:
+            views = self._views[(a, b)] = [self.struct.force[s * nw + a: s * nw + b] for s in range(N_STAGES)]
+        return views
 
     def mean_forces(self, which=slice(None)) -> list:
         """The force ON each wall (of ``which``) averaged over the steps since the last call
