@@ -92,3 +92,26 @@ def test_the_gate_names_the_spot_and_both_indices():
     spot.flagged = False
     assert quality.tensor_warning(linear) is None
     assert quality.tensor_warning(SimpleNamespace(tensor=None)) is None and quality.tensor_warning(None) is None
+
+
+def test_a_periodic_cell_is_checked_too():
+    """The bulk tensor of a periodic hexagonal spring lattice relaxes affinely (nothing to
+    check); cut by a crack three bonds long it is flagged, the spot at the crack, and
+    holding it (no non-affine displacement) takes the index back under half."""
+    from grfsim.linear.periodic import periodic_soft_spot, periodic_tensor
+    x, cell = L.hex_cell(20, 24)
+    p = L.periodic_bonds(x, cell, 1.0)
+    a = x[p[:, 0]]
+    d = cell.separation(x[p[:, 1]] - a)
+    across = ((a[:, 1] - 10.2) * (a[:, 1] + d[:, 1] - 10.2) < 0) & (np.abs(a[:, 0] + 0.5 * d[:, 0] - 10.0) < 1.5)
+    for k, cracked in ((np.ones(len(p)), False), (np.where(across, 1e-4, 1.0), True)):
+        s = spring_system(x, p, k, cell=cell)
+        out = periodic_tensor(s)
+        spot = periodic_soft_spot(s, out)
+        index = isotropy(0.5 * (out["C_raw"] + out["C_raw"].T))["spread"]
+        if not cracked:
+            assert index < 1e-9 and spot.share == 0.0 and not spot.flagged
+            continue
+        assert index > 0.02 and spot.flagged and spot.isotropy_index_held < 0.5 * index
+        assert np.linalg.norm(np.asarray(spot.centre) - [10.0, 10.2]) < 1.5
+        assert abs(spot.least_normal_stiffness - 1e-4) < 1e-12

@@ -34,6 +34,7 @@ import warp as wp
 
 from ..errors import InputError
 from .hessian import PairSystem, banded_system, hessian_apply, vec_type
+from .soft_spot import SoftSpot, least_normal_stiffness, non_affine, soft_spot, spot_particles
 from .solve import DirichletSolver, check_balance
 from .tensor import ElasticTensor, isotropy, strain_modes, uniaxial, voigt_stress, zero_mode_strains
 from .tensor import directions as tensor_directions
@@ -106,10 +107,14 @@ def _pruned(system: PairSystem, keep: np.ndarray) -> PairSystem:
 
 
 def periodic_tensor(system: PairSystem, *, tol: float = 1e-10, maxiter: int | None = None,
-                    method: str = "auto") -> dict:
+                    method: str = "auto", held: np.ndarray | None = None) -> dict:
     """The Voigt tensor of a periodic pair system (user units: force per length in 2D, per
     area in 3D).  Returns {C_raw, C_affine (Born and stress terms), C_born, stress (sigma0,
-    (dim, dim)), rattlers, iterations, residuals, seconds_assembly}."""
+    (dim, dim)), rattlers, iterations, residuals, seconds_assembly, non_affine (n,): each
+    network particle's |u - mean u|^2 summed over the unit strains (the relaxation is the
+    non-affine displacement; its mean, a translation, moves no pair), affine: the network's
+    |eps (x - x_c)|^2 summed alike, network: (n,) mask of the particles that relax}.
+    ``held``: particles also held (no non-affine displacement: grfsim.linear.soft_spot)."""
     cell, dim, n = system.cell, system.dim, system.n
     if cell is None or not all(cell.periodic):
         raise InputError("cell", "the bulk tensor needs a body periodic along every axis")
@@ -122,6 +127,8 @@ def periodic_tensor(system: PairSystem, *, tol: float = 1e-10, maxiter: int | No
     g = {k: (v[keep] if isinstance(v, np.ndarray) and v.shape[:1] == keep.shape else v) for k, v in g.items()}
     free = np.repeat(~rat[:, None], dim, axis=1)
     free[int(np.argmin(rat)), :] = False  # hold one particle of the network: no global translation
+    if held is not None:
+        free[held, :] = False
     sub = _pruned(system, keep)
     solver = DirichletSolver(sub, free, tol=tol, maxiter=maxiter, method=method)
     modes = strain_modes(dim)
@@ -130,6 +137,9 @@ def periodic_tensor(system: PairSystem, *, tol: float = 1e-10, maxiter: int | No
     C_aff, C_born, C_rel = np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, nv))
     its, res = [], []
     vec = vec_type(dim)
+    net = ~rat
+    x = system.position - system.position[net].mean(axis=0)
+    a, scale = np.zeros(n), 0.0
     for J, eps in enumerate(modes):
         born, sigma0 = affine_stress(g, V, eps)
         C_born[:, J] = voigt_stress(born)
@@ -141,9 +151,28 @@ def periodic_tensor(system: PairSystem, *, tol: float = 1e-10, maxiter: int | No
         its.append(int(it))
         for I in range(nv):
             C_rel[I, J] = -float(np.einsum("ia,ia->", xi[I], u)) / V
+        a[net] += non_affine(u[net], u[net].mean(axis=0))
+        scale += float(np.sum((x[net] @ eps.T) ** 2))
     _, sigma0 = affine_stress(g, V, modes[0])
     return {"C_raw": C_aff + C_rel, "C_affine": C_aff, "C_born": C_born, "stress": sigma0, "rattlers": int(rat.sum()),
-            "iterations": its, "residuals": res, "seconds_assembly": solver.seconds_assembly}
+            "iterations": its, "residuals": res, "seconds_assembly": solver.seconds_assembly,
+            "non_affine": a, "affine": scale, "network": net}
+
+
+def periodic_soft_spot(system: PairSystem, out: dict, **solve) -> SoftSpot:
+    """``soft_spot_check`` for a periodic cell: the spot among the network's particles, held
+    (no non-affine displacement) where it carries enough of the relaxation."""
+    a, net = out["non_affine"], out["network"]
+    sep = None if system.cell is None else system.cell.separation
+    spot = soft_spot(a, net, system.position, out["affine"], separation=sep)
+    if spot.checked:
+        particles = spot_particles(a, net)
+        C = periodic_tensor(system, held=particles, **solve)["C_raw"]
+        spot.held(isotropy(0.5 * (out["C_raw"] + out["C_raw"].T))["spread"], isotropy(0.5 * (C + C.T))["spread"])
+        spot.least_normal_stiffness = least_normal_stiffness(
+            system.pi.numpy(), system.pj.numpy(), system.blocks.numpy(), system.position, particles,
+            separation=sep) / system.stiffness_unit
+    return spot
 
 
 def bulk_tensor(body, *, balance_tol: float, check: bool = True, force=None, tol: float = 1e-10,
@@ -171,7 +200,8 @@ def bulk_tensor(body, *, balance_tol: float, check: bool = True, force=None, tol
                          residuals=out["residuals"], balance=balance,
                          seconds=(t1 - t0 + out["seconds_assembly"], time.perf_counter() - t1 - out["seconds_assembly"]),
                          stress=out["stress"].tolist(), born=out["C_born"], rattlers=out["rattlers"], periodic=True,
-                         zero_modes=zero_mode_strains(C))
+                         zero_modes=zero_mode_strains(C),
+                         soft_spot=periodic_soft_spot(system, out, tol=tol, maxiter=maxiter, method=method))
 
 
 def pressure(stress) -> float:

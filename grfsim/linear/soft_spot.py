@@ -75,21 +75,26 @@ def spot_particles(a: np.ndarray, free: np.ndarray) -> np.ndarray:
 
 
 def least_normal_stiffness(pi: np.ndarray, pj: np.ndarray, blocks: np.ndarray, position: np.ndarray,
-                           spot: np.ndarray) -> float:
+                           spot: np.ndarray, separation=None) -> float:
     """The least n . K n over the pairs (pi, pj, their (m, dim, dim) blocks) with a particle
-    in ``spot``; +inf where none."""
+    in ``spot``; +inf where none.  ``separation``: a periodic cell's minimum image of a pair
+    vector."""
     touch = np.isin(pi, spot) | np.isin(pj, spot)
     if not touch.any():
         return float("inf")
     d = position[pj[touch]] - position[pi[touch]]
+    if separation is not None:
+        d = separation(d)
     n = d / np.linalg.norm(d, axis=1)[:, None]
     return float(np.min(np.einsum("mi,mij,mj->m", n, blocks[touch], n)))
 
 
-def soft_spot(a: np.ndarray, free: np.ndarray, position: np.ndarray, affine: float) -> SoftSpot:
+def soft_spot(a: np.ndarray, free: np.ndarray, position: np.ndarray, affine: float, separation=None) -> SoftSpot:
     """The figures of the per-particle non-affine sums ``a`` (n,) over the ``free`` (n,)
     particles at ``position`` (n, dim); ``affine``: the free particles' affine |eps x|^2,
-    summed as ``a`` is (a relaxation under AFFINE_FLOOR of it is the solver's rounding)."""
+    summed as ``a`` is (a relaxation under AFFINE_FLOOR of it is the solver's rounding).
+    ``separation``: a periodic cell's minimum image (the spot's centre and radius across
+    its seam)."""
     af = a[free]
     total = float(af.sum())
     top = spot_particles(a, free)
@@ -97,6 +102,8 @@ def soft_spot(a: np.ndarray, free: np.ndarray, position: np.ndarray, affine: flo
         return SoftSpot(0.0, 1.0, len(top), position[top].mean(axis=0).tolist(), 0.0)
     share = float(a[top].sum()) / total
     p = position[top]
+    if separation is not None:  # about the spot's first particle, across the seam
+        p = p[0] + separation(p - p[0])
     centre = p.mean(axis=0)
     return SoftSpot(share=share, participation=total**2 / (len(af) * float(np.sum(af**2))), particles=len(top),
                     centre=centre.tolist(), radius=float(np.sqrt(np.mean(np.sum((p - centre) ** 2, axis=1)))))

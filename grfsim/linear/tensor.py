@@ -182,8 +182,8 @@ class ElasticTensor:
     ``balance``: the largest residual force on a free particle (k_c D0).  ``seconds``:
     (assembly, solves; the soft spot's held solves, when taken, are not in them).
     ``soft_spot``: whether one soft spot dominates the free particles' relaxation, and the
-    index with it held affine (``grfsim.linear.soft_spot.SoftSpot``; None for a periodic
-    cell)."""
+    index with it held affine (``grfsim.linear.soft_spot.SoftSpot``; a periodic cell's
+    among its network's particles, held with no non-affine displacement)."""
 
     C: np.ndarray
     asymmetry: float
@@ -209,4 +209,4 @@ class ElasticTensor:
     rattlers: int = 0
     periodic: bool = False
     zero_modes: list = field(default_factory=list)
-    soft_spot: SoftSpot | None = None  # a finite body's (grfsim.linear.soft_spot); a periodic cell's: None
+    soft_spot: SoftSpot | None = None  # (grfsim.linear.soft_spot)
