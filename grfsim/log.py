@@ -69,7 +69,9 @@ def _isatty(stream) -> bool:
 class StageLog:
     """``progress(stage, done, total)`` that logs each stage's start, a line every ``every``
     seconds of work and its end (``close()`` ends the last).  ``prefix`` names the body
-    where several run (``grfsim paper``)."""
+    where several run (``grfsim paper``).  A stage that runs several times (its count
+    starting again: the linear stage's settle and balances) is logged with its steps summed
+    over its runs."""
 
     def __init__(self, logger: logging.Logger = LOGGER, every: float = EVERY_SECONDS, clock=time.monotonic,
                  prefix: str = ""):
@@ -84,8 +86,12 @@ class StageLog:
             # the new stage's measures: those noted since the last stage's last tick
             self.since = self.seen
             self.stage, self.t0, self.last, self.first = stage, now, now, done
+            self.runs, self.before, self.raw = 1, 0, done
             self.logger.info("%s%s: started (%s %s)", self.prefix, stage, _count(total), UNITS.get(stage, "steps"))
-        self.done, self.total, self.t_done, self.seen = done, total, now, _count_notes[0]
+        elif done < self.raw:  # the stage's next run (the linear stage's settle, then its balances)
+            self.runs, self.before = self.runs + 1, self.before + self.raw
+        self.raw = done
+        self.done, self.total, self.t_done, self.seen = self.before + done, total, now, _count_notes[0]
         self.notes = {k: v for k, (v, when) in _notes.items() if when > self.since}
         if now - self.last >= self.every:
             self.last = now
@@ -95,9 +101,10 @@ class StageLog:
         unit = UNITS.get(self.stage, "steps")
         secs = now - self.t0
         rate = f", {(self.done - self.first) / secs:.3g} {unit}/s" if secs > 0 else ""
-        of = "" if ended else f" of {_count(self.total)}"
-        pct = f" ({100 * self.done / self.total:.0f}%)" if self.total and not ended else ""
-        head = f"{self.stage}: {'done, ' if ended else ''}{self.done}{of} {unit}{pct}"
+        of = "" if ended or self.runs > 1 else f" of {_count(self.total)}"
+        pct = f" ({100 * self.done / self.total:.0f}%)" if self.total and not ended and self.runs == 1 else ""
+        runs = f" over {self.runs} runs" if self.runs > 1 else ""
+        head = f"{self.stage}: {'done, ' if ended else ''}{self.done}{of} {unit}{runs}{pct}"
         tail = "".join(f", {k.replace('_', ' ')} {v:.4g}" for k, v in self.notes.items())
         return f"{head} in {secs:.1f} s{rate}{tail}"
 

@@ -46,6 +46,22 @@ def test_stage_log_lines(caplog):
     assert len(lines) == 6
 
 
+def test_a_stage_of_several_runs_logs_their_steps_summed(caplog):
+    """The linear stage's settle, then its FIRE balances, tick one stage with counts that
+    start again: the end line sums them (4,400 + 4 steps), not the last run's 4."""
+    clock = Clock()
+    sl = log.StageLog(logger=logging.getLogger("grfsim.test"), every=10.0, clock=clock)
+    with caplog.at_level(logging.INFO, logger="grfsim.test"):
+        sl("settle", 0, 200000)
+        for step, dt in ((2200, 6.0), (4400, 6.0), (0, 1.0), (4, 0.5)):
+            clock.t += dt
+            sl("settle", step, 200000)
+        sl.close()
+    lines = [r.getMessage() for r in caplog.records]
+    assert lines == ["settle: started (200000 steps)", "settle: 4400 of 200000 steps (2%) in 12.0 s, 367 steps/s",
+                     "settle: done, 4404 steps over 2 runs in 13.5 s, 326 steps/s"]
+
+
 def test_configure_writes_off_a_terminal_and_to_a_file(tmp_path):
     class Tty(io.StringIO):
         def isatty(self):
