@@ -135,7 +135,7 @@ class Simulation:
             graphs = self.device.startswith("cuda") if GRAPHS is None else GRAPHS
         self.integrator = integrator.stepper(self.k, self.device, graphs, Start(choice.dt, omega, fire))
         self.state.sort_accelerations = self.integrator.keeps_acceleration
-        self.wall_set._stages = self.integrator.stages  # (how a flush averages a step's evaluations)
+        self.wall_set.stages = self.integrator.stages  # (how a flush averages a step's evaluations)
         self._dt = choice.dt
         self.step_count, self.t = 0, 0.0  # t: non-dimensional, the host's copy of the device clock
         self.clock = wp.zeros(self.n_bodies, dtype=wp.float64, device=self.device)
@@ -190,7 +190,7 @@ class Simulation:
             remaining -= m
             self.lists.steps_to_check -= m - 1
             self._skin_rule()  # after the step: a1 then holds this step's accelerations
-        self.wall_set.accumulate(n_steps, self.integrator.stages)
+        self.wall_set.accumulate(n_steps)
 
     def _skin_rule(self) -> None:
         if not self.lists.due():

@@ -67,26 +67,25 @@ class WallSet:
         self._sum = np.zeros((nw, dim))
         self._steps = np.zeros(nw, dtype=np.int64)  # per wall: an ensemble resets its bodies' walls apart
         self._pending = np.zeros(nw, dtype=np.int64)  # steps summed on the device, not yet read
-        self._stages = N_STAGES
+        self.stages = N_STAGES  # force evaluations a step (the simulation sets its integrator's)
         self._views = {}  # (first, end) -> views of the device sums' rows (reset of some walls)
 
     def __len__(self) -> int:
         return len(self.walls)
 
-    def accumulate(self, n_steps: int, stages: int = N_STAGES) -> None:
-        """Count ``n_steps`` steps whose force the kernels have summed on the device (the
-        mean over the integrator's ``stages`` force evaluations a step); the sums are read
-        back only when a mean is asked for (``flush``), so a run of steps is not held up by a
-        read after each call."""
+    def accumulate(self, n_steps: int) -> None:
+        """Count ``n_steps`` steps whose force the kernels have summed on the device (a step's
+        force: the mean over the integrator's ``stages`` force evaluations); the sums are
+        read back only when a mean is asked for (``flush``), so a run of steps is not held up
+        by a read after each call."""
         if self.walls:
             self._pending += int(n_steps)
-            self._stages = stages
 
     def flush(self) -> None:
         """Add the device sums to the running sum (one read) and zero them."""
         if self.walls and self._pending.any():
             wf = self.struct.force.numpy().reshape(N_STAGES, -1, self.dim)
-            self._sum += (wf[0] + wf[1]) / 2 if self._stages == 2 else wf[0]
+            self._sum += (wf[0] + wf[1]) / 2 if self.stages == 2 else wf[0]
             self._steps += self._pending
             self._pending[:] = 0
             self.struct.force.zero_()

@@ -34,7 +34,7 @@ import warp as wp
 
 from ..errors import InputError
 from .hessian import PairSystem, banded_system, hessian_apply, vec_type
-from .soft_spot import SoftSpot, least_normal_stiffness, non_affine, soft_spot, spot_particles
+from .soft_spot import SoftSpot, checked_spot, non_affine
 from .solve import DirichletSolver, check_balance
 from .tensor import ElasticTensor, isotropy, strain_modes, uniaxial, voigt_stress, zero_mode_strains
 from .tensor import directions as tensor_directions
@@ -160,19 +160,11 @@ def periodic_tensor(system: PairSystem, *, tol: float = 1e-10, maxiter: int | No
 
 
 def periodic_soft_spot(system: PairSystem, out: dict, **solve) -> SoftSpot:
-    """``soft_spot_check`` for a periodic cell: the spot among the network's particles, held
-    (no non-affine displacement) where it carries enough of the relaxation."""
-    a, net = out["non_affine"], out["network"]
-    sep = None if system.cell is None else system.cell.separation
-    spot = soft_spot(a, net, system.position, out["affine"], separation=sep)
-    if spot.checked:
-        particles = spot_particles(a, net)
-        C = periodic_tensor(system, held=particles, **solve)["C_raw"]
-        spot.held(isotropy(0.5 * (out["C_raw"] + out["C_raw"].T))["spread"], isotropy(0.5 * (C + C.T))["spread"])
-        spot.least_normal_stiffness = least_normal_stiffness(
-            system.pi.numpy(), system.pj.numpy(), system.blocks.numpy(), system.position, particles,
-            separation=sep) / system.stiffness_unit
-    return spot
+    """The soft-spot figures of a periodic cell (``periodic_tensor``'s ``out``): the spot
+    among the network's particles, held with no non-affine displacement where checked."""
+    return checked_spot(system, out["non_affine"], out["network"], out["affine"], out["C_raw"],
+                        lambda particles: periodic_tensor(system, held=particles, **solve)["C_raw"],
+                        None if system.cell is None else system.cell.separation)
 
 
 def bulk_tensor(body, *, balance_tol: float, check: bool = True, force=None, tol: float = 1e-10,

@@ -15,7 +15,7 @@ from ..device import resolve_device
 from ..errors import InputError
 from .hessian import PairSystem, banded_system
 from .periodic import bulk_tensor
-from .soft_spot import SoftSpot, least_normal_stiffness, non_affine, soft_spot, spot_particles
+from .soft_spot import SoftSpot, checked_spot, non_affine
 from .solve import DirichletSolver, check_balance
 from .tensor import ElasticTensor, isotropy, strain_modes, uniaxial, voigt_stress, zero_mode_strains
 from .tensor import directions as tensor_directions
@@ -291,18 +291,12 @@ def soft_spot_check(system: PairSystem, boundary: np.ndarray, volume: float, sol
     """The soft-spot figures of a tensor's ``solves``; where the spot carries enough of the
     relaxation, the index with it held affine (``solve``: elastic_tensor's tol, maxiter,
     method)."""
-    a = solves.non_affine
-    spot = soft_spot(a, ~boundary, system.position, solves.affine)
-    if spot.checked:
-        held = boundary.copy()
-        particles = spot_particles(a, ~boundary)
-        held[particles] = True
-        C = elastic_tensor(system, held, volume, **solve).C
-        spot.held(isotropy(0.5 * (solves.C + solves.C.T))["spread"], isotropy(0.5 * (C + C.T))["spread"])
-        spot.least_normal_stiffness = least_normal_stiffness(
-            system.pi.numpy(), system.pj.numpy(), system.blocks.numpy(), system.position, particles) / \
-            system.stiffness_unit
-    return spot
+    def held(particles):
+        outer = boundary.copy()
+        outer[particles] = True
+        return elastic_tensor(system, outer, volume, **solve).C
+
+    return checked_spot(system, solves.non_affine, ~boundary, solves.affine, solves.C, held)
 
 
 def linear_response(body: Body, *, layer: float | None = None, balance_tol: float = BALANCE_TOL,

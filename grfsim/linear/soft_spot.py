@@ -13,12 +13,14 @@ band (normal stiffness -0.38 k_c): without that pair's stiffness the index is 2.
 with the spot held affine costs one more solve per strain mode and is taken only where the
 spot carries over SPOT_CHECK_SHARE of the non-affine displacement; the body is flagged when
 holding it moves the isotropy index by over SPOT_INDEX_SHARE of itself
-(``linear.response.soft_spot_check``)."""
+(``checked_spot``)."""
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
+from .tensor import isotropy
 
 SPOT_FRACTION = 0.01  # the spot: the most non-affine 1% of the free particles
 SPOT_CHECK_SHARE = 0.1  # held affine to see what they make of the index once they carry 10% of the
@@ -107,3 +109,21 @@ def soft_spot(a: np.ndarray, free: np.ndarray, position: np.ndarray, affine: flo
     centre = p.mean(axis=0)
     return SoftSpot(share=share, participation=total**2 / (len(af) * float(np.sum(af**2))), particles=len(top),
                     centre=centre.tolist(), radius=float(np.sqrt(np.mean(np.sum((p - centre) ** 2, axis=1)))))
+
+
+def checked_spot(system, a: np.ndarray, relaxing: np.ndarray, affine: float, C: np.ndarray, tensor_held,
+                 separation=None) -> SoftSpot:
+    """``soft_spot`` of a tensor's relaxation ``a`` over the ``relaxing`` particles of the
+    pair ``system``; where checked, the index of ``tensor_held(particles)`` (the raw C with the
+    spot held) beside that of ``C`` (raw), and the spot's least normal stiffness (in the
+    system's stiffness unit).  Finite bodies and periodic cells differ only in
+    ``tensor_held`` and the ``separation`` of a pair."""
+    spot = soft_spot(a, relaxing, system.position, affine, separation)
+    if spot.checked:
+        particles = spot_particles(a, relaxing)
+        Ch = tensor_held(particles)
+        spot.held(isotropy(0.5 * (C + C.T))["spread"], isotropy(0.5 * (Ch + Ch.T))["spread"])
+        spot.least_normal_stiffness = least_normal_stiffness(
+            system.pi.numpy(), system.pj.numpy(), system.blocks.numpy(), system.position, particles,
+            separation) / system.stiffness_unit
+    return spot

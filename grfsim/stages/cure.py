@@ -58,8 +58,7 @@ class CureResult:
     checks, read_back); loop: the stepping loop's counts (rebuilds, skin_checks,
     graph_captures: ``Simulation.loop_counts``); fire: FIRE's state at the end (its rules,
     dt in user time, restarts), or None; precision: the cure's ('float32' | 'float64' |
-    'float32, then float64',
-    ``cure_precision``)."""
+    'float32, then float64'; ``cure_precision``)."""
 
     cured: bool
     reason: str
@@ -282,8 +281,8 @@ class Phases:
         return self.seconds.get(name, 0.0)
 
     def total(self) -> float:
-        """All phases but those inside another (step_choice is part of setup, rebuilds of
-        stepping)."""
+        """All phases but those inside another (NESTED_PHASES: step_choice is part of setup,
+        rebuilds and graph_capture of stepping)."""
         return sum(v for k, v in self.seconds.items() if k not in NESTED_PHASES)
 
 

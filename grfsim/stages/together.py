@@ -181,20 +181,19 @@ def _run_tests(ens: Ensemble, plans: list[dict], ticker: Ticker) -> None:
         for k, p in enumerate(plans):
             if ens.held[k]:
                 continue
-            at = p["done"] + min(p["every"], p["steps"] - p["done"])  # this body's next sample
+            at = _next_sample(p)
             events.append(at - 1 if not p["reset"] else at)
         nxt = min(events)
         if nxt > step:
             # steps that end only in a reset of some walls' sums are queued, not waited for
-            sampled = any(p["reset"] and nxt == p["done"] + min(p["every"], p["steps"] - p["done"])
-                          for k, p in enumerate(plans) if not ens.held[k])
+            sampled = any(p["reset"] and nxt == _next_sample(p) for k, p in enumerate(plans) if not ens.held[k])
             ticker.advance(ens, nxt - step, step, total, wait=sampled)
             step = nxt
         due = []
         for k, p in enumerate(plans):
             if ens.held[k]:
                 continue
-            at = p["done"] + min(p["every"], p["steps"] - p["done"])
+            at = _next_sample(p)
             if not p["reset"] and step == at - 1:
                 ens.reset_member_walls(k)
                 p["reset"] = True
@@ -205,13 +204,18 @@ def _run_tests(ens: Ensemble, plans: list[dict], ticker: Ticker) -> None:
             ticker.tick(step, total)
 
 
+def _next_sample(p: dict) -> int:
+    """The step of a body's next sample: an interval on, or its last step."""
+    return p["done"] + min(p["every"], p["steps"] - p["done"])
+
+
 def _sample(ens: Ensemble, plans: list[dict], due: list[int]) -> None:
     ds = ens.member_diagnostics(due)
     xs = ens.member_positions()
     ens.check_members(ds, due)
     for k, d in zip(due, ds):
         p = plans[k]
-        p["done"] = p["done"] + min(p["every"], p["steps"] - p["done"])
+        p["done"] = _next_sample(p)
         p["reset"] = False
         if ens.body_dt[k] != p["dt"]:  # its damping bound shortened dt: run to the same end time
             p["dt"] = ens.body_dt[k]
