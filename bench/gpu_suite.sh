@@ -24,7 +24,8 @@
 #   delta10   at 10x: CP and 5 GRF seeds, both protocols
 #   delta100  at 100x: CP and 3 GRF seeds, the linear stage only (--protocol none)
 #   delta1000 at 1000x: CP and 1 GRF seed, the linear stage only
-#   delta1000cp, delta1000grf: one body of delta1000 each (a call apiece: ~8 minutes)
+#   delta1000cp, delta1000grf: one body of delta1000 each (a call apiece: ~8 minutes);
+#             SEEDS=1 bash bench/gpu_suite.sh delta1000grf takes another GRF seed
 #   delta100cp at 100x, CP alone
 #   qs100     at 100x: CP and 3 GRF seeds, the linear stage and the quasi-static protocol
 #             (~3 minutes a body: run it twice with WORK kept, the second call resumes)
@@ -87,7 +88,7 @@ part() {
     delta100) iso 100 "0 1 2" none 400 ;;
     delta1000) iso 1000 "0" none 540 ;;
     delta1000cp) iso 1000 "0" none 570 cp ;;
-    delta1000grf) iso 1000 "0" none 570 grf ;;
+    delta1000grf) iso 1000 "${SEEDS:-0}" none 570 grf ;;
     delta100cp) iso 100 "0" none 200 cp ;;
     qs100) iso 100 "0 1 2" quasi_static 570 ;;
     seam)
