@@ -41,6 +41,12 @@
 #             FIRE at 1000x in float64, the damped cure at 100x in float64, firecheck
 #   firecure  the cure part's FIRE records alone (100x and 1000x, float64)
 #   fire100   the FIRE record at 100x alone
+#   samples   what a sample costs beside a step (bench/samples.py): the diagnostics with their
+#             atomics on one address and spread over columns, the positions read back
+#   profile10 scale 10, thesis protocol, bodies together, under cProfile (bench/paper.py
+#             --profile): where the host's time outside the stepping goes
+#   rebuild   the kernels of a step and of a list build at 4.6e5 particles (FIRE's cure at 100x
+#             rebuilds every few steps): bench/step.py --profile, velocity Verlet in float64
 #   cured     a cured body's rebuild share: 2D GRF at N = 1e6 after the default cure, RK2 and
 #             velocity Verlet, 3,000 timed steps (bench/step.py --cured)
 set -uo pipefail
@@ -94,6 +100,15 @@ part() {
     seam)
       timeout 270 python3 bench/step.py --device cuda:0 --dimension 2 3 --scene banded --n 1000000 --seam 5 \
         --json "$W/seam_cuda.json" 2>&1 | quiet ;;
+    samples)
+      timeout 150 python3 bench/samples.py --device cuda:0 --n 1e4 5e4 2e5 5e5 --slots 1 256 \
+        --json "$W/samples_cuda.json" 2>&1 | quiet ;;
+    profile10)
+      timeout 240 python3 bench/paper.py --scale 10 --seeds 3 --protocol thesis --device cuda:0 --together \
+        --profile "$W/profile10.txt" --json "$W/paper_profile10_cuda.json" 2>&1 | quiet | tail -4 ;;
+    rebuild)
+      timeout 150 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 460000 --profile \
+        --method velocity_verlet --precision float64 --steps 500 --json "$W/rebuild_cuda.json" 2>&1 | quiet ;;
     cured)
       timeout 150 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 1000000 --cured \
         --method rk2 velocity_verlet --steps 3000 --json "$W/step2d_cured.json" 2>&1 | quiet ;;
@@ -130,7 +145,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n '2,44p' "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n "2,51p" "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"

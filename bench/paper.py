@@ -2,16 +2,19 @@
 
     python bench/paper.py [--scale small|thesis|large|FACTOR] [--device cpu|cuda:0] [--seeds 3]
                           [--protocol quasi_static|thesis|both] [--jobs N] [--together|--no-together]
-                          [--json PATH]
+                          [--json PATH] [--profile PATH]
 
 Prints a table and writes JSON ({"results": [{"device", "scale", "body", "n", "stage",
 "seconds", "particle_steps_per_s"}, ...]}).  Only paper.json is written (no HDF5 or plots),
-so it runs where h5py and matplotlib are absent.
+so it runs where h5py and matplotlib are absent.  ``--profile PATH`` runs the experiment under
+cProfile and writes the host's 60 costliest functions (by own time and by cumulative time) there.
 """
 from __future__ import annotations
 
 import argparse
+import cProfile
 import json
+import pstats
 import sys
 import tempfile
 
@@ -34,12 +37,22 @@ def main() -> int:
                     help="the bodies side by side in one simulation per stage (default: on CUDA)")
     ap.add_argument("--out", help="keep each body's summary JSON here as it ends (default: a temporary folder)")
     ap.add_argument("--json")
+    ap.add_argument("--profile", help="write a cProfile summary (text) here")
     a = ap.parse_args()
     device = resolve_device(a.device)
     protocols = {"both": ["quasi_static", "thesis"], "none": []}.get(a.protocol, [a.protocol])
+    prof = cProfile.Profile() if a.profile else None
     with tempfile.TemporaryDirectory() as tmp:
+        if prof:
+            prof.enable()
         rep = paper(scale=a.scale, seeds=list(range(a.seeds)), protocols=protocols, device=device,
                     out=a.out or tmp, jobs=a.jobs, files=False, together=a.together)
+        if prof:
+            prof.disable()
+    if prof:
+        with open(a.profile, "w") as f:
+            for order in ("tottime", "cumulative"):
+                pstats.Stats(prof, stream=f).sort_stats(order).print_stats(60)
     rows = []
     for b in rep["bodies"]:
         for stage, sec in b["seconds"].items():

@@ -39,37 +39,50 @@ class Diagnostics:
 def measure(state, lists, walls, clock, t: float, step: int) -> tuple[Diagnostics, float]:
     """Diagnostics of ``state`` at the device ``clock`` (non-dimensional time ``t``, its host
     copy), and the closest pair's D / (r_i + r_j) (1e300 when no pair is listed)."""
-    rows, min_gap = measure_rows(state, lists, walls, clock, 1)
-    return sample(rows[0], state.units, state.dim, t, step, walls.mean_forces(), lists.builds), min_gap
+    rows, gaps = measure_rows(state, lists, walls, clock, 1)
+    return sample(rows[0], state.units, state.dim, t, step, walls.mean_forces(), lists.builds), gaps[0]
 
 
-def measure_rows(state, lists, walls, clock, n_rows: int) -> tuple[list, float]:
+DIAGNOSTIC_SLOTS = 256  # columns the diagnostics' atomics spread over on a GPU (one on the CPU)
+
+
+def slots_for(device) -> int:
+    """Columns of the diagnostics buffer: on the CPU, whose launches run the particles in
+    order, one (so the sums come in the same order as ever, bit for bit); on a GPU,
+    DIAGNOSTIC_SLOTS (its atomics' order is not fixed either way)."""
+    return 1 if str(device).startswith("cpu") else DIAGNOSTIC_SLOTS
+
+
+def measure_rows(state, lists, walls, clock, n_rows: int) -> tuple[list, list]:
     """The diagnostics kernel's sums, one row per body (``n_rows``: 1, or an ensemble's
     bodies): (sums (N_SUMS,), momentum (3,), largest squared speed), non-dimensional; and
-    the closest pair over all.  One buffer, kept on ``state``, holds them all: a sample is
-    one launch and one read."""
+    each body's closest pair (D / (r_i + r_j); 1e300 with no pair listed).  One buffer, kept
+    on ``state``, holds them all: a sample is one launch and one read (and the host's sums
+    over the buffer's few columns)."""
     k, dev = state.k, state.device
-    buf, parts = _buffer(state, n_rows)
-    sums, mom, vmax2, min_gap = parts
+    buf = _buffer(state, n_rows)
+    slots = buf.shape[1]
+    a, b, c = N_SUMS * n_rows, (N_SUMS + 3) * n_rows, (N_SUMS + 4) * n_rows
     buf.zero_()
-    min_gap.fill_(1e300)
+    buf[c:].fill_(1e300)
     wp.launch(k.diagnostics, state.n, inputs=[state.x, state.v, lists.struct, state.mat, walls.struct,
-                                              clock, sums, mom, vmax2, min_gap], device=dev)
-    host = buf.numpy().copy()  # (on the CPU numpy() is a view of the buffer the next sample refills)
-    a, b = N_SUMS * n_rows, (N_SUMS + 3) * n_rows
-    s, p, v = host[:a].reshape(n_rows, N_SUMS), host[a:b].reshape(n_rows, 3), host[b:b + n_rows]
-    return [(s[r], p[r], float(v[r])) for r in range(n_rows)], float(host[-1])
+                                              clock, n_rows, slots, buf], device=dev)
+    cols = buf.numpy()
+    # (a copy: on the CPU numpy() is a view of the buffer the next sample refills)
+    host = np.concatenate([cols[:b].sum(axis=1), cols[b:c].max(axis=1), cols[c:].min(axis=1)]) if slots > 1 \
+        else cols[:, 0].copy()
+    s, p, v = host[:a].reshape(n_rows, N_SUMS), host[a:b].reshape(n_rows, 3), host[b:c]
+    return [(s[r], p[r], float(v[r])) for r in range(n_rows)], [float(g) for g in host[c:]]
 
 
 def _buffer(state, n_rows: int):
-    """(the buffer, its views: sums, momentum, squared speed, closest pair) of ``state``."""
+    """The diagnostics buffer of ``state``: ((N_SUMS + 5) n_rows, slots) float64."""
     cached = getattr(state, "_diagnostics_buffer", None)
     if cached is None or cached[0] != n_rows:
-        buf = wp.zeros((N_SUMS + 4) * n_rows + 1, dtype=wp.float64, device=state.device)
-        a, b, c = N_SUMS * n_rows, (N_SUMS + 3) * n_rows, (N_SUMS + 4) * n_rows
-        cached = (n_rows, buf, (buf[:a], buf[a:b], buf[b:c], buf[c:]))
+        rows = (N_SUMS + 5) * n_rows
+        cached = (n_rows, wp.zeros((rows, slots_for(state.device)), dtype=wp.float64, device=state.device))
         state._diagnostics_buffer = cached
-    return cached[1], cached[2]
+    return cached[1]
 
 
 def sample(row, u, dim: int, t: float, step: int, wall_forces: list, rebuilds: int) -> Diagnostics:

@@ -97,8 +97,8 @@ class Ensemble(Simulation):
         # each body's own stability guard, in its own units and step
         self.guards = [Guard(b, self.force, ub, w, self.steps_per_period, self.guard.energy_growth_tolerance)
                        for b, ub, w in zip(self.members, self.member_units, self.member_walls)]
-        for g, d in zip(self.guards, self.member_diagnostics()):
-            g.start(d, self._min_gap)
+        for g, d, gap in zip(self.guards, self.member_diagnostics(), self._min_gaps):
+            g.start(d, gap)
 
     # ---- each body's step, alone -----------------------------------------------------------------
     def _choose_dt(self, body: Body, walls) -> timestep.StepChoice:
@@ -228,13 +228,14 @@ class Ensemble(Simulation):
             if not self.held[b]:
                 def positions(b=b):
                     return self.member_positions()[b]
-                self.guards[b].check(d, self._min_gap, self.choices[b].dt, positions)
+                self.guards[b].check(d, self._min_gaps[b], self.choices[b].dt, positions)
 
     def member_diagnostics(self, which=None) -> list[Diagnostics]:
         """A Diagnostics for each body of ``which`` (default all): its energies, speeds,
         contacts, time, steps and its walls' mean forces since their last sample (which
         starts their next), user units."""
-        rows, self._min_gap = measure_rows(self.state, self.lists, self.wall_set, self.clock, self.n_bodies)
+        rows, self._min_gaps = measure_rows(self.state, self.lists, self.wall_set, self.clock, self.n_bodies)
+        self._min_gap = min(self._min_gaps)
         return [sample(rows[b], self.member_units[b], self.dim, self._times[b], int(self.body_steps[b]),
                        self.wall_set.mean_forces(self.wall_slices[b]), self.lists.builds)
                 for b in (range(self.n_bodies) if which is None else which)]

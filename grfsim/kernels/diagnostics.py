@@ -20,12 +20,12 @@ def diagnostics_kernel(spec: KernelSpec, law: PairLaw, walls_law: WallLaw, kerne
     width = s(CONTACT_WIDTHS)
 
     @wp.func
-    def pair_sums(i: int, xi: vec, ri: s, X: wp.array(dtype=vec), lists: Lists, m: Material,
-                  min_gap: wp.array(dtype=d)) -> wp.vec2d:
-        """(elastic energy of i's pairs, contacts: gap under CONTACT_WIDTHS band widths); the
-        closest D / (r_i + r_j) into min_gap."""
+    def pair_sums(i: int, xi: vec, ri: s, X: wp.array(dtype=vec), lists: Lists, m: Material) -> wp.vec3d:
+        """(elastic energy of i's pairs, contacts: gap under CONTACT_WIDTHS band widths, the
+        closest D / (r_i + r_j) of i's pairs: 1e300 with none)."""
         e = d(0.0)
         contacts = int(0)
+        closest = d(1e300)
         near = wp.static(law.seam)(m, xi)
         q0 = lists.start[i]
         for q in range(q0, q0 + lists.count[i]):
@@ -37,20 +37,22 @@ def diagnostics_kernel(spec: KernelSpec, law: PairLaw, walls_law: WallLaw, kerne
             Dc = wp.static(law.range)(rs, Rs, beta)
             if D < rs + width / beta:
                 contacts += 1
-            wp.atomic_min(min_gap, 0, d(D / rs))
+            closest = wp.min(closest, d(D / rs))
             if D < Dc:
                 pm = wp.static(law.material)(m, i, j)
                 pmd = d4(d(pm[0]), d(pm[1]), d(pm[2]), d(pm[3]))
                 e += wp.static(law.energy)(d(D), d(Dc), d(beta), d(rs), d(Rs), pmd)
-        return wp.vec2d(e, d(contacts))
+        return wp.vec3d(e, d(contacts), closest)
 
     @kernel
     def diagnostics(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
-                    clock: wp.array(dtype=d), sums: wp.array(dtype=d), momentum: wp.array(dtype=d),
-                    vmax2: wp.array(dtype=d), min_gap: wp.array(dtype=d)):
-        """Sums per body (an ensemble's: row b = m.body[i], N_SUMS sums, 3 momentum
-        components, one largest squared speed; else row 0); the closest pair over all."""
+                    clock: wp.array(dtype=d), n_rows: int, slots: int, out: wp.array(dtype=d, ndim=2)):
+        """Into column i % slots of ``out`` (columns spread the atomics: one address for every
+        particle's sum serialised them on a GPU), per body (an ensemble's: row b = m.body[i],
+        else 0): rows b N_SUMS + k the sums, N_SUMS n_rows + 3 b + c the momentum, (N_SUMS + 3)
+        n_rows + b the largest squared speed, (N_SUMS + 4) n_rows + b the closest pair."""
         i = wp.tid()
+        col = i % slots
         b = int(0)
         if wp.static(spec.bodies):
             b = m.body[i]
@@ -60,20 +62,21 @@ def diagnostics_kernel(spec: KernelSpec, law: PairLaw, walls_law: WallLaw, kerne
         vi = V[i]
         mi = d(wp.static(law.own_mass)(m.mass, m.mass0, i))
         v2 = d(wp.length_sq(vi))
-        wp.atomic_add(sums, row + wp.static(SUM_KINETIC), d(0.5) * mi * v2)
-        wp.atomic_max(vmax2, b, v2)
+        wp.atomic_add(out, row + wp.static(SUM_KINETIC), col, d(0.5) * mi * v2)
+        wp.atomic_max(out, wp.static(N_SUMS + 3) * n_rows + b, col, v2)
         for c in range(wp.static(dim)):
-            wp.atomic_add(momentum, 3 * b + c, mi * d(vi[c]))
+            wp.atomic_add(out, wp.static(N_SUMS) * n_rows + 3 * b + c, col, mi * d(vi[c]))
         ri = m.radius[i]
-        ec = pair_sums(i, xi, ri, X, lists, m, min_gap)
-        wp.atomic_add(sums, row + wp.static(SUM_ELASTIC_PAIRS), d(0.5) * ec[0])  # each pair is seen from both sides
-        wp.atomic_add(sums, row + wp.static(SUM_CONTACTS), d(0.5) * ec[1])
+        ec = pair_sums(i, xi, ri, X, lists, m)
+        wp.atomic_add(out, row + wp.static(SUM_ELASTIC_PAIRS), col, d(0.5) * ec[0])  # each pair is seen from both sides
+        wp.atomic_add(out, row + wp.static(SUM_CONTACTS), col, d(0.5) * ec[1])
+        wp.atomic_min(out, wp.static(N_SUMS + 4) * n_rows + b, col, ec[2])
         if wp.static(NW > 0):
             kc = wp.static(law.own_k_c)(m.k_c, m.k_c0, i)
             w0 = wp.static(walls_law.first)(m, i)
             for wl in range(wp.static(NWL)):
                 sk = wp.static(walls_law.spring)(xi, ri, kc, w0 + wl, walls, t)
                 if sk[0] > s(0.0):
-                    wp.atomic_add(sums, row + wp.static(SUM_ELASTIC_WALLS), d(0.5) * d(sk[1]) * d(sk[0]) * d(sk[0]))
+                    wp.atomic_add(out, row + wp.static(SUM_ELASTIC_WALLS), col, d(0.5) * d(sk[1]) * d(sk[0]) * d(sk[0]))
 
     return diagnostics

@@ -1,0 +1,79 @@
+"""What one sample of a simulation costs beside a step: the diagnostics (one launch over every
+particle and pair, one read), the positions read back, and a plain step, each timed alone
+(the device synchronised before each clock read), medians of ``--repeats``.
+
+    python bench/samples.py [--device cpu|cuda:0] [--n N ...] [--slots S ...] [--repeats R]
+                            [--json PATH]
+
+--slots: the diagnostics buffer's columns (``grfsim.engine.diagnostics.DIAGNOSTIC_SLOTS``;
+the CPU always takes one): each count is timed on the same simulation by turns, so their
+ratio comes from one run.  One column puts every particle's atomic sums on one address.
+The body is bench/step.py's GRF-like 2D body (radii 1 to 0.5, the banded scene), its fill
+relaxed for 200 steps.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+
+import common  # noqa: E402,F401  (grfsim on the path)
+
+import warp as wp  # noqa: E402
+
+from common import provenance, write_json  # noqa: E402
+from grfsim import Simulation  # noqa: E402
+from grfsim.engine import diagnostics as diag  # noqa: E402
+from step import grf_like_body  # noqa: E402
+
+
+def timed(fn, device, repeats: int) -> float:
+    """Median seconds of ``fn()`` over ``repeats`` calls, the device idle before each."""
+    out = []
+    for _ in range(repeats):
+        wp.synchronize_device(device)
+        t0 = time.perf_counter()
+        fn()
+        wp.synchronize_device(device)
+        out.append(time.perf_counter() - t0)
+    return statistics.median(out)
+
+
+def measure(device: str, n: int, slots: list[int], repeats: int) -> dict:
+    body = grf_like_body(n, 2, "banded", device)
+    sim = Simulation(body, device=device)
+    sim.step(200)
+    sim.lists.steps_to_check = 10**9  # steps alone: no look at the motion in the timing
+    sim.step(1)  # (capture outside the timing)
+    row = {"n": body.n, "step_seconds": timed(lambda: sim.step(1), device, repeats),
+           "positions_seconds": timed(sim.positions, device, repeats), "diagnostics_seconds": {}}
+    for s in slots:
+        diag.DIAGNOSTIC_SLOTS = s
+        sim.state._diagnostics_buffer = None
+        sim.diagnostics()  # (the buffer made outside the timing)
+        row["diagnostics_seconds"][str(diag.slots_for(device))] = timed(sim.diagnostics, device, repeats)
+    return row
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--n", type=float, nargs="+", default=[1e4])
+    ap.add_argument("--slots", type=int, nargs="+", default=[1, diag.DIAGNOSTIC_SLOTS])
+    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    rows = [measure(a.device, int(n), a.slots, a.repeats) for n in a.n]
+    print(f"{'n':>9} {'step ms':>9} {'positions ms':>13} " + " ".join(f"{'diag ' + k + ' ms':>13}"
+                                                                    for k in rows[0]["diagnostics_seconds"]))
+    for r in rows:
+        print(f"{r['n']:9d} {1e3 * r['step_seconds']:9.3f} {1e3 * r['positions_seconds']:13.3f} "
+              + " ".join(f"{1e3 * v:13.3f}" for v in r["diagnostics_seconds"].values()))
+    if a.json:
+        write_json(a.json, provenance(a.device) | {"rows": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
