@@ -81,3 +81,27 @@ def test_bodies_together_stall_and_go_on_in_float64_as_alone(monkeypatch, two_bo
     only32 = spec.model_copy(update={"precision": "float32"})
     for _, res in cure_together(two_bodies, [only32, only32], device="cpu", precision="float32"):
         assert res.reason == "stalled" and not res.cured and res.steps < spec.max_steps
+
+
+def test_layer_means_and_closest_pairs_are_each_bodys(two_bodies):
+    """A sample's strain layers summed on the device (engine.LayerMeans) equal numpy's means of
+    the positions read back, before and after the lists' builds re-sort the state; each
+    body's closest pair is its own (its guard's), the smallest of them the whole's."""
+    from grfsim.engine.layers import LayerMeans
+
+    ens = Ensemble(two_bodies, drags=[0.3, 0.5], device="cpu")
+    solo = [Simulation(b, device="cpu") for b in two_bodies]
+    assert ens._min_gaps == pytest.approx([s._min_gap for s in solo], rel=1e-6)
+    assert ens._min_gap == min(ens._min_gaps) and ens._min_gaps[0] != ens._min_gaps[1]
+    rng = np.random.default_rng(0)
+    o = ens.offsets
+    sets = [(o[0] + rng.choice(two_bodies[0].n, 1), 0), (o[1] + rng.choice(two_bodies[1].n, 17, replace=False), 1),
+            (np.arange(o[0], o[1]), 0)]
+    body = [0, 1, 0]
+    layers = LayerMeans(ens, sets, [ens.member_units[b].D0 for b in body])
+    builds = ens.lists.builds
+    for _ in range(2):
+        x = ens.positions()
+        np.testing.assert_allclose(layers.means(), [x[ix, a].mean() for ix, a in sets], rtol=1e-12, atol=0)
+        ens.step(400)
+    assert ens.lists.builds > builds  # (the state was re-sorted in between)

@@ -17,6 +17,7 @@ import warp as wp
 from .diagnostics import diagnostics_kernel
 from .fire import reduction_kernels
 from .integrate import acceleration_funcs
+from .layers import layer_kernels
 from .neighbors import neighbor_kernels, order_kernels, permute_kernels
 from .pair_once import half_list_kernels, pair_once_kernels
 from .pair import pair_law
@@ -41,6 +42,8 @@ class EngineKernels:
     scatter_vec: wp.Kernel
     gather_scalar: wp.Kernel
     gather_int: wp.Kernel
+    slot_of: wp.Kernel
+    layer_sums: wp.Kernel
     Material: type
     Walls: type
     Lists: type
@@ -97,5 +100,6 @@ def engine_kernels(spec: KernelSpec) -> EngineKernels:
     shared.update(reduction_kernels(spec, law, kernel))
     return EngineKernels(**shared, steps=steps, diagnostics=diagnostics_kernel(spec, law, walls, kernel),
                          **neighbor_kernels(spec, law, kernel), **order_kernels(spec, kernel), **permute_kernels(spec, kernel),
+                         **layer_kernels(spec, kernel),
                          Material=material_struct(spec.dtype), Walls=walls_struct(spec.dim, spec.dtype),
                          Lists=lists_struct(), vec=spec.vec, scalar=spec.scalar)

@@ -11,6 +11,7 @@ import numpy as np
 from ..body import Body
 from ..engine import Simulation, Wall
 from ..engine.ensemble import concat
+from ..engine.layers import LayerMeans
 from ..engine.sampling import sampled_run
 from ..h5body import write_attrs
 from ..isotropy import angle_key
@@ -192,17 +193,25 @@ class CurveRecorder:
 
     platens: "GluedPlatens | None" = None
 
-    def sample(self, d, x: np.ndarray, sim=None) -> None:
+    LAYERS = (("bottom", 1), ("top", 1), ("left", 0), ("right", 0))  # a specimen's strain layers, their axes
+
+    def layer_sets(self, base: int = 0) -> list:
+        """Each specimen's strain layers (bottom, top, left, right) as ``engine.LayerMeans``
+        sets: (indices in the simulation's order, the body starting at ``base``, axis)."""
+        return [(base + self.offsets[g] + F.layers[name], axis) for g, F in enumerate(self.frames)
+                for name, axis in self.LAYERS]
+
+    def sample(self, d, means: np.ndarray, sim=None) -> None:
+        """``means``: (4 x specimens,) the layers' mean coordinates now, user units, in
+        ``layer_sets``'s order (``LayerMeans.means``)."""
         # glued: the body's force on each platen layer, summed, stands in for the force on a wall
         wf = np.asarray(d.wall_forces) if self.platens is None else self.platens.forces(sim.forces())
         kinetic = d.kinetic if self.platens is None else self.platens.kinetic(sim.velocities())
         dt_s = d.time - self.last_t
         self.last_t = d.time
         for g, s in enumerate(self.specimens):
-            xs = x[self.offsets[g]:self.offsets[g + 1]]
-            F, L = self.frames[g], self.frames[g].layers
-            ytop, ybot = xs[L["top"], 1].mean(), xs[L["bottom"], 1].mean()
-            xl, xr = xs[L["left"], 0].mean(), xs[L["right"], 0].mean()
+            F = self.frames[g]
+            ybot, ytop, xl, xr = means[4 * g: 4 * g + 4]
             eps = 1.0 - (ytop - ybot) / F.ref[0]
             lat = (xr - xl - F.ref[1]) / (F.ref[1] if F.ref[1] > 0 else _width(s))
             vw = self.walls[2 * g].velocity[1]
@@ -318,7 +327,7 @@ def compression_test(specimens: list[Body], spec: Test, *, integrator: Integrato
     every = max(1, steps // spec.samples)
     rec = CurveRecorder(specimens, offsets, frames, walls, sim.diagnostics().elastic, platens=platens)
     t0 = time.perf_counter()
-    sampler = _sampler(sim, rec, t_end, ticker)
+    sampler = _sampler(sim, rec, LayerMeans(sim, rec.layer_sets(), [sim.units.D0] * 4 * len(frames)), t_end, ticker)
     files = ticker.stage_files("test", sim, lambda: {"recorder": rec.host_state(), "dt": sampler.state["dt"]})
     start, steps = _resumed(files, rec, sampler, steps)
     steps = sampled_run(sim, steps, every, sampler, advance=ticker.advance, tick=ticker.tick, last_step_alone=True,
@@ -357,7 +366,7 @@ def resolve_damping(relax: Cure, specimens: list[Body]) -> Cure:
     return relax
 
 
-def _sampler(sim, rec: CurveRecorder, t_end: float, ticker: Ticker):
+def _sampler(sim, rec: CurveRecorder, layers: LayerMeans, t_end: float, ticker: Ticker):
     """The test's on_sample: record the sample; where the engine shortened dt (the damping
     bound refreshed as the specimens densify) run to the same end time, not the same number
     of steps."""
@@ -368,7 +377,7 @@ def _sampler(sim, rec: CurveRecorder, t_end: float, ticker: Ticker):
             state["dt"] = sim.dt
             total = done + max(0, int(math.ceil((t_end - sim.t) / sim.dt)))
             ticker.check_steps("test", total, "the test, with its step shortened,")
-        rec.sample(d, sim.positions(), sim)
+        rec.sample(d, layers.means(), sim)
         note(strain=float(np.mean([c["strain"][-1] for c in rec.curves])))  # for the log lines (grfsim.log)
         return total
 

@@ -14,6 +14,7 @@ import numpy as np
 from ..body import Body
 from ..errors import InputError
 from ..engine.ensemble import Ensemble
+from ..engine.layers import LayerMeans
 from ..scene import Cure, Integrator, Test
 from .compression import (THESIS_DAMPING_RATIO, CompressionResult, CurveRecorder, Settled, SpecimenFrame,
                           compression_result, loading_duration, loading_walls, resolve_damping, side_by_side,
@@ -145,8 +146,9 @@ def compression_together(specimen_sets: list[list[Body]], spec: Test, *, integra
         p["every"] = max(1, p["steps"] // spec.samples)
         p["dt"] = ens.body_dt[k]
         p["rec"] = CurveRecorder(p["specimens"], p["offsets"], p["frames"], p["walls"], first[k].elastic)
+    layers = _layer_means(ens, plans)
     t0 = time.perf_counter()
-    _run_tests(ens, plans, ticker)
+    _run_tests(ens, plans, layers, ticker)
     seconds = time.perf_counter() - t0
     out = [compression_result(spec, _member(ens, k), p["body"], p["rec"], p["steps"], p["every"], p["relax"],
                               p["duration"], p["walls"], seconds) for k, p in enumerate(plans)]
@@ -169,7 +171,19 @@ def _plan(specimens: list[Body], spec: Test, settled: Settled | None) -> dict:
             "walls": walls, "groups": groups, "specimens": specimens, "done": 0, "reset": False}
 
 
-def _run_tests(ens: Ensemble, plans: list[dict], ticker: Ticker) -> None:
+def _layer_means(ens: Ensemble, plans: list[dict]) -> LayerMeans:
+    """Every body's strain layers in one ``LayerMeans`` (body k's are ``p["layers"]`` of its
+    means), each in its body's length unit."""
+    sets, scale = [], []
+    for k, p in enumerate(plans):
+        own = p["rec"].layer_sets(int(ens.offsets[k]))
+        p["layers"] = slice(len(sets), len(sets) + len(own))
+        sets += own
+        scale += [ens.member_units[k].D0] * len(own)
+    return LayerMeans(ens, sets, scale)
+
+
+def _run_tests(ens: Ensemble, plans: list[dict], layers: LayerMeans, ticker: Ticker) -> None:
     """Step the ensemble from event to event: a body's last step of an interval is taken
     after its walls' force sums are reset (the sample's wall forces are that step's, as
     ``sampled_run(last_step_alone=True)`` takes them), then it is sampled; a body whose test
@@ -200,7 +214,7 @@ def _run_tests(ens: Ensemble, plans: list[dict], ticker: Ticker) -> None:
             elif p["reset"] and step == at:
                 due.append(k)
         if due:
-            _sample(ens, plans, due)
+            _sample(ens, plans, layers, due)
             ticker.tick(step, total)
 
 
@@ -209,9 +223,9 @@ def _next_sample(p: dict) -> int:
     return p["done"] + min(p["every"], p["steps"] - p["done"])
 
 
-def _sample(ens: Ensemble, plans: list[dict], due: list[int]) -> None:
+def _sample(ens: Ensemble, plans: list[dict], layers: LayerMeans, due: list[int]) -> None:
     ds = ens.member_diagnostics(due)
-    xs = ens.member_positions()
+    means = layers.means()
     ens.check_members(ds, due)
     for k, d in zip(due, ds):
         p = plans[k]
@@ -220,7 +234,7 @@ def _sample(ens: Ensemble, plans: list[dict], due: list[int]) -> None:
         if ens.body_dt[k] != p["dt"]:  # its damping bound shortened dt: run to the same end time
             p["dt"] = ens.body_dt[k]
             p["steps"] = p["done"] + max(0, int(math.ceil((p["duration"] - ens.times[k]) / p["dt"])))
-        p["rec"].sample(d, xs[k])
+        p["rec"].sample(d, means[p["layers"]])
         if p["done"] >= p["steps"]:
             ens.hold(k)
 
