@@ -107,7 +107,10 @@ class NeighborList:
             self.query_radius *= max(grid_scale(self.cell, self.grid_dims, self.max_reach)[a] for a in range(self.dim))
         self.grid = wp.HashGrid(*self.grid_dims, device=dev)
         self.grid_points = wp.zeros(n, dtype=wp.vec3, device=dev)
-        self.counts = wp.zeros(n, dtype=wp.int32, device=dev)  # room to fill (scratch between builds)
+        # room to fill (scratch between builds); each count array has one more entry, kept 0,
+        # so its exclusive scan ends in the total: one read a scan, not two
+        self._room = wp.zeros(n + 1, dtype=wp.int32, device=dev)
+        self.counts = self._room[:n]
         lists = k.Lists()
         lists.start = wp.zeros(n + 1, dtype=wp.int32, device=dev)
         lists.nbr = wp.zeros(1, dtype=wp.int32, device=dev)  # sized at the first build
@@ -115,10 +118,11 @@ class NeighborList:
         self.struct = lists
         self.x_build = wp.zeros_like(state.x)
         self.perm = wp.zeros(n, dtype=wp.int32, device=dev)
-        self.extra = wp.zeros(n, dtype=wp.int32, device=dev)  # an overflowed particle's new room
-        self.offset = wp.zeros(n, dtype=wp.int32, device=dev)
-        self.overflow = wp.zeros(1, dtype=wp.int32, device=dev)
-        self.coincident = wp.zeros(1, dtype=wp.int32, device=dev)
+        self._extra = wp.zeros(n + 1, dtype=wp.int32, device=dev)  # an overflowed particle's new room
+        self.extra = self._extra[:n]
+        self.offset = wp.zeros(n + 1, dtype=wp.int32, device=dev)
+        self._fill_flags = wp.zeros(2, dtype=wp.int32, device=dev)  # overflow, coincident: one read
+        self.overflow, self.coincident = self._fill_flags[0:1], self._fill_flags[1:2]
         self.maxima = wp.zeros((N_MAXIMA, MAX_SLOTS), dtype=k.scalar, device=dev)
         self._counts_known = False
         self.pair_once = k.half_counts is not None
@@ -126,7 +130,8 @@ class NeighborList:
             half = k.Lists()
             half.start = wp.zeros(n + 1, dtype=wp.int32, device=dev)
             half.nbr = wp.zeros(1, dtype=wp.int32, device=dev)
-            half.count = wp.zeros(n, dtype=wp.int32, device=dev)
+            self._half_count = wp.zeros(n + 1, dtype=wp.int32, device=dev)
+            half.count = self._half_count[:n]
             self.half = half
             self.slots = wp.zeros(1, dtype=wp.int32, device=dev)
             self.pair_buffer = wp.zeros(1, dtype=k.vec, device=dev)
@@ -181,9 +186,8 @@ class NeighborList:
         sum); stops on coincident centres.  True if some particle had too little room (its
         list is then incomplete, its count full)."""
         dev, n, lists = self.device, self.n, self.struct
-        wp.utils.array_scan(self.counts, lists.start[:n], inclusive=False)
-        last = int(lists.start[n - 1: n].numpy()[0] + self.counts[n - 1: n].numpy()[0])
-        lists.start[n: n + 1].fill_(last)
+        wp.utils.array_scan(self._room, lists.start, inclusive=False)  # start[n]: the total
+        last = int(lists.start[n: n + 1].numpy()[0])
         if last > lists.nbr.shape[0]:
             lists.nbr = wp.zeros(int(last * 1.2) + 16, dtype=wp.int32, device=dev)
             self.reallocated = True
@@ -196,9 +200,9 @@ class NeighborList:
         k, dev, n, lists = self.k, self.device, self.n, self.struct
         flags = self.perm  # free once the state is sorted
         wp.launch(k.overflowed, n, inputs=[lists.count, self.counts, flags, self.extra], device=dev)
-        wp.utils.array_scan(self.extra, self.offset, inclusive=False)
+        wp.utils.array_scan(self._extra, self.offset, inclusive=False)  # offset[n]: the extra room in all
         base = int(lists.start[n: n + 1].numpy()[0])
-        need = base + int(self.offset[n - 1: n].numpy()[0] + self.extra[n - 1: n].numpy()[0])
+        need = base + int(self.offset[n: n + 1].numpy()[0])
         if need > lists.nbr.shape[0]:
             grown = wp.zeros(int(need * 1.2) + 16, dtype=wp.int32, device=dev)
             wp.copy(grown, lists.nbr, count=base)
@@ -211,13 +215,12 @@ class NeighborList:
 
     def _launch_fill(self, state: State, step: int, use_only: int, only=None) -> bool:
         k, dev, n, lists = self.k, self.device, self.n, self.struct
-        self.overflow.zero_()
-        self.coincident.zero_()
+        self._fill_flags.zero_()
         wp.launch(k.fill_neighbours, n, inputs=[self.grid.id, self.grid_points, state.x, state.mat,
                                                 float(self.query_radius), k.scalar(self.skin), lists, self.counts,
                                                 self.perm if only is None else only, use_only, self.overflow,
                                                 self.coincident], device=dev)
-        overflow, coincident = int(self.overflow.numpy()[0]), int(self.coincident.numpy()[0])
+        overflow, coincident = (int(f) for f in self._fill_flags.numpy())
         if coincident:
             pid = int(state.ids.numpy()[coincident - 1])
             raise InstabilityError(step, f"particle {pid} sits on top of another particle (same centre)",
@@ -228,9 +231,8 @@ class NeighborList:
         """Each particle's neighbours above it, every full entry's pair slot, room for the pairs."""
         k, dev, n, half = self.k, self.device, self.n, self.half
         wp.launch(k.half_counts, n, inputs=[self.struct, half.count], device=dev)
-        wp.utils.array_scan(half.count, half.start[:n], inclusive=False)
-        total = int(half.start[n - 1: n].numpy()[0] + half.count[n - 1: n].numpy()[0])
-        half.start[n: n + 1].fill_(total)
+        wp.utils.array_scan(self._half_count, half.start, inclusive=False)  # start[n]: the total
+        total = int(half.start[n: n + 1].numpy()[0])
         if total > half.nbr.shape[0]:
             half.nbr = wp.zeros(int(total * 1.2) + 16, dtype=wp.int32, device=dev)
             self.pair_buffer = wp.zeros(half.nbr.shape[0], dtype=k.vec, device=dev)

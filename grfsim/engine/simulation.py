@@ -211,7 +211,8 @@ class Simulation:
         self.lists.build(self.state, self.step_count)
         if self.lists.reallocated:
             self.integrator.invalidate()  # captured steps point at the old lists
-        wp.synchronize_device(self.device)  # (the build's GPU work lands in its own seconds)
+        # (its seconds end at the build's last read, the lists' sizes and the fill's flags: the
+        # copy of the positions queued after it is not waited for)
         self.rebuild_seconds += time.perf_counter() - t0
         if self.network_damping_rate is None:
             return
