@@ -1,6 +1,8 @@
 """What one sample of a simulation costs beside a step: the diagnostics (one launch over every
-particle and pair, one read), the positions read back, and a plain step, each timed alone
-(the device synchronised before each clock read), medians of ``--repeats``.
+particle and pair, one read), the positions read back with the strain layers' means taken
+from them on the host (how a test sampled before ``engine.LayerMeans``), the same means
+summed on the device (``LayerMeans``: how it samples now), and a plain step, each timed
+alone (the device synchronised before each clock read), medians of ``--repeats``.
 
     python bench/samples.py [--device cpu|cuda:0] [--n N ...] [--slots S ...] [--repeats R]
                             [--json PATH]
@@ -20,11 +22,14 @@ import time
 
 import common  # noqa: E402,F401  (grfsim on the path)
 
+import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
 from common import provenance, write_json  # noqa: E402
 from grfsim import Simulation  # noqa: E402
 from grfsim.engine import diagnostics as diag  # noqa: E402
+from grfsim.engine.layers import LayerMeans  # noqa: E402
+from grfsim.stages.compression import STRAIN_LAYER  # noqa: E402
 from step import grf_like_body  # noqa: E402
 
 
@@ -46,8 +51,19 @@ def measure(device: str, n: int, slots: list[int], repeats: int) -> dict:
     sim.step(200)
     sim.lists.steps_to_check = 10**9  # steps alone: no look at the motion in the timing
     sim.step(1)  # (capture outside the timing)
+    # one specimen's strain layers: the bottom, top, left and right STRAIN_LAYER of the body
+    p, q = body.position, max(1, int(round(STRAIN_LAYER * body.n)))
+    oy, ox = np.argsort(p[:, 1], kind="stable"), np.argsort(p[:, 0], kind="stable")
+    sets = [(oy[:q], 1), (oy[-q:], 1), (ox[:q], 0), (ox[-q:], 0)]
+    layers = LayerMeans(sim, sets, [sim.units.D0] * 4)
+
+    def host_means():
+        x = sim.positions()
+        return [x[ix, a].mean() for ix, a in sets]
+
     row = {"n": body.n, "step_seconds": timed(lambda: sim.step(1), device, repeats),
-           "positions_seconds": timed(sim.positions, device, repeats), "diagnostics_seconds": {}}
+           "positions_seconds": timed(host_means, device, repeats),
+           "layer_means_seconds": timed(layers.means, device, repeats), "diagnostics_seconds": {}}
     for s in slots:
         diag.DIAGNOSTIC_SLOTS = s
         sim.state._diagnostics_buffer = None
@@ -65,10 +81,11 @@ def main(argv=None) -> int:
     ap.add_argument("--json")
     a = ap.parse_args(argv)
     rows = [measure(a.device, int(n), a.slots, a.repeats) for n in a.n]
-    print(f"{'n':>9} {'step ms':>9} {'positions ms':>13} " + " ".join(f"{'diag ' + k + ' ms':>13}"
-                                                                    for k in rows[0]["diagnostics_seconds"]))
+    print(f"{'n':>9} {'step ms':>9} {'host layers ms':>15} {'device layers ms':>17} "
+          + " ".join(f"{'diag ' + k + ' ms':>13}" for k in rows[0]["diagnostics_seconds"]))
     for r in rows:
-        print(f"{r['n']:9d} {1e3 * r['step_seconds']:9.3f} {1e3 * r['positions_seconds']:13.3f} "
+        print(f"{r['n']:9d} {1e3 * r['step_seconds']:9.3f} {1e3 * r['positions_seconds']:15.3f} "
+              f"{1e3 * r['layer_means_seconds']:17.3f} "
               + " ".join(f"{1e3 * v:13.3f}" for v in r["diagnostics_seconds"].values()))
     if a.json:
         write_json(a.json, provenance(a.device) | {"rows": rows})
