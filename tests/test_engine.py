@@ -201,39 +201,6 @@ def test_one_pass_rebuild_equals_count_then_fill():
     assert da.contacts == db.contacts and da.elastic == db.elastic  # padding is no contact, no energy
 
 
-def test_builds_between_sorts_list_the_same_pairs():
-    """A build that keeps the last sort's order (a GPU sorts every SORT_EVERY_CUDA-th build)
-    lists the same pairs as one that sorts, and steps the same body to rounding (the sums'
-    order differs)."""
-    from grfsim.engine.neighbors import SORT_EVERY_CUDA
-
-    x, r = random_body_arrays(300, seed=7, packing=0.7)
-    body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)
-    a = Simulation(body, device="cpu", precision="float64")
-    b = Simulation(body, device="cpu", precision="float64")
-    assert a.lists.sort_every == 1
-    b.lists.sort_every = SORT_EVERY_CUDA
-    a.step(300)
-    b.step(300)
-    assert a.rebuilds == b.rebuilds >= SORT_EVERY_CUDA + 1
-
-    def pairs(sim):
-        L, ids = sim.lists.struct, sim.state.ids.numpy()
-        start, count, nbr = L.start.numpy(), L.count.numpy(), L.nbr.numpy()
-        return {(int(ids[i]), int(ids[j])) for i in range(sim.n) for j in nbr[start[i]:start[i] + count[i]]}
-
-    np.testing.assert_allclose(a.positions(), b.positions(), rtol=0, atol=1e-9)
-    while b.lists.builds % SORT_EVERY_CUDA == 0:
-        b.rebuild()
-    order = b.state.ids.numpy().copy()
-    b.rebuild()  # keeps the order
-    assert np.array_equal(b.state.ids.numpy(), order)
-    listed = pairs(b)
-    b.lists.sort_every = 1
-    b.rebuild()  # sorts, at the same positions
-    assert pairs(b) == listed and len(listed) > 0
-
-
 def test_2d_and_3d_agree_on_a_planar_problem():
     x, r = random_body_arrays(200, seed=9, packing=0.7)
     kw = dict(radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)

@@ -5,8 +5,7 @@ from a ``wp.HashGrid`` whose cells are the largest pair reach plus the skin:
     start (n + 1,) int32   particle i's room in ``nbr`` is start[i] .. start[i + 1]
     nbr   (>= pairs,) int32 the neighbours, in grid-query order
     count (n,) int32       how many of the room are neighbours (the kernels read that many)
-A build sorts the state by grid cell first (neighbours then sit close in memory): every
-build on the CPU, every ``SORT_EVERY_CUDA``-th on a GPU.  After the
+A build sorts the state by grid cell first (neighbours then sit close in memory).  After the
 first, a build queries the grid once, into room sized from the last counts; a particle that
 outgrows its room still has its full count taken, so an overflow costs one more fill into
 exactly that room.  ``due`` / ``schedule`` implement the skin rule: rebuild once any particle
@@ -29,12 +28,6 @@ from ..units import Units
 from .state import State, column
 
 MAX_CHECK_GAP = 1000  # steps between two looks at the motion, at most
-# builds between two sorts of the state by cell on a GPU: a particle moves under half the
-# skin between builds, so the order of a few builds ago keeps neighbours close in memory,
-# and a sort (the cell order, every per-particle array gathered and copied back, the grid
-# built again) was a quarter of a build at 4.9e5 particles.  The CPU sorts at every build, so
-# its sums keep the order they always had (bit for bit).
-SORT_EVERY_CUDA = 4
 
 
 def reach_cutoff(body: Body, force, units: Units, skin: float) -> float:
@@ -94,10 +87,8 @@ class NeighborList:
     ``one_pass_builds``, ``overflows``: counts of builds; ``steps_to_check``: steps until the
     skin rule's next look (a benchmark that times steps alone sets it high)."""
 
-    def __init__(self, state: State, body: Body, force, units: Units, skin: float, one_pass: bool = True,
-                 sort_every: int | None = None):
+    def __init__(self, state: State, body: Body, force, units: Units, skin: float, one_pass: bool = True):
         k, dev, n = state.k, state.device, state.n
-        self.sort_every = int(sort_every or (1 if str(dev).startswith("cpu") else SORT_EVERY_CUDA))
         self.k, self.device, self.n, self.dim = k, dev, n, state.dim
         self.skin = float(skin)
         self.one_pass = bool(one_pass)
@@ -160,17 +151,15 @@ class NeighborList:
         self.grid.build(self.grid_points, float(self.max_reach))
 
     def build(self, state: State, step: int = 0) -> None:
-        """Sort the state by grid cell (the first build and every ``sort_every``-th), then
-        list every particle's neighbours (``step``: the simulation's, for the error a
-        coincident pair raises)."""
+        """Sort the state by grid cell, then list every particle's neighbours (``step``: the
+        simulation's, for the error a coincident pair raises)."""
         k, dev, n = self.k, self.device, self.n
         self._grid(state)
-        if self.builds % self.sort_every == 0:
-            wp.launch(k.cell_order, n, inputs=[self.grid.id, self.perm], device=dev)
-            state.sort(self.perm, self.counts)
-            if self._counts_known:
-                state.gather(self.struct.count, self.perm, self.counts)
-            self._grid(state)
+        wp.launch(k.cell_order, n, inputs=[self.grid.id, self.perm], device=dev)
+        state.sort(self.perm, self.counts)
+        if self._counts_known:
+            state.gather(self.struct.count, self.perm, self.counts)
+        self._grid(state)
         self.reallocated = False
         if self._counts_known:
             # one pass: room from the last build's counts (carried through the sort above)
