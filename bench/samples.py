@@ -7,6 +7,8 @@ alone (the device synchronised before each clock read), medians of ``--repeats``
     python bench/samples.py [--device cpu|cuda:0] [--n N ...] [--slots S ...] [--repeats R]
                             [--json PATH]
 
+--profile: the device's kernels, copies and memsets of a diagnostics call and of a layers
+call (CUDA; ms a call, over 20 calls), beside their wall time.
 --slots: the diagnostics buffer's columns (``grfsim.engine.diagnostics.DIAGNOSTIC_SLOTS``;
 the CPU always takes one): each count is timed on the same simulation by turns, so their
 ratio comes from one run.  One column puts every particle's atomic sums on one address.
@@ -45,7 +47,20 @@ def timed(fn, device, repeats: int) -> float:
     return statistics.median(out)
 
 
-def measure(device: str, n: int, slots: list[int], repeats: int) -> dict:
+def device_work(fn, calls: int = 20) -> dict:
+    """ms a call of each kernel, copy and memset ``fn`` launches (Warp's CUDA timing)."""
+    flags = wp.TIMING_KERNEL | wp.TIMING_KERNEL_BUILTIN | wp.TIMING_MEMCPY | wp.TIMING_MEMSET
+    wp.timing_begin(cuda_filter=flags)
+    for _ in range(calls):
+        fn()
+    out = {}
+    for r in wp.timing_end():
+        name = r.name.replace("forward kernel ", "").split("__locals__")[-1]
+        out[name] = out.get(name, 0.0) + r.elapsed / calls
+    return {k: round(v, 4) for k, v in sorted(out.items(), key=lambda kv: -kv[1])}
+
+
+def measure(device: str, n: int, slots: list[int], repeats: int, profile: bool = False) -> dict:
     body = grf_like_body(n, 2, "banded", device)
     sim = Simulation(body, device=device)
     sim.step(200)
@@ -69,6 +84,8 @@ def measure(device: str, n: int, slots: list[int], repeats: int) -> dict:
         sim.state._diagnostics_buffer = None
         sim.diagnostics()  # (the buffer made outside the timing)
         row["diagnostics_seconds"][str(diag.slots_for(device))] = timed(sim.diagnostics, device, repeats)
+    if profile and device.startswith("cuda"):
+        row["device_ms"] = {"diagnostics": device_work(sim.diagnostics), "layer_means": device_work(layers.means)}
     return row
 
 
@@ -78,15 +95,18 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=float, nargs="+", default=[1e4])
     ap.add_argument("--slots", type=int, nargs="+", default=[1, diag.DIAGNOSTIC_SLOTS])
     ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--profile", action="store_true")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
-    rows = [measure(a.device, int(n), a.slots, a.repeats) for n in a.n]
+    rows = [measure(a.device, int(n), a.slots, a.repeats, a.profile) for n in a.n]
     print(f"{'n':>9} {'step ms':>9} {'host layers ms':>15} {'device layers ms':>17} "
           + " ".join(f"{'diag ' + k + ' ms':>13}" for k in rows[0]["diagnostics_seconds"]))
     for r in rows:
         print(f"{r['n']:9d} {1e3 * r['step_seconds']:9.3f} {1e3 * r['positions_seconds']:15.3f} "
               f"{1e3 * r['layer_means_seconds']:17.3f} "
               + " ".join(f"{1e3 * v:13.3f}" for v in r["diagnostics_seconds"].values()))
+        if "device_ms" in r:
+            print(f"{'':9} device ms a call: {r['device_ms']}")
     if a.json:
         write_json(a.json, provenance(a.device) | {"rows": rows})
     return 0
