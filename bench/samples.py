@@ -9,6 +9,8 @@ alone (the device synchronised before each clock read), medians of ``--repeats``
 
 --profile: the device's kernels, copies and memsets of a diagnostics call and of a layers
 call (CUDA; ms a call, over 20 calls), beside their wall time.
+--lanes: threads a particle of the diagnostics kernel (``DIAGNOSTIC_LANES``), timed by turns
+like the columns.
 --slots: the diagnostics buffer's columns (``grfsim.engine.diagnostics.DIAGNOSTIC_SLOTS``;
 the CPU always takes one): each count is timed on the same simulation by turns, so their
 ratio comes from one run.  One column puts every particle's atomic sums on one address.
@@ -60,7 +62,7 @@ def device_work(fn, calls: int = 20) -> dict:
     return {k: round(v, 4) for k, v in sorted(out.items(), key=lambda kv: -kv[1])}
 
 
-def measure(device: str, n: int, slots: list[int], repeats: int, profile: bool = False) -> dict:
+def measure(device: str, n: int, slots: list[int], repeats: int, profile: bool = False, lanes=(1,)) -> dict:
     body = grf_like_body(n, 2, "banded", device)
     sim = Simulation(body, device=device)
     sim.step(200)
@@ -84,6 +86,14 @@ def measure(device: str, n: int, slots: list[int], repeats: int, profile: bool =
         sim.state._diagnostics_buffer = None
         sim.diagnostics()  # (the buffer made outside the timing)
         row["diagnostics_seconds"][str(diag.slots_for(device))] = timed(sim.diagnostics, device, repeats)
+    diag.DIAGNOSTIC_SLOTS = slots[-1]
+    sim.state._diagnostics_buffer = None
+    row["diagnostics_lanes_seconds"] = {}
+    for ln in lanes:
+        diag.DIAGNOSTIC_LANES = ln
+        sim.diagnostics()
+        row["diagnostics_lanes_seconds"][str(diag.lanes_for(device))] = timed(sim.diagnostics, device, repeats)
+    diag.DIAGNOSTIC_LANES = lanes[0]
     if profile and device.startswith("cuda"):
         row["device_ms"] = {"diagnostics": device_work(sim.diagnostics), "layer_means": device_work(layers.means)}
     return row
@@ -96,15 +106,21 @@ def main(argv=None) -> int:
     ap.add_argument("--slots", type=int, nargs="+", default=[1, diag.DIAGNOSTIC_SLOTS])
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--lanes", type=int, nargs="+", default=[1],
+                    help="threads a particle of the diagnostics kernel (DIAGNOSTIC_LANES; the CPU takes one), "
+                         "timed by turns at the last --slots")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
-    rows = [measure(a.device, int(n), a.slots, a.repeats, a.profile) for n in a.n]
+    rows = [measure(a.device, int(n), a.slots, a.repeats, a.profile, a.lanes) for n in a.n]
     print(f"{'n':>9} {'step ms':>9} {'host layers ms':>15} {'device layers ms':>17} "
           + " ".join(f"{'diag ' + k + ' ms':>13}" for k in rows[0]["diagnostics_seconds"]))
     for r in rows:
         print(f"{r['n']:9d} {1e3 * r['step_seconds']:9.3f} {1e3 * r['positions_seconds']:15.3f} "
               f"{1e3 * r['layer_means_seconds']:17.3f} "
               + " ".join(f"{1e3 * v:13.3f}" for v in r["diagnostics_seconds"].values()))
+        if len(r["diagnostics_lanes_seconds"]) > 1:
+            print(f"{'':9} diagnostics ms by lanes a particle: "
+                  + ", ".join(f"{k}: {1e3 * v:.3f}" for k, v in r["diagnostics_lanes_seconds"].items()))
         if "device_ms" in r:
             print(f"{'':9} device ms a call: {r['device_ms']}")
     if a.json:

@@ -332,3 +332,24 @@ def test_erf_tail_cuts_change_nothing():
         assert np.max(np.abs(out[mode] - out["none"])) < 1e-12 * scale
     with pytest.raises(InputError, match="erf_tails"):
         Simulation(body, device="cpu", erf_tails="some")
+
+
+def test_diagnostics_split_over_lanes_give_the_same_sums(monkeypatch):
+    """The diagnostics kernel with each particle's pairs split over several threads (a GPU's
+    DIAGNOSTIC_LANES) gives the one-thread sums: the same kinetic energy, momentum, speed,
+    contacts and closest pair, the elastic energy to rounding (its partial sums differ)."""
+    from grfsim.engine import diagnostics as dg
+
+    x, r = random_body_arrays(300, seed=7, packing=0.7)
+    body = Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8, k_t=20.9, c_c=0.5, c_t=0.5, beta=50.0)
+    walls = [grfsim.Wall(point=[0.0, float(x[:, 1].min())], normal=[0.0, 1.0], stiffness=62.8)]
+    sim = Simulation(body, walls=walls, device="cpu", precision="float64")
+    sim.step(50)
+    one = sim.diagnostics()
+    gap = sim._min_gap
+    monkeypatch.setattr(dg, "lanes_for", lambda device: 3)
+    split = sim.diagnostics()
+    assert (split.kinetic, split.momentum, split.max_speed, split.contacts) == \
+        (one.kinetic, one.momentum, one.max_speed, one.contacts)
+    assert sim._min_gap == gap and one.contacts > 0
+    assert split.elastic == pytest.approx(one.elastic, rel=1e-12, abs=0)

@@ -46,6 +46,18 @@ def measure(state, lists, walls, clock, t: float, step: int) -> tuple[Diagnostic
 DIAGNOSTIC_SLOTS = 256  # columns the diagnostics' atomics spread over on a GPU (one on the CPU)
 
 
+# threads a particle's pairs are split over on a GPU (their float64 energies are a long serial
+# chain: at 1e4 particles the kernel took 0.31 ms against a step's 0.04, bench/samples.py
+# --profile); 1 until bench/samples.py --lanes measures more against it
+DIAGNOSTIC_LANES = 1
+
+
+def lanes_for(device) -> int:
+    """Threads a particle of the diagnostics kernel: one on the CPU (its sums in the order
+    they always had), DIAGNOSTIC_LANES on a GPU."""
+    return 1 if str(device).startswith("cpu") else DIAGNOSTIC_LANES
+
+
 def slots_for(device) -> int:
     """Columns of the diagnostics buffer: on the CPU, whose launches run the particles in
     order, one (so the sums come in the same order as ever, bit for bit); on a GPU,
@@ -65,8 +77,9 @@ def measure_rows(state, lists, walls, clock, n_rows: int) -> tuple[list, list]:
     a, b, c = N_SUMS * n_rows, (N_SUMS + 3) * n_rows, (N_SUMS + 4) * n_rows
     buf.zero_()
     buf[c:].fill_(1e300)
-    wp.launch(k.diagnostics, state.n, inputs=[state.x, state.v, lists.struct, state.mat, walls.struct,
-                                              clock, n_rows, slots, buf], device=dev)
+    lanes = lanes_for(dev)
+    wp.launch(k.diagnostics, (state.n, lanes), inputs=[state.x, state.v, lists.struct, state.mat, walls.struct,
+                                                       clock, n_rows, slots, lanes, buf], device=dev)
     cols = buf.numpy()
     # (a copy: on the CPU numpy() is a view of the buffer the next sample refills)
     host = np.concatenate([cols[:b].sum(axis=1), cols[b:c].max(axis=1), cols[c:].min(axis=1)]) if slots > 1 \
