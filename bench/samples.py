@@ -63,6 +63,7 @@ def device_work(fn, calls: int = 20) -> dict:
 
 
 def measure(device: str, n: int, slots: list[int], repeats: int, profile: bool = False, lanes=(1,)) -> dict:
+    default_lanes, default_slots = diag.DIAGNOSTIC_LANES, diag.DIAGNOSTIC_SLOTS
     body = grf_like_body(n, 2, "banded", device)
     sim = Simulation(body, device=device)
     sim.step(200)
@@ -93,7 +94,7 @@ def measure(device: str, n: int, slots: list[int], repeats: int, profile: bool =
         diag.DIAGNOSTIC_LANES = ln
         sim.diagnostics()
         row["diagnostics_lanes_seconds"][str(diag.lanes_for(device))] = timed(sim.diagnostics, device, repeats)
-    diag.DIAGNOSTIC_LANES = lanes[0]
+    diag.DIAGNOSTIC_LANES, diag.DIAGNOSTIC_SLOTS = default_lanes, default_slots
     if profile and device.startswith("cuda"):
         row["device_ms"] = {"diagnostics": device_work(sim.diagnostics), "layer_means": device_work(layers.means)}
     return row

@@ -91,7 +91,7 @@ def measure_rows(state, lists, walls, clock, n_rows: int) -> tuple[list, list]:
 def _buffer(state, n_rows: int):
     """The diagnostics buffer of ``state``: ((N_SUMS + 5) n_rows, slots) float64."""
     cached = getattr(state, "_diagnostics_buffer", None)
-    if cached is None or cached[0] != n_rows:
+    if cached is None or cached[0] != n_rows or cached[1].shape[1] != slots_for(state.device):
         rows = (N_SUMS + 5) * n_rows
         cached = (n_rows, wp.zeros((rows, slots_for(state.device)), dtype=wp.float64, device=state.device))
         state._diagnostics_buffer = cached

@@ -211,8 +211,9 @@ class Simulation:
         self.lists.build(self.state, self.step_count)
         if self.lists.reallocated:
             self.integrator.invalidate()  # captured steps point at the old lists
-        # (its seconds end at the build's last read, the lists' sizes and the fill's flags: the
-        # copy of the positions queued after it is not waited for)
+        # (its seconds end at the build's last read, of the lists' sizes and flags: what it
+        # queues after that, the half lists' fill and the copy of the positions, is not
+        # waited for, and lands in the steps' seconds)
         self.rebuild_seconds += time.perf_counter() - t0
         if self.network_damping_rate is None:
             return

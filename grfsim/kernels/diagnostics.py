@@ -77,12 +77,14 @@ def diagnostics_kernel(spec: KernelSpec, law: PairLaw, walls_law: WallLaw, kerne
         wp.atomic_add(out, row + wp.static(SUM_ELASTIC_PAIRS), col, d(0.5) * ec[0])  # each pair is seen from both sides
         wp.atomic_add(out, row + wp.static(SUM_CONTACTS), col, d(0.5) * ec[1])
         wp.atomic_min(out, wp.static(N_SUMS + 4) * n_rows + b, col, ec[2])
-        if wp.static(NW > 0) and lane == 0:
-            kc = wp.static(law.own_k_c)(m.k_c, m.k_c0, i)
-            w0 = wp.static(walls_law.first)(m, i)
-            for wl in range(wp.static(NWL)):
-                sk = wp.static(walls_law.spring)(xi, ri, kc, w0 + wl, walls, t)
-                if sk[0] > s(0.0):
-                    wp.atomic_add(out, row + wp.static(SUM_ELASTIC_WALLS), col, d(0.5) * d(sk[1]) * d(sk[0]) * d(sk[0]))
+        if wp.static(NW > 0):
+            if lane == 0:
+                kc = wp.static(law.own_k_c)(m.k_c, m.k_c0, i)
+                w0 = wp.static(walls_law.first)(m, i)
+                for wl in range(wp.static(NWL)):
+                    sk = wp.static(walls_law.spring)(xi, ri, kc, w0 + wl, walls, t)
+                    if sk[0] > s(0.0):
+                        wp.atomic_add(out, row + wp.static(SUM_ELASTIC_WALLS), col,
+                                      d(0.5) * d(sk[1]) * d(sk[0]) * d(sk[0]))
 
     return diagnostics

@@ -204,6 +204,10 @@ class CurveRecorder:
     def sample(self, d, means: np.ndarray, sim=None) -> None:
         """``means``: (4 x specimens,) the layers' mean coordinates now, user units, in
         ``layer_sets``'s order (``LayerMeans.means``)."""
+        means = np.asarray(means, dtype=np.float64)
+        if means.shape != (4 * len(self.specimens),):
+            raise ValueError(f"CurveRecorder.sample takes the {4 * len(self.specimens)} strain layers' means "
+                             f"(LayerMeans.means, in layer_sets' order), got an array of shape {means.shape}")
         # glued: the body's force on each platen layer, summed, stands in for the force on a wall
         wf = np.asarray(d.wall_forces) if self.platens is None else self.platens.forces(sim.forces())
         kinetic = d.kinetic if self.platens is None else self.platens.kinetic(sim.velocities())
