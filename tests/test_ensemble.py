@@ -105,3 +105,17 @@ def test_layer_means_and_closest_pairs_are_each_bodys(two_bodies):
         np.testing.assert_allclose(layers.means(), [x[ix, a].mean() for ix, a in sets], rtol=1e-12, atol=0)
         ens.step(400)
     assert ens.lists.builds > builds  # (the state was re-sorted in between)
+
+
+def test_layer_means_in_blocks_of_a_few_members(two_bodies, monkeypatch):
+    """A GPU sums a layer in blocks of members (engine.layers.MEMBERS_A_BLOCK) and adds the
+    blocks' sums on the host: the same means to rounding as one block a layer."""
+    from grfsim.engine import layers as lm
+
+    ens = Ensemble(two_bodies, device="cpu")
+    sets = [(np.arange(0, 17), 1), (np.arange(ens.offsets[1], ens.offsets[2]), 0), (np.array([3]), 0)]
+    whole = lm.LayerMeans(ens, sets, [1.0, 1.0, 1.0]).means()
+    monkeypatch.setattr(lm, "members_a_block", lambda device, size: 5)
+    cut = lm.LayerMeans(ens, sets, [1.0, 1.0, 1.0])
+    assert cut.sums.shape[0] == 4 + -(-(ens.offsets[2] - ens.offsets[1]) // 5) + 1
+    np.testing.assert_allclose(cut.means(), whole, rtol=1e-12, atol=0)

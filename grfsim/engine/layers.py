@@ -9,6 +9,16 @@ import warp as wp
 
 from ..kernels import fire as blocks
 
+# members a block sums on a GPU: one block a layer left most of the GPU idle (4 blocks a
+# specimen; 0.11 ms at 2e5 particles, bench/RESULTS.md "the device's own work in a sample")
+MEMBERS_A_BLOCK = 1024
+
+
+def members_a_block(device, size: int) -> int:
+    """On the CPU a set is one block, summed in its members' order (bit for bit as ever);
+    on a GPU, blocks of MEMBERS_A_BLOCK, their sums added on the host in a fixed order."""
+    return max(1, size) if str(device).startswith("cpu") else MEMBERS_A_BLOCK
+
 
 class LayerMeans:
     """``sets``: [(indices (the simulation's particle order), axis)], ``scale``: (n_sets,)
@@ -22,13 +32,23 @@ class LayerMeans:
         if np.any(sizes == 0):
             raise ValueError("a layer has no particles")
         members = np.concatenate([np.asarray(ix, dtype=np.int32) for ix, _ in sets])
-        starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int32)
+        # blocks: each set cut into runs of members_a_block members, each run a block
+        starts, axes, self.first_block = [], [], []
+        at = 0
+        for (ix, axis), size in zip(sets, sizes):
+            step = members_a_block(self.device, int(size))
+            self.first_block.append(len(starts))
+            for a in range(0, int(size), step):
+                starts.append(at + a)
+                axes.append(axis)
+            at += int(size)
+        starts.append(at)
         dev = self.device
         self.members = wp.array(members, dtype=wp.int32, device=dev)
-        self.starts = wp.array(starts, dtype=wp.int32, device=dev)
-        self.axes = wp.array(np.array([a for _, a in sets], dtype=np.int32), dtype=wp.int32, device=dev)
+        self.starts = wp.array(np.array(starts, dtype=np.int32), dtype=wp.int32, device=dev)
+        self.axes = wp.array(np.array(axes, dtype=np.int32), dtype=wp.int32, device=dev)
         self.slot = wp.zeros(state.n, dtype=wp.int32, device=dev)
-        self.sums = wp.zeros(len(sets), dtype=wp.float64, device=dev)
+        self.sums = wp.zeros(len(axes), dtype=wp.float64, device=dev)
         self.factor = np.asarray(scale, dtype=np.float64) / sizes
 
     def means(self) -> np.ndarray:
@@ -37,4 +57,4 @@ class LayerMeans:
         tb = blocks.block_size(dev)
         wp.launch(k.layer_sums, (self.sums.shape[0], tb), inputs=[st.x, self.slot, self.members, self.starts,
                                                                    self.axes, tb, self.sums], block_dim=tb, device=dev)
-        return self.sums.numpy() * self.factor
+        return np.add.reduceat(self.sums.numpy(), self.first_block) * self.factor
