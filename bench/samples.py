@@ -20,9 +20,7 @@ relaxed for 200 steps.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
-import time
 
 import common  # noqa: E402,F401  (grfsim on the path)
 
@@ -34,19 +32,7 @@ from grfsim import Simulation  # noqa: E402
 from grfsim.engine import diagnostics as diag  # noqa: E402
 from grfsim.engine.layers import LayerMeans  # noqa: E402
 from grfsim.stages.compression import STRAIN_LAYER  # noqa: E402
-from step import grf_like_body  # noqa: E402
-
-
-def timed(fn, device, repeats: int) -> float:
-    """Median seconds of ``fn()`` over ``repeats`` calls, the device idle before each."""
-    out = []
-    for _ in range(repeats):
-        wp.synchronize_device(device)
-        t0 = time.perf_counter()
-        fn()
-        wp.synchronize_device(device)
-        out.append(time.perf_counter() - t0)
-    return statistics.median(out)
+from step import _median_time as timed, grf_like_body  # noqa: E402
 
 
 def device_work(fn, calls: int = 20) -> dict:

@@ -49,8 +49,8 @@ def diagnostics_kernel(spec: KernelSpec, law: PairLaw, walls_law: WallLaw, kerne
     @kernel
     def diagnostics(X: wp.array(dtype=vec), V: wp.array(dtype=vec), lists: Lists, m: Material, walls: Walls,
                     clock: wp.array(dtype=d), n_rows: int, slots: int, lanes: int, out: wp.array(dtype=d, ndim=2)):
-        """Into column i % slots of ``out`` (columns spread the atomics: one address for every
-        particle's sum serialised them on a GPU), per body (an ensemble's: row b = m.body[i],
+        """Into column (i lanes + lane) % slots of ``out`` (columns spread the atomics: one
+        address for every particle's sum serialised them on a GPU), per body (an ensemble's: row b = m.body[i],
         else 0): rows b N_SUMS + k the sums, N_SUMS n_rows + 3 b + c the momentum, (N_SUMS + 3)
         n_rows + b the largest squared speed, (N_SUMS + 4) n_rows + b the closest pair.  Thread
         (i, lane) takes particle i's list entries lane, lane + lanes, ... (the pair energies'
