@@ -44,7 +44,7 @@
 #   samples   what a sample costs beside a step (bench/samples.py): the diagnostics with their
 #             atomics on one address and spread over columns, the positions read back
 #   samplesprof the same at 1e4 and 2e5 with the device's own work a call (--profile), and the
-#             diagnostics kernel with a particle's pairs over 1, 4 and 8 threads (--lanes)
+#             diagnostics kernel with a particle's pairs over 1 to 32 threads (--lanes)
 #   profile10 scale 10, thesis protocol, bodies together, under cProfile (bench/paper.py
 #             --profile): where the host's time outside the stepping goes
 #   rebuild   the kernels of a step and of a list build at 4.6e5 particles (FIRE's cure at 100x
@@ -106,7 +106,7 @@ part() {
       timeout 150 python3 bench/samples.py --device cuda:0 --n 1e4 5e4 2e5 5e5 --slots 1 256 \
         --json "$W/samples_cuda.json" 2>&1 | quiet ;;
     samplesprof)
-      timeout 120 python3 bench/samples.py --device cuda:0 --n 1e4 2e5 --slots 256 --lanes 1 4 8 --profile \
+      timeout 120 python3 bench/samples.py --device cuda:0 --n 1e4 5e4 2e5 5e5 --slots 256 --lanes 1 2 4 8 16 32 --profile \
         --json "$W/samples_profile_cuda.json" 2>&1 | quiet ;;
     profile10)
       timeout 240 python3 bench/paper.py --scale 10 --seeds 3 --protocol thesis --device cuda:0 --together \
