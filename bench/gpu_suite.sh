@@ -43,7 +43,7 @@
 #   fire100   the FIRE record at 100x alone
 #   samples   what a sample costs beside a step (bench/samples.py): the diagnostics with their
 #             atomics on one address and spread over columns, the positions read back
-#   samplesprof the same at 1e4 and 2e5 with the device's own work a call (--profile), and the
+#   samplesprof the same at 1e4 to 5e5 with the device's own work a call (--profile), and the
 #             diagnostics kernel with a particle's pairs over 1 to 32 threads (--lanes)
 #   profile10 scale 10, thesis protocol, bodies together, under cProfile (bench/paper.py
 #             --profile): where the host's time outside the stepping goes
