@@ -106,7 +106,7 @@ part() {
       timeout 150 python3 bench/samples.py --device cuda:0 --n 1e4 5e4 2e5 5e5 --slots 1 256 \
         --json "$W/samples_cuda.json" 2>&1 | quiet ;;
     samplesprof)
-      timeout 120 python3 bench/samples.py --device cuda:0 --n 1e4 5e4 2e5 5e5 --slots 256 --lanes 1 2 4 8 16 32 --profile \
+      timeout 120 python3 bench/samples.py --device cuda:0 --n 1e4 5e4 2e5 5e5 --slots 256 --lanes 0 1 2 4 8 16 --profile \
         --json "$W/samples_profile_cuda.json" 2>&1 | quiet ;;
     profile10)
       timeout 240 python3 bench/paper.py --scale 10 --seeds 3 --protocol thesis --device cuda:0 --together \

@@ -9,8 +9,8 @@ alone (the device synchronised before each clock read), medians of ``--repeats``
 
 --profile: the device's kernels, copies and memsets of a diagnostics call and of a layers
 call (CUDA; ms a call, over 20 calls), beside their wall time.
---lanes: threads a particle of the diagnostics kernel (``DIAGNOSTIC_LANES``), timed by turns
-like the columns.
+--lanes: threads a particle of the diagnostics kernel (``DIAGNOSTIC_LANES``; 0: the default,
+by the particle count), timed by turns like the columns.
 --slots: the diagnostics buffer's columns (``grfsim.engine.diagnostics.DIAGNOSTIC_SLOTS``;
 the CPU always takes one): each count is timed on the same simulation by turns, so their
 ratio comes from one run.  One column puts every particle's atomic sums on one address.
@@ -77,9 +77,10 @@ def measure(device: str, n: int, slots: list[int], repeats: int, profile: bool =
     sim.state._diagnostics_buffer = None
     row["diagnostics_lanes_seconds"] = {}
     for ln in lanes:
-        diag.DIAGNOSTIC_LANES = ln
+        diag.DIAGNOSTIC_LANES = ln or None  # 0: by the particle count (the default)
         sim.diagnostics()
-        row["diagnostics_lanes_seconds"][str(diag.lanes_for(device))] = timed(sim.diagnostics, device, repeats)
+        key = str(diag.lanes_for(device, sim.n)) + ("" if ln else " (default)")
+        row["diagnostics_lanes_seconds"][key] = timed(sim.diagnostics, device, repeats)
     diag.DIAGNOSTIC_LANES, diag.DIAGNOSTIC_SLOTS = default_lanes, default_slots
     if profile and device.startswith("cuda"):
         row["device_ms"] = {"diagnostics": device_work(sim.diagnostics), "layer_means": device_work(layers.means)}
@@ -94,7 +95,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--lanes", type=int, nargs="+", default=[1],
-                    help="threads a particle of the diagnostics kernel (DIAGNOSTIC_LANES; the CPU takes one), "
+                    help="threads a particle of the diagnostics kernel (DIAGNOSTIC_LANES; 0: the default, by the "
+                         "particle count; the CPU takes one), "
                          "timed by turns at the last --slots")
     ap.add_argument("--json")
     a = ap.parse_args(argv)

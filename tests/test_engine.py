@@ -347,9 +347,20 @@ def test_diagnostics_split_over_lanes_give_the_same_sums(monkeypatch):
     sim.step(50)
     one = sim.diagnostics()
     gap = sim._min_gap
-    monkeypatch.setattr(dg, "lanes_for", lambda device: 3)
+    monkeypatch.setattr(dg, "lanes_for", lambda device, n: 3)
     split = sim.diagnostics()
     assert (split.kinetic, split.momentum, split.max_speed, split.contacts) == \
         (one.kinetic, one.momentum, one.max_speed, one.contacts)
     assert sim._min_gap == gap and one.contacts > 0
     assert split.elastic == pytest.approx(one.elastic, rel=1e-12, abs=0)
+
+
+def test_diagnostic_lanes_by_particle_count(monkeypatch):
+    """On a GPU the diagnostics take as many lanes a particle as bring the threads to about
+    LANE_THREADS (a power of two up to MAX_LANES); the CPU always takes one."""
+    from grfsim.engine import diagnostics as dg
+
+    assert [dg.lanes_for("cuda:0", n) for n in (1, 10_000, 50_000, 100_000, 200_000, 5_000_000)] == [16, 8, 2, 1, 1, 1]
+    assert dg.lanes_for("cpu", 10) == 1
+    monkeypatch.setattr(dg, "DIAGNOSTIC_LANES", 4)
+    assert dg.lanes_for("cuda:0", 5_000_000) == 4 and dg.lanes_for("cpu", 10) == 1

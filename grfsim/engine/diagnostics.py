@@ -46,16 +46,28 @@ def measure(state, lists, walls, clock, t: float, step: int) -> tuple[Diagnostic
 DIAGNOSTIC_SLOTS = 256  # columns the diagnostics' atomics spread over on a GPU (one on the CPU)
 
 
-# threads a particle's pairs are split over on a GPU (their float64 energies are a long serial
-# chain: at 1e4 particles the kernel took 0.31 ms against a step's 0.04, bench/samples.py
-# --profile); 1 until bench/samples.py --lanes measures more against it
-DIAGNOSTIC_LANES = 1
+# threads a particle's pairs are split over on a GPU: their float64 energies are a long serial
+# chain, so a small body's kernel is latency-bound, a large one's throughput-bound.  H100,
+# 2afb525 (bench/samples.py --lanes, ms a sample): 1e4 particles 0.54 (1 lane), 0.20 (8),
+# 0.19 (16); 5e4: 0.56, 0.40 (4); 2e5: 0.64, 0.81 (2); 5e5: 1.07, 1.62 (2).  So as many lanes
+# as bring the threads to about LANE_THREADS, a power of two up to MAX_LANES.
+LANE_THREADS = 150_000  # (at 1e5 particles one lane: 2e5 threads ran slower than 1 lane at 2e5)
+MAX_LANES = 16
+DIAGNOSTIC_LANES = None  # None: by the particle count, as above; an int: that many (benchmarks)
 
 
-def lanes_for(device) -> int:
+def lanes_for(device, n: int) -> int:
     """Threads a particle of the diagnostics kernel: one on the CPU (its sums in the order
-    they always had), DIAGNOSTIC_LANES on a GPU."""
-    return 1 if str(device).startswith("cpu") else DIAGNOSTIC_LANES
+    they always had); on a GPU DIAGNOSTIC_LANES, or by default the largest power of two
+    within LANE_THREADS / n and MAX_LANES (1 from LANE_THREADS / 2 particles)."""
+    if str(device).startswith("cpu"):
+        return 1
+    if DIAGNOSTIC_LANES is not None:
+        return int(DIAGNOSTIC_LANES)
+    lanes = 1
+    while lanes < MAX_LANES and 2 * lanes * max(int(n), 1) <= LANE_THREADS:
+        lanes *= 2
+    return lanes
 
 
 def slots_for(device) -> int:
@@ -77,7 +89,7 @@ def measure_rows(state, lists, walls, clock, n_rows: int) -> tuple[list, list]:
     a, b, c = N_SUMS * n_rows, (N_SUMS + 3) * n_rows, (N_SUMS + 4) * n_rows
     buf.zero_()
     buf[c:].fill_(1e300)
-    lanes = lanes_for(dev)
+    lanes = lanes_for(dev, state.n)
     wp.launch(k.diagnostics, (state.n, lanes), inputs=[state.x, state.v, lists.struct, state.mat, walls.struct,
                                                        clock, n_rows, slots, lanes, buf], device=dev)
     cols = buf.numpy()
