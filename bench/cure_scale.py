@@ -4,7 +4,7 @@ step rate on the same body.
 
     python bench/cure_scale.py --scales 10 100 1000 --methods damped fire fire2 \
         [--precision float32 float64] [--seed 0] [--device cuda:0] [--max-steps N] \
-        [--out DIR] [--json PATH] [--rate-steps 2000]
+        [--out DIR] [--json PATH] [--rate-steps 2000] [--skin S]
 
 Bodies: grfsim paper's scaled thesis GRF fill (``grfsim.experiments.paper.scenes``; scale s has ~4,659 s
 particles).  One record per (scale, method, precision) in ``--out`` as it ends (a record
@@ -13,9 +13,11 @@ FIRE's rules), precision, steps, reason, cured, elastic_residual (k_c D0, the cu
 max_force: the largest |F_i| at zero velocity on the returned body), stage_seconds (the cure,
 set-up included), loop_seconds (its stepping), phases, fill_seconds, plain_rate (particle-
 steps per second of the integrator alone on the cured body: RK2 with the drag, or velocity
-Verlet for FIRE, ``--rate-steps`` steps after as many to warm up), loop_fraction (the
+Verlet for FIRE, at the scene's default skin, ``--rate-steps`` steps after as many to warm up), loop_fraction (the
 cure's stepping rate over that), fire_step_rate (FIRE's own steps on the cured body) and
 loop (the loop's rebuilds, skin checks and graph captures; their seconds are in phases).
+``--skin``: the cure's neighbour-list skin (D0; default the scene's, 0.3): fewer builds
+against longer lists.
 """
 from __future__ import annotations
 
@@ -33,7 +35,7 @@ from grfsim.engine import Simulation  # noqa: E402
 from grfsim.engine.setup import default_force  # noqa: E402
 import json  # noqa: E402
 from grfsim.experiments.paper import scenes  # noqa: E402
-from grfsim.scene import Cure  # noqa: E402
+from grfsim.scene import Cure, Integrator  # noqa: E402
 from grfsim.stages.cure import slowest_mode_damping  # noqa: E402
 from grfsim.units import units_for  # noqa: E402
 from common import device_name, provenance, write_json  # noqa: E402
@@ -73,7 +75,7 @@ def fire_rate(body, device: str, precision: str, steps: int) -> float:
 
 
 def one(scale: float, seed: int, method: str, precision: str, device: str, max_steps: int | None,
-        rate_steps: int) -> dict:
+        rate_steps: int, skin: float | None = None) -> dict:
     doc = scenes(scale, seeds=[seed], device=device)["grf"][0]
     scene = Scene.from_dict({k: v for k, v in doc.items() if k in ("dimension", "seed", "device", "precision",
                                                                     "material", "fill")})
@@ -84,13 +86,14 @@ def one(scale: float, seed: int, method: str, precision: str, device: str, max_s
     rules = "fire2" if method == "fire2" else "fire"
     spec = Cure(method="damped" if method == "damped" else "fire", fire_rules=rules, precision=precision,
                 max_steps=max_steps or doc["cure"]["max_steps"])
-    out, res = stages.cure(body, spec, device=device, precision=precision)
+    integrator = Integrator() if skin is None else Integrator(skin=skin)
+    out, res = stages.cure(body, spec, integrator=integrator, device=device, precision=precision)
     loop = res.phases.get("stepping", float("nan"))
     rate, host_residual = plain_rate(out, spec.method, device, precision, rate_steps)
     loop_rate = body.n * res.steps / loop if loop > 0 else float("nan")
     own = fire_rate(out, device, precision, rate_steps) if spec.method == "fire" else None
     return {**provenance(device), "scale": scale, "seed": seed, "n": body.n, "device_name": device_name(device),
-            "method": spec.method, "fire_rules": rules if spec.method == "fire" else None, "precision": precision,
+            "skin": integrator.skin, "method": spec.method, "fire_rules": rules if spec.method == "fire" else None, "precision": precision,
             "steps": res.steps, "reason": res.reason, "cured": res.cured, "elastic_residual": res.max_force,
             "elastic_residual_host": host_residual, "cure_precision": res.precision,
             "kinetic_per_particle": res.kinetic_per_particle, "max_speed": res.max_speed,
@@ -109,27 +112,30 @@ def main():
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--max-steps", type=int, default=None)
     ap.add_argument("--rate-steps", type=int, default=2000)
+    ap.add_argument("--skin", type=float, nargs="+", default=[None],
+                    help="the cure's list skin(s), D0 (default: the scene's); several are run by turns")
     ap.add_argument("--out")
     ap.add_argument("--json")
     a = ap.parse_args()
     records = []
     for scale in a.scales:
         for method in a.methods:
-            for prec in a.precision:
-                path = a.out and os.path.join(a.out, f"cure_s{scale:g}_seed{a.seed}_{method}_{prec}.json")
+            for prec, skin in [(p, k) for p in a.precision for k in a.skin]:
+                tag = "" if skin is None else f"_skin{skin:g}"
+                path = a.out and os.path.join(a.out, f"cure_s{scale:g}_seed{a.seed}_{method}_{prec}{tag}.json")
                 if path and os.path.exists(path):
                     with open(path) as fh:
                         r = json.load(fh)
                 else:
-                    r = one(scale, a.seed, method, prec, a.device, a.max_steps, a.rate_steps)
+                    r = one(scale, a.seed, method, prec, a.device, a.max_steps, a.rate_steps, skin)
                     if path:
                         os.makedirs(a.out, exist_ok=True)
                         write_json(path, r)
                 records.append(r)
-                print(f"s={scale:g} n={r['n']} {method:6s} {prec}: {r['reason']:14s} steps {r['steps']:7d}  "
+                print(f"s={scale:g} n={r['n']} {method:6s} {prec} skin {r.get('skin', 0.3):g}: {r['reason']:14s} steps {r['steps']:7d}  "
                       f"residual {r['elastic_residual']:.2e} (host {r.get('elastic_residual_host', float('nan')):.2e})  stage {r['stage_seconds']:.2f} s  loop "
                       f"{r['loop_seconds']:.2f} s  fill {r['fill_seconds']:.2f} s  loop/plain "
-                      f"{r['loop_fraction']:.2f}  phases "
+                      f"{r['loop_fraction']:.2f}  builds {r['loop'].get('rebuilds')} looks {r['loop'].get('skin_checks')}  phases "
                       + " ".join(f"{k} {v:.2f}" for k, v in r["phases"].items()), flush=True)
     if a.json:
         write_json(a.json, {"records": records})

@@ -41,12 +41,15 @@
 #             FIRE at 1000x in float64, the damped cure at 100x in float64, firecheck
 #   firecure  the cure part's FIRE records alone (100x and 1000x, float64)
 #   fire100   the FIRE record at 100x alone
+#   fireskin  FIRE at 100x, seeds 0-2, with the list skin 0.3 (the default), 0.6 and 0.9 D0 by
+#             turns (bench/cure_scale.py --skin): fewer builds against longer lists
 #   samples   what a sample costs beside a step (bench/samples.py): the diagnostics with their
 #             atomics on one address and spread over columns, the positions read back
 #   samplesprof the same at 1e4 to 5e5 with the device's own work a call (--profile), and the
 #             diagnostics kernel with a particle's pairs over 1 to 32 threads (--lanes)
 #   profile10 scale 10, thesis protocol, bodies together, under cProfile (bench/paper.py
 #             --profile): where the host's time outside the stepping goes
+#   profile1  the thesis experiment (both protocols, bodies together), warm, under cProfile
 #   rebuild   the kernels of a step and of a list build at 4.6e5 particles (FIRE's cure at 100x
 #             rebuilds every few steps): bench/step.py --profile, velocity Verlet in float64
 #   cured     a cured body's rebuild share: 2D GRF at N = 1e6 after the default cure, RK2 and
@@ -137,6 +140,16 @@ part() {
       cs() { timeout "$1" python3 bench/cure_scale.py --device cuda:0 "${@:2}" --out "$W/records" 2>&1 | quiet; }
       cs 80 --scales 100 --methods fire --precision float64 --rate-steps 1000
       cs 120 --scales 1000 --methods fire --precision float64 --max-steps 60000 --rate-steps 500 ;;
+    fireskin)
+      for seed in 0 1 2; do
+        timeout 150 python3 bench/cure_scale.py --device cuda:0 --scales 100 --seed $seed --methods fire \
+          --precision float64 --skin 0.3 0.6 0.9 --rate-steps 500 --out "$W/records" 2>&1 | quiet
+      done ;;
+    profile1)
+      timeout 100 python3 bench/paper.py --scale thesis --seeds 3 --protocol both --device cuda:0 --together \
+        --json "$W/paper_warmup_cuda.json" 2>&1 | quiet | tail -2
+      timeout 100 python3 bench/paper.py --scale thesis --seeds 3 --protocol both --device cuda:0 --together \
+        --profile "$W/profile1.txt" --json "$W/paper_profile1_cuda.json" 2>&1 | quiet | tail -4 ;;
     fire100)
       timeout 80 python3 bench/cure_scale.py --device cuda:0 --scales 100 --methods fire --precision float64 \
         --rate-steps 1000 --out "$W/records" 2>&1 | quiet ;;
