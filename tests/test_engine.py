@@ -364,3 +364,22 @@ def test_diagnostic_lanes_by_particle_count(monkeypatch):
     assert dg.lanes_for("cpu", 10) == 1
     monkeypatch.setattr(dg, "DIAGNOSTIC_LANES", 4)
     assert dg.lanes_for("cuda:0", 5_000_000) == 4 and dg.lanes_for("cpu", 10) == 1
+
+
+def test_host_buffer_reads_the_array_and_follows_its_shape():
+    """engine.readback: a read gives the array's values; a buffer kept on an owner is made
+    again for an array of another shape (on the CPU the read is the array itself)."""
+    import warp as wp
+
+    from grfsim.engine import readback
+
+    class Owner:
+        pass
+
+    o = Owner()
+    a = wp.array(np.arange(6, dtype=np.float64), dtype=wp.float64, device="cpu")
+    np.testing.assert_array_equal(readback.read(o, "_b", a), np.arange(6.0))
+    first = o._b
+    b = wp.array(np.arange(4, dtype=np.float64) * 2, dtype=wp.float64, device="cpu")
+    np.testing.assert_array_equal(readback.read(o, "_b", b), np.arange(4.0) * 2)
+    assert o._b is not first and o._b.fits(b) and not o._b.fits(a)

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
+from . import readback
+
 from ..kernels.spec import N_SUMS, SUM_CONTACTS, SUM_ELASTIC_PAIRS, SUM_ELASTIC_WALLS, SUM_KINETIC
 
 
@@ -92,7 +94,7 @@ def measure_rows(state, lists, walls, clock, n_rows: int) -> tuple[list, list]:
     lanes = lanes_for(dev, state.n)
     wp.launch(k.diagnostics, (state.n, lanes), inputs=[state.x, state.v, lists.struct, state.mat, walls.struct,
                                                        clock, n_rows, slots, lanes, buf], device=dev)
-    cols = buf.numpy()
+    cols = readback.read(state, "_diagnostics_host", buf)
     # (a copy: on the CPU numpy() is a view of the buffer the next sample refills)
     host = np.concatenate([cols[:b].sum(axis=1), cols[b:c].max(axis=1), cols[c:].min(axis=1)]) if slots > 1 \
         else cols[:, 0].copy()

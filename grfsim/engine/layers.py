@@ -8,6 +8,7 @@ import numpy as np
 import warp as wp
 
 from ..kernels import fire as blocks
+from . import readback
 
 # members a block sums on a GPU: one block a layer left most of the GPU idle (4 blocks a
 # specimen; 0.11 ms at 2e5 particles, bench/RESULTS.md "the device's own work in a sample")
@@ -57,4 +58,4 @@ class LayerMeans:
         tb = blocks.block_size(dev)
         wp.launch(k.layer_sums, (self.sums.shape[0], tb), inputs=[st.x, self.slot, self.members, self.starts,
                                                                    self.axes, tb, self.sums], block_dim=tb, device=dev)
-        return np.add.reduceat(self.sums.numpy(), self.first_block) * self.factor
+        return np.add.reduceat(readback.read(self, "_host", self.sums), self.first_block) * self.factor

@@ -25,6 +25,7 @@ from ..cell import FREE_LENGTH
 from ..errors import InstabilityError
 from ..kernels.spec import MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, N_MAXIMA
 from ..units import Units
+from . import readback
 from .state import State, column
 
 MAX_CHECK_GAP = 1000  # steps between two looks at the motion, at most
@@ -187,7 +188,7 @@ class NeighborList:
         list is then incomplete, its count full)."""
         dev, n, lists = self.device, self.n, self.struct
         wp.utils.array_scan(self._room, lists.start, inclusive=False)  # start[n]: the total
-        last = int(lists.start[n: n + 1].numpy()[0])
+        last = int(readback.read(self, "_host_total", lists.start[n: n + 1])[0])
         if last > lists.nbr.shape[0]:
             lists.nbr = wp.zeros(int(last * 1.2) + 16, dtype=wp.int32, device=dev)
             self.reallocated = True
@@ -220,7 +221,7 @@ class NeighborList:
                                                 float(self.query_radius), k.scalar(self.skin), lists, self.counts,
                                                 self.perm if only is None else only, use_only, self.overflow,
                                                 self.coincident], device=dev)
-        overflow, coincident = (int(f) for f in self._fill_flags.numpy())
+        overflow, coincident = (int(f) for f in readback.read(self, "_host_flags", self._fill_flags))
         if coincident:
             pid = int(state.ids.numpy()[coincident - 1])
             raise InstabilityError(step, f"particle {pid} sits on top of another particle (same centre)",
@@ -232,7 +233,7 @@ class NeighborList:
         k, dev, n, half = self.k, self.device, self.n, self.half
         wp.launch(k.half_counts, n, inputs=[self.struct, half.count], device=dev)
         wp.utils.array_scan(self._half_count, half.start, inclusive=False)  # start[n]: the total
-        total = int(half.start[n: n + 1].numpy()[0])
+        total = int(readback.read(self, "_host_total", half.start[n: n + 1])[0])
         if total > half.nbr.shape[0]:
             half.nbr = wp.zeros(int(total * 1.2) + 16, dtype=wp.int32, device=dev)
             self.pair_buffer = wp.zeros(half.nbr.shape[0], dtype=k.vec, device=dev)
@@ -263,7 +264,7 @@ class NeighborList:
         self.maxima.zero_()
         wp.launch(self.k.motion_maxima, self.n, inputs=[state.x, self.x_build, state.v, state.a1, self.maxima],
                   device=self.device)
-        mx = self.maxima.numpy().max(axis=1)
+        mx = readback.read(self, "_host_maxima", self.maxima).max(axis=1)
         return (math.sqrt(mx[MAX_DISPLACEMENT]), math.sqrt(mx[MAX_SPEED]), math.sqrt(mx[MAX_ACCELERATION]))
 
     def schedule(self, disp: float, vmax: float, amax: float, dt: float) -> None:

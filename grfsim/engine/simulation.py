@@ -18,7 +18,7 @@ from ..kernels import engine_kernels
 from ..kernels import fire as fire_kernels
 from ..kernels.components import bond_pieces
 from ..units import units_for
-from . import setup, timestep
+from . import readback, setup, timestep
 from .diagnostics import Diagnostics, bytes_per_particle, measure
 from .guard import Guard
 from .integrators import FireParameters, Start
@@ -256,7 +256,7 @@ class Simulation:
     # ---- samples, the guard and results ---------------------------------------------------------
     def diagnostics(self) -> Diagnostics:
         if self.integrator.device_clock:
-            self.t = float(self.clock.numpy()[0])
+            self.t = float(readback.read(self, "_host_clock", self.clock)[0])
         d, self._min_gap = measure(self.state, self.lists, self.wall_set, self.clock, self.t, self.step_count)
         return d
 

@@ -10,6 +10,7 @@ from ..errors import InputError
 from ..kernels import EngineKernels
 from ..kernels.spec import N_STAGES
 from ..units import Units
+from . import readback
 
 
 @dataclass
@@ -84,7 +85,7 @@ class WallSet:
     def flush(self) -> None:
         """Add the device sums to the running sum (one read) and zero them."""
         if self.walls and self._pending.any():
-            wf = self.struct.force.numpy().reshape(N_STAGES, -1, self.dim)
+            wf = readback.read(self, "_host", self.struct.force).reshape(N_STAGES, -1, self.dim)
             self._sum += (wf[0] + wf[1]) / 2 if self.stages == 2 else wf[0]
             self._steps += self._pending
             self._pending[:] = 0

@@ -10,6 +10,7 @@ import warp as wp
 
 from ...kernels import fire
 from . import verlet
+from .. import readback
 from .registry import Method, Start
 from .stepper import Stepper
 
@@ -110,7 +111,7 @@ class Fire(Stepper):
     def fire_state(self) -> dict:
         """FIRE's state now: dt (non-dimensional), alpha, steps, restarts (steps uphill), and
         the largest |F_i| at the start of the last step (non-dimensional)."""
-        st = self.state.numpy()
+        st = readback.read(self, "_host", self.state)
         return {"dt": float(st[fire.ST_DT]), "alpha": float(st[fire.ST_ALPHA]), "steps": int(st[fire.ST_STEPS]),
                 "restarts": int(st[fire.ST_RESTARTS]), "max_force": math.sqrt(float(st[fire.ST_FMAX2]))}
 
