@@ -359,6 +359,17 @@ class Cure(StrictModel):
     fire_rules: Literal["fire", "fire2"] = Field(
         "fire", description="fire: Bitzek et al. 2006's rules; fire2: FIRE 2.0's (Guenole et al. 2020: a longer "
                             "delay, a least step, half a step back on a step uphill)")
+    skin: Annotated[Union[float, Literal["auto"]], BeforeValidator(word_or_number("auto"))] = Field(
+        "auto", description="the cure's neighbour-list buffer, in D0; auto: integrator.skin for the damped cure, "
+                            "at least 0.6 for FIRE (a minimiser's fill expands fast: fewer list builds pay for "
+                            "the longer lists; stages.cure_skin)")
+
+    @field_validator("skin")
+    @classmethod
+    def _skin(cls, v):
+        if v != "auto" and not (0.0 < v <= 100.0):
+            raise PydanticCustomError("skin", "{v}: must be above 0 and at most 100 (D0), or 'auto'", {"v": v})
+        return v
 
 
 class Cut(StrictModel):

@@ -90,6 +90,7 @@ def test_damped_cure_reaches_force_balance(disk):
     assert 0 < res.phases["rebuilds"] < res.phases["stepping"]
     assert res.loop["rebuilds"] >= 1 and res.loop["skin_checks"] >= res.loop["rebuilds"]
     assert res.loop["graph_captures"] == 0
+    assert res.loop["skin"] == 0.3  # the damped cure's: the scene's integrator.skin
 
 
 def test_fire_cure_reaches_force_balance_by_both_rules(disk):
@@ -97,6 +98,7 @@ def test_fire_cure_reaches_force_balance_by_both_rules(disk):
         spec = Cure(method="fire", fire_rules=rules)
         out, res = stages.cure(disk, spec, device="cpu", precision="float64")
         assert res.cured and res.reason == "tolerance" and res.fire["rules"] == rules
+        assert res.loop["skin"] == 0.6  # cure.skin 'auto': FIRE's at least FIRE_SKIN
         assert spec_residual(out) < spec.force_tolerance
         assert res.max_force == pytest.approx(spec_residual(out), rel=1e-6)
 

@@ -31,6 +31,10 @@ FLAT_WINDOW, FLAT_GAIN = 5, 0.9
 # its steps grow with L, FIRE's (dt up to 10x the dynamic step, the mixing) far slower
 # (bench/RESULTS.md, "The cure at scale")
 FIRE_FROM = 100_000
+# cure.skin = 'auto': FIRE's list skin at least this (D0).  FIRE at 100x (H100, 352baf9,
+# 3 seeds): skin 0.3 built the lists every ~6 steps, its loop 1.41-1.54 s; 0.6: 182-213
+# builds, 1.14-1.29 s; 0.9: 97-117 builds, 1.05-1.29 s (bench/RESULTS.md, "FIRE's skin")
+FIRE_SKIN = 0.6
 FLOOR_FACTOR = 10.0  # the floor counts as at rest within this factor of the tolerances
 # float32's floor of the elastic residual, in ulps of the body's farthest coordinate (k_c D0):
 # 3-5 on the 4x thesis body (bench/RESULTS.md, "The cure at scale")
@@ -56,7 +60,7 @@ class CureResult:
     seconds by phase (setup, step_choice (within setup), integrity, stepping, rebuilds and
     graph_capture (within stepping: the lists' builds, the host's CUDA graph captures),
     checks, read_back); loop: the stepping loop's counts (rebuilds, skin_checks,
-    graph_captures: ``Simulation.loop_counts``); fire: FIRE's state at the end (its rules,
+    graph_captures: ``Simulation.loop_counts``; skin: the lists' skin, D0); fire: FIRE's state at the end (its rules,
     dt in user time, restarts), or None; precision: the cure's ('float32' | 'float64' |
     'float32, then float64'; ``cure_precision``)."""
 
@@ -174,6 +178,7 @@ def cure(body: Body, spec: Cure, *, integrator: Integrator | None = None, device
     with phases("integrity"):
         wholes = whole_before, sim.integrity()
     loop = {k: v - loop_before[k] for k, v in sim.loop_counts().items()}  # (the set-up's first build left out)
+    loop["skin"] = sim.skin  # (D0: cure_skin's)
     phases.add("rebuilds", loop.pop("rebuild_seconds"))
     phases.add("graph_capture", loop.pop("capture_seconds"))
     res = cure_result(body, out, sim, end["reason"], steps, history, spec, zeta, 0.0, phases, wholes)
@@ -249,6 +254,14 @@ def resolve_method(spec: Cure, n: int) -> Cure:
     return spec.model_copy(update={"method": integrators.FIRE.name if n >= FIRE_FROM else "damped"})
 
 
+def cure_skin(spec: Cure, integrator: Integrator, method: integrators.Method) -> float:
+    """The cure's list skin (D0): cure.skin, or for 'auto' the scene's integrator.skin, at
+    least FIRE_SKIN for a minimiser."""
+    if spec.skin != "auto":
+        return float(spec.skin)
+    return max(integrator.skin, FIRE_SKIN) if method.minimiser else integrator.skin
+
+
 def cure_method(spec: Cure, integrator: Integrator) -> integrators.Method:
     """The registered integrator a cure (its method resolved) runs: the scene's dynamics for
     'damped', else the minimiser it names."""
@@ -296,9 +309,9 @@ def _fire_state(sim, spec: Cure) -> dict | None:
 
 def _simulation(body: Body, spec: Cure, integrator: Integrator, device, precision) -> tuple[Simulation, float | None]:
     """The cure's simulation, and the background damping ratio (None without a drag)."""
-    common = dict(device=device, precision=precision, steps_per_period=integrator.steps_per_period,
-                  skin=integrator.skin)
     method = cure_method(spec, integrator)
+    common = dict(device=device, precision=precision, steps_per_period=integrator.steps_per_period,
+                  skin=cure_skin(spec, integrator, method))
     if method.minimiser:
         return Simulation(body, force=default_force(body).without_damping(), method=method.name,
                           fire=FireParameters.named(spec.fire_rules), **common), None

@@ -13,13 +13,14 @@ import numpy as np
 
 from ..body import Body
 from ..errors import InputError
+from ..engine import integrators
 from ..engine.ensemble import Ensemble
 from ..engine.layers import LayerMeans
 from ..scene import Cure, Integrator, Test
 from .compression import (THESIS_DAMPING_RATIO, CompressionResult, CurveRecorder, Settled, SpecimenFrame,
                           compression_result, loading_duration, loading_walls, resolve_damping, side_by_side,
                           thesis_damping)
-from .cure import (CureResult, at_rest, continue_in_float64, cure, cure_method, cure_precision, cure_result,
+from .cure import (CureResult, at_rest, continue_in_float64, cure, cure_method, cure_precision, cure_result, cure_skin,
                    resolve_method, slowest_mode_damping, stalled)
 from .driver import Ticker
 from .linear import run_linear
@@ -64,8 +65,11 @@ def cure_together(bodies: list[Body], specs: list[Cure], *, integrator: Integrat
              for b, s in zip(bodies, specs)]
     drags = [2.0 * z * units_for(b).omega0 if s.accelerator == "background" else None
              for b, s, z in zip(bodies, specs, zetas)]
+    skins = {cure_skin(s, integrator, integrators.get(integrator.method)) for s in specs}
+    if len(skins) > 1:
+        raise InputError("cure.skin", "bodies cured together need one skin")
     ens = Ensemble(bodies, drags=drags, device=device, precision=precision, method=integrator.method,
-                   steps_per_period=integrator.steps_per_period, skin=integrator.skin)
+                   steps_per_period=integrator.steps_per_period, skin=skins.pop())
     t0 = time.perf_counter()
     nb = len(bodies)
     histories, reasons, ends = [[] for _ in bodies], ["step_limit"] * nb, [None] * nb
