@@ -11,7 +11,7 @@ from ..body import Body
 from ..isotropy import angle_key
 from ..linear import ElasticTensor, linear_isotropic_deviation, linear_response, specimen_stiffness
 from ..engine.integrators import FIRE
-from ..scene import Cure, Linear
+from ..scene import Cure, Integrator, Linear
 from .compression import settle
 from .cure import cure
 from .protocol import Steps
@@ -79,7 +79,9 @@ def balance(body: Body, tolerance: float, *, integrator=None, device: str | None
     about.  float64 because a close pack's specimens hold near-floppy surface particles: a
     float32 relaxation can move one into a neighbouring equilibrium of another stiffness
     (1-2% at the 0.2x thesis scale), breaking the lattice's symmetry."""
-    spec = Cure(method=FIRE.name, force_tolerance=tolerance / BALANCE_MARGIN, check_every=100)
+    # (the scene's skin: a settled body moves little, so FIRE_SKIN's longer lists would not pay)
+    spec = Cure(method=FIRE.name, force_tolerance=tolerance / BALANCE_MARGIN, check_every=100,
+                skin=(integrator or Integrator()).skin)
     out, _ = cure(body, spec, integrator=integrator, device=device, precision="float64", ticker=ticker)
     return out.with_state(out.position, np.zeros_like(out.velocity))
 
