@@ -86,11 +86,10 @@ def measure_rows(state, lists, walls, clock, n_rows: int) -> tuple[list, list]:
     on ``state``, holds them all: a sample is one launch and one read (and the host's sums
     over the buffer's few columns)."""
     k, dev = state.k, state.device
-    buf = _buffer(state, n_rows)
+    buf, start = _buffer(state, n_rows)
     slots = buf.shape[1]
     a, b, c = N_SUMS * n_rows, (N_SUMS + 3) * n_rows, (N_SUMS + 4) * n_rows
-    buf.zero_()
-    buf[c:].fill_(1e300)
+    wp.copy(buf, start)  # (one copy, not a memset and a fill of a view made each sample)
     lanes = lanes_for(dev, state.n)
     wp.launch(k.diagnostics, (state.n, lanes), inputs=[state.x, state.v, lists.struct, state.mat, walls.struct,
                                                        clock, n_rows, slots, lanes, buf], device=dev)
@@ -103,13 +102,16 @@ def measure_rows(state, lists, walls, clock, n_rows: int) -> tuple[list, list]:
 
 
 def _buffer(state, n_rows: int):
-    """The diagnostics buffer of ``state``: ((N_SUMS + 5) n_rows, slots) float64."""
+    """The diagnostics buffer of ``state``, ((N_SUMS + 5) n_rows, slots) float64, and its
+    starting values (0, and 1e300 in the closest pairs' rows) on the device."""
     cached = getattr(state, "_diagnostics_buffer", None)
     if cached is None or cached[0] != n_rows or cached[1].shape[1] != slots_for(state.device):
-        rows = (N_SUMS + 5) * n_rows
-        cached = (n_rows, wp.zeros((rows, slots_for(state.device)), dtype=wp.float64, device=state.device))
+        start = np.zeros(((N_SUMS + 5) * n_rows, slots_for(state.device)))
+        start[(N_SUMS + 4) * n_rows:] = 1e300
+        cached = (n_rows, wp.zeros(start.shape, dtype=wp.float64, device=state.device),
+                  wp.array(start, dtype=wp.float64, device=state.device))
         state._diagnostics_buffer = cached
-    return cached[1]
+    return cached[1], cached[2]
 
 
 def sample(row, u, dim: int, t: float, step: int, wall_forces: list, rebuilds: int) -> Diagnostics:
