@@ -41,7 +41,7 @@
 #             FIRE at 1000x in float64, the damped cure at 100x in float64, firecheck
 #   firecure  the cure part's FIRE records alone (100x and 1000x, float64)
 #   fire100   the FIRE record at 100x alone
-#   fireskin  FIRE at 100x, seeds 0-2, with the list skin 0.3 (the default), 0.6 and 0.9 D0 by
+#   fireskin  FIRE at 100x, seeds 0-2, with the list skin 0.3 and 0.6 D0 (SKINS="0.3 0.6 0.9": those) by
 #             turns (bench/cure_scale.py --skin): fewer builds against longer lists
 #   samples   what a sample costs beside a step (bench/samples.py): the diagnostics with their
 #             atomics on one address and spread over columns, the positions read back
@@ -143,7 +143,7 @@ part() {
     fireskin)
       for seed in 0 1 2; do
         timeout 150 python3 bench/cure_scale.py --device cuda:0 --scales 100 --seed $seed --methods fire \
-          --precision float64 --skin 0.3 0.6 0.9 --rate-steps 500 --out "$W/records" 2>&1 | quiet
+          --precision float64 --skin ${SKINS:-0.3 0.6} --rate-steps 500 --out "$W/records" 2>&1 | quiet
       done ;;
     profile1)
       timeout 100 python3 bench/paper.py --scale thesis --seeds 3 --protocol both --device cuda:0 --together \
