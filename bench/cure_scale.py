@@ -16,8 +16,8 @@ steps per second of the integrator alone on the cured body: RK2 with the drag, o
 Verlet for FIRE, at the scene's default skin, ``--rate-steps`` steps after as many to warm up), loop_fraction (the
 cure's stepping rate over that), fire_step_rate (FIRE's own steps on the cured body) and
 loop (the loop's rebuilds, skin checks and graph captures; their seconds are in phases).
-``--skin``: the cure's neighbour-list skin (D0; default the scene's, 0.3): fewer builds
-against longer lists.
+``--skin``: the cure's neighbour-list skin (cure.skin, D0; default 'auto': 0.6 for FIRE,
+the scene's 0.3 for the damped cure): fewer builds against longer lists.
 """
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ from grfsim.engine import Simulation  # noqa: E402
 from grfsim.engine.setup import default_force  # noqa: E402
 import json  # noqa: E402
 from grfsim.experiments.paper import scenes  # noqa: E402
-from grfsim.scene import Cure, Integrator  # noqa: E402
+from grfsim.scene import Cure  # noqa: E402
 from grfsim.stages.cure import slowest_mode_damping  # noqa: E402
 from grfsim.units import units_for  # noqa: E402
 from common import device_name, provenance, write_json  # noqa: E402
@@ -85,15 +85,14 @@ def one(scale: float, seed: int, method: str, precision: str, device: str, max_s
     fill_seconds = time.perf_counter() - t0
     rules = "fire2" if method == "fire2" else "fire"
     spec = Cure(method="damped" if method == "damped" else "fire", fire_rules=rules, precision=precision,
-                max_steps=max_steps or doc["cure"]["max_steps"])
-    integrator = Integrator() if skin is None else Integrator(skin=skin)
-    out, res = stages.cure(body, spec, integrator=integrator, device=device, precision=precision)
+                max_steps=max_steps or doc["cure"]["max_steps"], skin="auto" if skin is None else skin)
+    out, res = stages.cure(body, spec, device=device, precision=precision)
     loop = res.phases.get("stepping", float("nan"))
     rate, host_residual = plain_rate(out, spec.method, device, precision, rate_steps)
     loop_rate = body.n * res.steps / loop if loop > 0 else float("nan")
     own = fire_rate(out, device, precision, rate_steps) if spec.method == "fire" else None
     return {**provenance(device), "scale": scale, "seed": seed, "n": body.n, "device_name": device_name(device),
-            "skin": integrator.skin, "method": spec.method, "fire_rules": rules if spec.method == "fire" else None, "precision": precision,
+            "skin": res.loop.get("skin"), "method": spec.method, "fire_rules": rules if spec.method == "fire" else None, "precision": precision,
             "steps": res.steps, "reason": res.reason, "cured": res.cured, "elastic_residual": res.max_force,
             "elastic_residual_host": host_residual, "cure_precision": res.precision,
             "kinetic_per_particle": res.kinetic_per_particle, "max_speed": res.max_speed,
