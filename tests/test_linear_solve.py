@@ -111,3 +111,27 @@ def test_auto_matvec_takes_float32_from_its_size(monkeypatch):
     monkeypatch.setattr(S, "FLOAT32_FROM", int(free.sum()))
     assert S.DirichletSolver(system, free, method="warp").matvec == "float32"
     assert S.DirichletSolver(system, free, method="host").matvec == "float64"  # (the host CG: float64 only)
+
+
+def test_float32_cg_going_non_finite_is_solved_in_float64(caplog):
+    """A float32 solve whose CG goes non-finite (a near-singular preconditioner block can
+    overflow in float32) stops there, not at maxiter, and the solve goes on in float64 from
+    the refinement's x: the float64 solution, a fallback counted and logged.  A float64 CG
+    going non-finite raises NotConverged saying so, at once."""
+    system, free, u = _network(radius=6.0)
+    ref = S.DirichletSolver(system, free, method="warp", matvec="float64").solve(u)
+    mixed = S.DirichletSolver(system, free, method="warp", matvec="float32")
+    vals = mixed.A32.values.numpy()
+    vals[0] = np.nan
+    mixed.A32.values.assign(vals)
+    with caplog.at_level("WARNING", logger="grfsim.linear"):
+        got = mixed.solve(u)
+    assert mixed.float64_fallbacks == 1 and "non-finite" in caplog.text
+    assert got.residual < 1e-9 and got.iterations < mixed.maxiter
+    assert np.abs(got.u - ref.u).max() <= 1e-8 * np.abs(ref.u).max()
+    broken = S.DirichletSolver(system, free, method="warp", matvec="float64")
+    vals = broken.A.values.numpy()
+    vals[0] = np.nan
+    broken.A.values.assign(vals)
+    with pytest.raises(S.NotConverged, match="non-finite after"):
+        broken.solve(u)

@@ -20,6 +20,7 @@ multigrid's stay ~ 10-20 at any size, for a set-up of a few matvecs' worth per l
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -43,6 +44,7 @@ MATVECS = ("auto", "float64", "float32")
 WARP_MATVEC = "auto"
 FLOAT32_FROM = 2_000_000
 INNER_TOL, MAX_REFINEMENTS = 1e-5, 12
+log = logging.getLogger("grfsim.linear")
 
 
 def warp_matvec(matvec: str | None, n_free: int) -> str:
@@ -54,6 +56,17 @@ def warp_matvec(matvec: str | None, n_free: int) -> str:
     if matvec == "auto":
         return "float32" if n_free >= FLOAT32_FROM else "float64"
     return matvec
+
+
+class _NonFinite(Exception):
+    """Warp's CG reached a non-finite residual (args: the iteration)."""
+
+
+def _stop_if_non_finite(iteration, residual, tol) -> None:
+    """Warp's CG callback (every check_every iterations): a NaN residual stays NaN, and
+    Warp's CG would run to maxiter on it (1000x seed 2's float32 solve: 34,470 iterations)."""
+    if not math.isfinite(float(residual)):
+        raise _NonFinite(int(iteration))
 
 
 class NotConverged(GrfsimError, RuntimeError):
@@ -148,6 +161,7 @@ class DirichletSolver:
         self.system, self.method, self.preconditioner, self.tol = system, method, preconditioner, float(tol)
         self.springs = np.zeros(self.free.shape) if springs is None else np.asarray(springs, dtype=np.float64)
         self.maxiter = maxiter or default_maxiter(int(self.free.sum()))
+        self.float64_fallbacks = 0  # float32 solves that went non-finite and were done in float64
         t0 = time.perf_counter()
         if method == "warp":
             self.A = assemble(system, self.free, self.springs)
@@ -237,12 +251,21 @@ class DirichletSolver:
             return np.zeros_like(b), 0
         if self.matvec == "float32":
             return self._cg_refined(b, nb)
+        return self._cg_float64(bw, xw, nb, 0)
+
+    def _cg_float64(self, bw, xw, nb: float, before: int):
+        """Warp's float64 CG from ``xw``: (x, iterations with ``before`` added)."""
         # atol 0: Warp's CG then stops at tol |b| (with atol None it takes atol = tol, an absolute
         # bound that stops a small |b| early)
-        iters, rnorm, _ = wla.cg(self.A, bw, xw, tol=self.tol, atol=0.0, maxiter=self.maxiter, M=self.M,
-                                 check_every=10)
-        self._check(int(iters), float(rnorm) / nb)
-        return xw.numpy().reshape(b.shape), int(iters)
+        try:
+            iters, rnorm, _ = wla.cg(self.A, bw, xw, tol=self.tol, atol=0.0, maxiter=self.maxiter, M=self.M,
+                                     check_every=10, callback=_stop_if_non_finite)
+        except _NonFinite as e:
+            raise NotConverged(f"CG's residual became non-finite after {e.args[0]} iterations: the stiffness "
+                               "matrix or its block-Jacobi preconditioner is singular (check that the body is "
+                               "connected and at a stable balance: the soft-spot check names soft particles)")
+        self._check(before + int(iters), float(rnorm) / nb)
+        return xw.numpy().reshape(-1, self.system.dim), before + int(iters)
 
     def _cg_refined(self, b: np.ndarray, nb: float):
         """Mixed precision: the correction d of A d = r by float32 CG (to INNER_TOL of |r|, or
@@ -259,8 +282,11 @@ class DirichletSolver:
             tol = max(INNER_TOL, 0.5 * self.tol * nb / nr)
             r32 = wp.array(r.astype(np.float32), dtype=vec32, device=dev)
             d32 = wp.zeros_like(r32)
-            k, _, _ = wla.cg(self.A32, r32, d32, tol=tol, atol=0.0, maxiter=self.maxiter - iters, M=self.M32,
-                             check_every=10)
+            try:
+                k, _, _ = wla.cg(self.A32, r32, d32, tol=tol, atol=0.0, maxiter=self.maxiter - iters, M=self.M32,
+                                 check_every=10, callback=_stop_if_non_finite)
+            except _NonFinite as e:
+                return self._float64_instead(b, x, nb, iters + e.args[0])
             iters += int(k)
             x += d32.numpy().astype(np.float64).reshape(b.shape)
             Ax = wp.zeros(len(x), dtype=vec, device=dev)
@@ -268,6 +294,15 @@ class DirichletSolver:
             r = b - Ax.numpy().reshape(b.shape)
         self._check(iters, float(np.linalg.norm(r)) / nb)
         return x, iters
+
+    def _float64_instead(self, b: np.ndarray, x: np.ndarray, nb: float, iters: int):
+        """The float32 CG went non-finite (a near-singular block of the preconditioner can
+        overflow in float32): the solve goes on in float64 from the refinement's x so far."""
+        vec = vec_type(self.system.dim)
+        self.float64_fallbacks += 1
+        log.warning("linear: float32 CG went non-finite after %d iterations; solving in float64 instead", iters)
+        dev = self.system.device
+        return self._cg_float64(wp.array(b, dtype=vec, device=dev), wp.array(x, dtype=vec, device=dev), nb, iters)
 
     def _cg_host(self, b: np.ndarray):
         x, iters, rel = host_pcg(self.A_host, self.M_host.matvec, b.ravel(), self.tol, self.maxiter)
