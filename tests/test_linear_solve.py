@@ -135,3 +135,19 @@ def test_float32_cg_going_non_finite_is_solved_in_float64(caplog):
     broken.A.values.assign(vals)
     with pytest.raises(S.NotConverged, match="non-finite after"):
         broken.solve(u)
+
+
+def test_float32_cg_that_does_not_lower_the_residual_hands_over_to_float64(caplog):
+    """A float32 solve whose correction leaves the true (float64) residual no smaller (here
+    a float32 matrix at half the stiffness: its correction doubles the displacement) is
+    undone and the solve goes on in float64: the float64 solution, a fallback logged."""
+    system, free, u = _network(radius=6.0)
+    ref = S.DirichletSolver(system, free, method="warp", matvec="float64").solve(u)
+    mixed = S.DirichletSolver(system, free, method="warp", matvec="float32")
+    mixed.A32.values.assign(mixed.A32.values.numpy() * 0.5)
+    mixed.M32 = S.wla.preconditioner(mixed.A32, "block_jacobi_direct")
+    with caplog.at_level("WARNING", logger="grfsim.linear"):
+        got = mixed.solve(u)
+    assert mixed.float64_fallbacks == 1 and "no smaller" in caplog.text
+    assert got.residual < 1e-9
+    assert np.abs(got.u - ref.u).max() <= 1e-8 * np.abs(ref.u).max()

@@ -44,6 +44,10 @@ MATVECS = ("auto", "float64", "float32")
 WARP_MATVEC = "auto"
 FLOAT32_FROM = 2_000_000
 INNER_TOL, MAX_REFINEMENTS = 1e-5, 12
+# a float32 solve takes at most this share of maxiter; one that leaves the true residual no
+# smaller hands the solve to float64 (1000x GRF seed 2: float32 CG ran all 34,470 iterations
+# to a relative residual of 1.7e3, H200, 04c2432)
+INNER_MAXITER_SHARE = 0.25
 log = logging.getLogger("grfsim.linear")
 
 
@@ -275,6 +279,7 @@ class DirichletSolver:
         vec, vec32 = vec_type(d), (wp.vec2f if d == 2 else wp.vec3f)
         x = np.zeros_like(b)
         r, iters = b.copy(), 0
+        cap = max(10, int(INNER_MAXITER_SHARE * self.maxiter))
         for _ in range(MAX_REFINEMENTS):
             nr = float(np.linalg.norm(r))
             if nr <= self.tol * nb or iters >= self.maxiter:
@@ -283,24 +288,28 @@ class DirichletSolver:
             r32 = wp.array(r.astype(np.float32), dtype=vec32, device=dev)
             d32 = wp.zeros_like(r32)
             try:
-                k, _, _ = wla.cg(self.A32, r32, d32, tol=tol, atol=0.0, maxiter=self.maxiter - iters, M=self.M32,
-                                 check_every=10, callback=_stop_if_non_finite)
+                k, _, _ = wla.cg(self.A32, r32, d32, tol=tol, atol=0.0, maxiter=min(cap, self.maxiter - iters),
+                                 M=self.M32, check_every=10, callback=_stop_if_non_finite)
             except _NonFinite as e:
-                return self._float64_instead(b, x, nb, iters + e.args[0])
+                return self._float64_instead(b, x, nb, iters + e.args[0], "went non-finite")
             iters += int(k)
-            x += d32.numpy().astype(np.float64).reshape(b.shape)
+            trial = x + d32.numpy().astype(np.float64).reshape(b.shape)
             Ax = wp.zeros(len(x), dtype=vec, device=dev)
-            wsp.bsr_mv(self.A, wp.array(x, dtype=vec, device=dev), Ax)
-            r = b - Ax.numpy().reshape(b.shape)
+            wsp.bsr_mv(self.A, wp.array(trial, dtype=vec, device=dev), Ax)
+            r_trial = b - Ax.numpy().reshape(b.shape)
+            if not float(np.linalg.norm(r_trial)) < nr:
+                return self._float64_instead(b, x, nb, iters, "left the residual no smaller")
+            x, r = trial, r_trial
         self._check(iters, float(np.linalg.norm(r)) / nb)
         return x, iters
 
-    def _float64_instead(self, b: np.ndarray, x: np.ndarray, nb: float, iters: int):
-        """The float32 CG went non-finite (a near-singular block of the preconditioner can
-        overflow in float32): the solve goes on in float64 from the refinement's x so far."""
+    def _float64_instead(self, b: np.ndarray, x: np.ndarray, nb: float, iters: int, why: str):
+        """The float32 CG failed (went non-finite: a near-singular block of the preconditioner
+        can overflow in float32; or left the true residual no smaller): the solve goes on in
+        float64 from the refinement's x so far."""
         vec = vec_type(self.system.dim)
         self.float64_fallbacks += 1
-        log.warning("linear: float32 CG went non-finite after %d iterations; solving in float64 instead", iters)
+        log.warning("linear: float32 CG %s after %d iterations; solving in float64 instead", why, iters)
         dev = self.system.device
         return self._cg_float64(wp.array(b, dtype=vec, device=dev), wp.array(x, dtype=vec, device=dev), nb, iters)
 
