@@ -18,7 +18,7 @@ from ..kernels import engine_kernels
 from ..kernels import fire as fire_kernels
 from ..kernels.components import bond_pieces
 from ..units import units_for
-from . import readback, setup, timestep
+from . import network, readback, setup, timestep
 from .diagnostics import Diagnostics, bytes_per_particle, measure
 from .guard import Guard
 from .integrators import FireParameters, Start
@@ -128,7 +128,7 @@ class Simulation:
         # also records CPU graphs: the tests use that)
         t0 = time.perf_counter()
         integrator = self.spec.integrator
-        omega = timestep.network_frequency(body, u, self.force) if integrator.needs_omega_max else 0.0
+        omega = self._network_frequency() if integrator.needs_omega_max else 0.0
         # seconds of set-up work on the host: the step rule's bounds (with FIRE's stability bound)
         self.setup_seconds = {"step_choice": step_choice + time.perf_counter() - t0}
         if graphs is None:
@@ -218,16 +218,28 @@ class Simulation:
         if self.network_damping_rate is None:
             return
         pairs = self.n_pairs_listed
-        if self.lists.builds == 1:
+        if self._refresh_pairs is None:  # (the first build: FIRE's bound may have built the lists before)
             self._refresh_pairs = timestep.DAMPING_REFRESH_GROWTH * pairs
         elif pairs > self._refresh_pairs:
-            dt, self.network_damping_rate, shortened = timestep.refreshed_damping(
-                self.to_body(), self.force, self.units, self.walls, self.drag, self._dt,
-                self.network_damping_rate)
+            if network.applies(self):  # (from the lists just built: no positions read back)
+                dt, self.network_damping_rate, shortened = timestep.shortened_for(
+                    network.network_damping_rate(self) + self.drag, self._dt, self.network_damping_rate)
+            else:
+                dt, self.network_damping_rate, shortened = timestep.refreshed_damping(
+                    self.to_body(), self.force, self.units, self.walls, self.drag, self._dt,
+                    self.network_damping_rate)
             self.damping_refreshes += 1
             self._refresh_pairs = timestep.DAMPING_REFRESH_GROWTH * pairs
             if shortened:
                 self.dt, self.dt_limited_by = dt, "damping"
+
+    def _network_frequency(self) -> float:
+        """FIRE's stability bound's frequency: from the lists on the device where
+        ``network.applies`` (the lists built for it first), else by the host's pair search."""
+        if network.applies(self):
+            self.lists.build(self.state, 0)
+            return network.network_frequency(self)
+        return timestep.network_frequency(self.body, self.units, self.force)
 
     def loop_counts(self) -> dict:
         """The stepping loop's own work so far: lists built (``rebuilds``) and their seconds,

@@ -75,7 +75,11 @@ def choose_dt(body: Body, force: BandedForce, units: Units, walls=(), steps_per_
 def refreshed_damping(body: Body, force: BandedForce, units: Units, walls, drag: float, dt: float,
                       rate: float) -> tuple[float, float, bool]:
     """The network bound again on a body as it stands now: (dt, rate, shortened)."""
-    net = network_damping_rate(body, units, force, walls) + drag
+    return shortened_for(network_damping_rate(body, units, force, walls) + drag, dt, rate)
+
+
+def shortened_for(net: float, dt: float, rate: float) -> tuple[float, float, bool]:
+    """(dt, rate, shortened) for a network bound ``net`` taken again (drag included)."""
     rate = max(rate, net)
     if net * dt > NETWORK_RATE_DT:
         return NETWORK_RATE_DT / net, rate, True

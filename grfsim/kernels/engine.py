@@ -19,6 +19,7 @@ from .fire import reduction_kernels
 from .integrate import acceleration_funcs
 from .layers import layer_kernels
 from .neighbors import neighbor_kernels, order_kernels, permute_kernels
+from .network import network_kernels
 from .pair_once import half_list_kernels, pair_once_kernels
 from .pair import pair_law
 from .spec import KernelSpec, lists_struct, material_struct, walls_struct
@@ -44,6 +45,7 @@ class EngineKernels:
     gather_int: wp.Kernel
     slot_of: wp.Kernel
     layer_sums: wp.Kernel
+    network_apply: wp.Kernel
     Material: type
     Walls: type
     Lists: type
@@ -100,6 +102,6 @@ def engine_kernels(spec: KernelSpec) -> EngineKernels:
     shared.update(reduction_kernels(spec, law, kernel))
     return EngineKernels(**shared, steps=steps, diagnostics=diagnostics_kernel(spec, law, walls, kernel),
                          **neighbor_kernels(spec, law, kernel), **order_kernels(spec, kernel), **permute_kernels(spec, kernel),
-                         **layer_kernels(spec, kernel),
+                         **layer_kernels(spec, kernel), **network_kernels(spec, law, kernel),
                          Material=material_struct(spec.dtype), Walls=walls_struct(spec.dim, spec.dtype),
                          Lists=lists_struct(), vec=spec.vec, scalar=spec.scalar)

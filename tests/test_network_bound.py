@@ -1,0 +1,66 @@
+"""The step rule's network bounds taken on the device from a simulation's lists
+(engine/network.py) against the host's pair search (engine/timestep.py): the same power
+iteration from the same start vector over the same pairs, so the same bound to rounding.
+On the CPU the simulations keep the host's bound; here the device's is asked for."""
+import numpy as np
+import pytest
+
+from grfsim import Body, Simulation
+from grfsim.engine import network, timestep
+from grfsim.engine.setup import default_force
+from conftest import random_body_arrays
+
+
+def _body(n=400, seed=7, c=0.5):
+    x, r = random_body_arrays(n, seed=seed, packing=0.8)
+    return Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8 * (1 + 0.2 * np.sin(np.arange(n))), k_t=20.9,
+                c_c=c, c_t=0.6 * c, beta=50.0, attraction_ratio=1.5)
+
+
+def test_device_bounds_equal_the_hosts(monkeypatch):
+    body = _body()
+    sim = Simulation(body, device="cpu", precision="float64")
+    sim.step(20)  # (the state sorted by cell: the device's order is not the body's)
+    now = sim.to_body()
+    force = default_force(body)
+    host_w = timestep.network_frequency(now, sim.units, force.without_damping())
+    host_c = timestep.network_damping_rate(now, sim.units, force, ())
+    assert not network.applies(sim)  # the CPU keeps the host's bound
+    monkeypatch.setattr(network, "ON_DEVICES", ("cpu",))
+    assert network.applies(sim)
+    assert network.network_frequency(sim) == pytest.approx(host_w, rel=1e-9)
+    assert network.network_damping_rate(sim) == pytest.approx(host_c, rel=1e-9)
+    assert host_w > 0 and host_c > 0
+
+
+def test_fire_takes_its_stability_bound_from_its_lists(monkeypatch):
+    """FIRE's largest step (from the network frequency) is the same taken either way."""
+    body = _body(300, seed=3)
+    force = default_force(body).without_damping()
+    host = Simulation(body, force=force, device="cpu", precision="float64", method="fire")
+    monkeypatch.setattr(network, "ON_DEVICES", ("cpu",))
+    dev = Simulation(body, force=force, device="cpu", precision="float64", method="fire")
+    assert dev.integrator.dt_max == pytest.approx(host.integrator.dt_max, rel=1e-9)
+    dev.step(50)
+    host.step(50)
+    assert np.allclose(dev.positions(), host.positions(), rtol=0, atol=1e-6)
+
+
+def test_a_damping_refresh_takes_the_device_bound(monkeypatch):
+    """A rebuild whose listed pairs have grown takes the damping bound again: from the lists
+    where the device's bound applies, the host's value to rounding."""
+    body = _body(300, seed=5, c=5.0)  # (dashpots strong enough for the step rule to bound them)
+    monkeypatch.setattr(network, "ON_DEVICES", ("cpu",))
+    sim = Simulation(body, device="cpu", precision="float64")
+    assert sim.network_damping_rate is not None
+    before = sim.damping_refreshes
+    seen = []
+    device_rate = network.network_damping_rate
+    monkeypatch.setattr(network, "network_damping_rate", lambda s: seen.append(device_rate(s)) or seen[-1])
+    monkeypatch.setattr(timestep, "refreshed_damping", None)  # (the host's refresh must not run)
+    sim._refresh_pairs = 0  # (as if the lists had grown past the refresh's threshold)
+    sim.rebuild()
+    assert sim.damping_refreshes == before + 1 and len(seen) == 1
+    host = timestep.network_damping_rate(sim.to_body(), sim.units, default_force(body), ())
+    assert seen[0] == pytest.approx(host, rel=1e-9)
+    assert sim.network_damping_rate >= seen[0] + sim.drag
