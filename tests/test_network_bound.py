@@ -64,3 +64,16 @@ def test_a_damping_refresh_takes_the_device_bound(monkeypatch):
     host = timestep.network_damping_rate(sim.to_body(), sim.units, default_force(body), ())
     assert seen[0] == pytest.approx(host, rel=1e-9)
     assert sim.network_damping_rate >= seen[0] + sim.drag
+
+
+def test_a_damped_simulation_takes_its_first_bound_from_its_lists(monkeypatch):
+    """At set-up the dashpot network's bound, where due, comes from the lists (built for it
+    first): the host's bound and step to rounding."""
+    body = _body(300, seed=9, c=40.0)  # (dashpots that set the step: rate dt = 1.5)
+    host = Simulation(body, device="cpu", precision="float64")
+    monkeypatch.setattr(timestep, "network_damping_rate", None)  # (the host's bound must not run)
+    monkeypatch.setattr(network, "ON_DEVICES", ("cpu",))
+    dev = Simulation(body, device="cpu", precision="float64")
+    assert host.network_damping_rate is not None and host.dt_limited_by == dev.dt_limited_by == "damping"
+    assert dev.network_damping_rate == pytest.approx(host.network_damping_rate, rel=1e-9)
+    assert dev.dt == pytest.approx(host.dt, rel=1e-9)

@@ -17,6 +17,7 @@ import math
 import numpy as np
 import warp as wp
 
+from .. import laws
 from ..kernels.network import DAMPING, STIFFNESS
 from ..kernels.spec import BAND_TAIL
 
@@ -26,9 +27,9 @@ ITERATIONS = 60  # as the host's
 
 def applies(sim) -> bool:
     """Whether ``sim`` takes its network bounds on the device: a single body of the banded
-    law on one of ``ON_DEVICES``."""
-    return (str(sim.device).startswith(ON_DEVICES) and sim.n_bodies == 1 and sim.spec.law == "banded"
-            and sim.n > 1)
+    law (at least two particles) on one of ``ON_DEVICES``."""
+    return (str(sim.device).startswith(ON_DEVICES) and sim.n_bodies == 1 and laws.of(sim.body).NETWORK_DAMPING
+            and sim.body.n > 1)
 
 
 def top_eigenvalue(sim, weight: int, iterations: int = ITERATIONS) -> float:

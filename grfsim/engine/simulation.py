@@ -107,8 +107,6 @@ class Simulation:
         t0 = time.perf_counter()
         choice = self._choose_dt(body, walls)
         step_choice = time.perf_counter() - t0
-        self.dt_limited_by, self.band_slope_ratio = choice.limited_by, choice.band_slope_ratio
-        self.network_damping_rate, self.damping_refreshes, self._refresh_pairs = choice.network_damping_rate, 0, None
         self.method = method
         if pair_once is None:
             pair_once = pair_once_default(self.device, body.least_beta(), erf_tails)
@@ -127,6 +125,11 @@ class Simulation:
         # on a GPU, runs of steps between neighbour checks replay captured CUDA graphs (Warp
         # also records CPU graphs: the tests use that)
         t0 = time.perf_counter()
+        if choice.network_pending:  # the dashpot network's bound from the lists (network.applies)
+            self.lists.build(self.state, 0)
+            choice = timestep.with_network(choice, network.network_damping_rate(self) + self.drag)
+        self.dt_limited_by, self.band_slope_ratio = choice.limited_by, choice.band_slope_ratio
+        self.network_damping_rate, self.damping_refreshes, self._refresh_pairs = choice.network_damping_rate, 0, None
         integrator = self.spec.integrator
         omega = self._network_frequency() if integrator.needs_omega_max else 0.0
         # seconds of set-up work on the host: the step rule's bounds (with FIRE's stability bound)
@@ -151,7 +154,9 @@ class Simulation:
     n_bodies = 1  # an Ensemble's (engine/ensemble.py): its bodies, each in its own time
 
     def _choose_dt(self, body: Body, walls) -> timestep.StepChoice:
-        return timestep.choose_dt(body, self.force, self.units, walls, self.steps_per_period, self.drag)
+        """(the network's bound, where due, left for the lists where ``network.applies``)"""
+        return timestep.choose_dt(body, self.force, self.units, walls, self.steps_per_period, self.drag,
+                                  defer_network=network.applies(self))
 
     def _attach_bodies(self) -> None:
         """(An Ensemble's bodies on the device.)"""
@@ -237,7 +242,8 @@ class Simulation:
         """FIRE's stability bound's frequency: from the lists on the device where
         ``network.applies`` (the lists built for it first), else by the host's pair search."""
         if network.applies(self):
-            self.lists.build(self.state, 0)
+            if self.lists.builds == 0:
+                self.lists.build(self.state, 0)
             return network.network_frequency(self)
         return timestep.network_frequency(self.body, self.units, self.force)
 

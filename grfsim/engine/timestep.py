@@ -3,6 +3,7 @@ band edges make the force stiffer than its k's or where dashpots decay faster th
 follow.  Pure functions of a body, its force, units and walls (non-dimensional time)."""
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -28,12 +29,14 @@ PAIR_RATE_DT, NETWORK_RATE_DT = 1.0, 1.5
 class StepChoice:
     """dt (non-dimensional), what set it ('stiffness', 'band slope' or 'damping'), the band
     slope ratio, and the dashpot network's decay-rate bound (None where damping is too weak
-    to matter)."""
+    to matter); network_pending: the bound is due but left to the caller (``with_network``:
+    a simulation on a GPU takes it from its lists)."""
 
     dt: float
     limited_by: str
     band_slope_ratio: float
     network_damping_rate: float | None
+    network_pending: bool = False
 
 
 def largest_damping_rate(body: Body, force: BandedForce, units: Units, walls, drag: float) -> float:
@@ -48,7 +51,7 @@ def largest_damping_rate(body: Body, force: BandedForce, units: Units, walls, dr
 
 
 def choose_dt(body: Body, force: BandedForce, units: Units, walls=(), steps_per_period: float = 50.0,
-              drag: float = 0.0) -> StepChoice:
+              drag: float = 0.0, defer_network: bool = False) -> StepChoice:
     """dt_bar = 2 pi / steps_per_period, then: the band-slope bound (a force stiffer than the
     thesis's omega0 assumes shortens dt by the square root of the ratio), a pair's dashpot
     (rate * dt <= 1), and the dashpot network's fastest mode (rate * dt <= 1.5).  ``drag``:
@@ -63,13 +66,22 @@ def choose_dt(body: Body, force: BandedForce, units: Units, walls=(), steps_per_
     if rate * dt > PAIR_RATE_DT:
         dt = PAIR_RATE_DT / rate
         limited_by = "damping"
-    network = None
+    choice = StepChoice(dt=dt, limited_by=limited_by, band_slope_ratio=slope, network_damping_rate=None)
     if rate > 0 and rate * dt > 0.05 and laws.of(body).NETWORK_DAMPING:
-        network = network_damping_rate(body, units, force, walls) + drag
-        if network * dt > NETWORK_RATE_DT:
-            dt = NETWORK_RATE_DT / network
-            limited_by = "damping"
-    return StepChoice(dt=dt, limited_by=limited_by, band_slope_ratio=slope, network_damping_rate=network)
+        if defer_network:
+            return dataclasses.replace(choice, network_pending=True)
+        return with_network(choice, network_damping_rate(body, units, force, walls) + drag)
+    return choice
+
+
+def with_network(choice: StepChoice, network: float) -> StepChoice:
+    """``choice`` with the dashpot network's bound ``network`` (drag included): rate * dt
+    within NETWORK_RATE_DT."""
+    dt, limited_by = choice.dt, choice.limited_by
+    if network * dt > NETWORK_RATE_DT:
+        dt, limited_by = NETWORK_RATE_DT / network, "damping"
+    return StepChoice(dt=dt, limited_by=limited_by, band_slope_ratio=choice.band_slope_ratio,
+                      network_damping_rate=network)
 
 
 def refreshed_damping(body: Body, force: BandedForce, units: Units, walls, drag: float, dt: float,
