@@ -11,8 +11,9 @@ from grfsim.engine.setup import default_force
 from conftest import random_body_arrays
 
 
-def _body(n=400, seed=7, c=0.5):
+def _body(n=400, seed=7, c=0.5, size=1.0, shift=0.0):
     x, r = random_body_arrays(n, seed=seed, packing=0.8)
+    x, r = x * size + shift, r * size
     return Body(position=x, radius=r, mass=np.pi * r**2, k_c=62.8 * (1 + 0.2 * np.sin(np.arange(n))), k_t=20.9,
                 c_c=c, c_t=0.6 * c, beta=50.0, attraction_ratio=1.5)
 
@@ -77,3 +78,26 @@ def test_a_damped_simulation_takes_its_first_bound_from_its_lists(monkeypatch):
     assert host.network_damping_rate is not None and host.dt_limited_by == dev.dt_limited_by == "damping"
     assert dev.network_damping_rate == pytest.approx(host.network_damping_rate, rel=1e-9)
     assert dev.dt == pytest.approx(host.dt, rel=1e-9)
+
+
+def test_an_ensembles_bodies_each_get_their_own_bound(monkeypatch):
+    """In an ensemble each body's damping bound comes from the shared lists, the iteration
+    on that body's particles alone in its own units: each body's host bound to rounding."""
+    from grfsim.engine.ensemble import Ensemble
+
+    bodies = [_body(250, seed=11, c=5.0), _body(200, seed=12, c=3.0, size=1.7, shift=100.0)]  # another D0, apart
+    ens = Ensemble(bodies, device="cpu", precision="float64")
+    ens.step(10)
+    monkeypatch.setattr(network, "ON_DEVICES", ("cpu",))
+    now = ens.member_bodies()
+    for b in range(2):
+        host = timestep.network_damping_rate(now[b], ens.member_units[b], ens.force, ens.member_walls[b])
+        assert network.network_damping_rate(ens, member=b) == pytest.approx(host, rel=1e-9)
+    assert ens.member_units[0].D0 != ens.member_units[1].D0
+    # a refresh (as if a body's listed pairs had grown) takes it from the lists, not the host
+    monkeypatch.setattr(timestep, "refreshed_damping", None)
+    before = ens.damping_refreshes
+    damped = sum(c.network_damping_rate is not None for c in ens.choices)
+    ens._pairs_bound = [0.0, 0.0]
+    ens.rebuild()
+    assert damped >= 1 and ens.damping_refreshes == before + damped

@@ -23,7 +23,7 @@ import warp as wp
 from ..body import Body
 from ..errors import InputError
 from ..units import Units, units_for
-from . import integrators, setup, timestep
+from . import integrators, network, setup, timestep
 from .diagnostics import Diagnostics, measure_rows, sample
 from .guard import Guard
 from .simulation import Simulation
@@ -198,9 +198,13 @@ class Ensemble(Simulation):
         ub, c = self.member_units[b], self.choices[b]
         d = self.member_drags[b]
         own_drag = 0.0 if d is None else float(d) / ub.omega0
-        dt, rate, shortened = timestep.refreshed_damping(self.member_bodies()[b], self.force, ub,
-                                                         self.member_walls[b], own_drag, c.dt,
-                                                         c.network_damping_rate)
+        if network.on_device(self):  # (from the lists just built: no positions read back)
+            dt, rate, shortened = timestep.shortened_for(network.network_damping_rate(self, member=b) + own_drag,
+                                                         c.dt, c.network_damping_rate)
+        else:
+            dt, rate, shortened = timestep.refreshed_damping(self.member_bodies()[b], self.force, ub,
+                                                             self.member_walls[b], own_drag, c.dt,
+                                                             c.network_damping_rate)
         self.choices[b] = timestep.StepChoice(dt, "damping" if shortened else c.limited_by, c.band_slope_ratio, rate)
         self.damping_refreshes += 1
         if shortened:

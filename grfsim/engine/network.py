@@ -25,22 +25,43 @@ ON_DEVICES = ("cuda",)  # device name prefixes whose simulations take the bounds
 ITERATIONS = 60  # as the host's
 
 
+def on_device(sim) -> bool:
+    """Whether ``sim``'s bounds can come from its lists: the banded law (at least two
+    particles) on one of ``ON_DEVICES``."""
+    return str(sim.device).startswith(ON_DEVICES) and laws.of(sim.body).NETWORK_DAMPING and sim.body.n > 1
+
+
 def applies(sim) -> bool:
-    """Whether ``sim`` takes its network bounds on the device: a single body of the banded
-    law (at least two particles) on one of ``ON_DEVICES``."""
-    return (str(sim.device).startswith(ON_DEVICES) and sim.n_bodies == 1 and laws.of(sim.body).NETWORK_DAMPING
-            and sim.body.n > 1)
+    """Whether a simulation of one body takes its network bounds on the device (an
+    ensemble's refreshes ask ``on_device`` for each body)."""
+    return sim.n_bodies == 1 and on_device(sim)
 
 
-def top_eigenvalue(sim, weight: int, iterations: int = ITERATIONS) -> float:
+def _start(sim, member) -> np.ndarray:
+    """The host's start vector (seed 12345, in the body's particle order) in the device's
+    order; for an ensemble's body ``member``, on its particles only (0 elsewhere: no pair
+    joins two bodies, so the iteration stays on that body)."""
+    ids, dim = sim.state.ids.numpy(), sim.dim
+    if member is None:
+        return np.random.default_rng(12345).standard_normal(sim.n * dim).reshape(sim.n, dim)[ids]
+    lo, hi = int(sim.offsets[member]), int(sim.offsets[member + 1])
+    w = np.random.default_rng(12345).standard_normal((hi - lo) * dim).reshape(hi - lo, dim)
+    out = np.zeros((sim.n, dim))
+    mine = (ids >= lo) & (ids < hi)
+    out[mine] = w[ids[mine] - lo]
+    return out
+
+
+def top_eigenvalue(sim, weight: int, iterations: int = ITERATIONS, member: int | None = None) -> float:
     """The top eigenvalue of M^-1/2 W M^-1/2 (``kernels.network``) by power iteration from
-    the host's start vector (seed 12345, the body's particle order), over ``sim``'s lists
-    as they stand (built at the current positions)."""
-    st, k, n, dim = sim.state, sim.k, sim.n, sim.dim
-    start = np.random.default_rng(12345).standard_normal(n * dim).reshape(n, dim)[st.ids.numpy()]
-    W = wp.array(start.astype(st.np_dtype), dtype=k.vec, device=sim.device)
+    the host's start vector (``_start``), over ``sim``'s lists as they stand (built at the
+    current positions); ``member``: one body of an ensemble (its own units, as the kernels'
+    material holds them)."""
+    st, k, n = sim.state, sim.k, sim.n
+    W = wp.array(_start(sim, member).astype(st.np_dtype), dtype=k.vec, device=sim.device)
     Y = wp.zeros_like(W)
-    tail = k.scalar(2.0 * BAND_TAIL / sim.body.least_beta())
+    body = sim.body if member is None else sim.members[member]
+    tail = k.scalar(2.0 * BAND_TAIL / body.least_beta())
     norm = math.sqrt(float(wp.utils.array_inner(W, W)))
     lam = 0.0
     for _ in range(iterations):
@@ -58,12 +79,16 @@ def network_frequency(sim) -> float:
     return math.sqrt(1.05 * top_eigenvalue(sim, STIFFNESS))
 
 
-def network_damping_rate(sim) -> float:
-    """``timestep.network_damping_rate`` of ``sim``'s body as it stands (non-dimensional),
-    with a wall contact's c / m where the simulation has walls."""
-    body, u = sim.body, sim.units
+def network_damping_rate(sim, member: int | None = None) -> float:
+    """``timestep.network_damping_rate`` of ``sim``'s body (or of an ensemble's body
+    ``member``, in its units) as it stands (non-dimensional), with a wall contact's c / m
+    where that body has walls."""
+    if member is None:
+        body, u, walls = sim.body, sim.units, sim.walls
+    else:
+        body, u, walls = sim.members[member], sim.member_units[member], sim.member_walls[member]
     wall = 0.0
-    if sim.walls:
+    if walls:
         c = np.asarray(body.material("c_c"), np.float64) / u.damping
         wall = float(np.max(c)) / float(np.min(body.masses() / u.m0))
-    return 1.05 * top_eigenvalue(sim, DAMPING) + wall
+    return 1.05 * top_eigenvalue(sim, DAMPING, member=member) + wall
