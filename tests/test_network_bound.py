@@ -101,3 +101,22 @@ def test_an_ensembles_bodies_each_get_their_own_bound(monkeypatch):
     ens._pairs_bound = [0.0, 0.0]
     ens.rebuild()
     assert damped >= 1 and ens.damping_refreshes == before + damped
+
+
+def test_an_ensembles_first_bounds_come_from_its_lists(monkeypatch):
+    """At set-up each body's pending network bound comes from the shared lists: the host's
+    bound and step for each body to rounding, one body's step set by it."""
+    from grfsim.engine.ensemble import Ensemble
+
+    bodies = [_body(250, seed=13, c=40.0), _body(200, seed=14, c=5.0, size=1.7, shift=100.0)]
+    host = Ensemble(bodies, device="cpu", precision="float64")
+    monkeypatch.setattr(timestep, "network_damping_rate", None)  # (the host's bound must not run)
+    monkeypatch.setattr(network, "ON_DEVICES", ("cpu",))
+    dev = Ensemble(bodies, device="cpu", precision="float64")
+    for h, d in zip(host.choices, dev.choices):
+        assert not d.network_pending and (d.network_damping_rate is None) == (h.network_damping_rate is None)
+        if h.network_damping_rate is not None:
+            assert d.network_damping_rate == pytest.approx(h.network_damping_rate, rel=1e-9)
+        assert d.dt == pytest.approx(h.dt, rel=1e-9) and d.limited_by == h.limited_by
+    assert host.choices[0].limited_by == "damping"
+    assert np.allclose(dev.body_dt, host.body_dt, rtol=1e-9, atol=0)

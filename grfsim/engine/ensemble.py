@@ -105,18 +105,35 @@ class Ensemble(Simulation):
         """Each member's step as ``Simulation`` chooses it for that body alone; the whole's
         dt (for the skin rule and the guard) is the largest."""
         self.choices, self.member_units, self._pairs_bound = [], [], [None] * self.n_bodies
+        defer = network.on_device(self)  # (each body's network bound then from the lists: _network_bound)
         for b, w, d in zip(self.members, self.member_walls, self.member_drags):
             ub = units_for(b, [x.stiffness for x in w], uses_tension="k_t" in self.force.fields)
             own_drag = 0.0 if d is None else float(d) / ub.omega0
-            self.choices.append(timestep.choose_dt(b, self.force, ub, w, self.steps_per_period, own_drag))
+            self.choices.append(timestep.choose_dt(b, self.force, ub, w, self.steps_per_period, own_drag,
+                                                   defer_network=defer))
             self.member_units.append(ub)
         self._nd_dt = np.array([c.dt for c in self.choices])  # each in its own units, float64
         self.body_steps = np.zeros(self.n_bodies, dtype=np.int64)
         self._times = np.zeros(self.n_bodies)
         self.held = np.zeros(self.n_bodies, dtype=bool)
+        return self._whole_choice(pending=any(c.network_pending for c in self.choices))
+
+    def _whole_choice(self, pending: bool = False) -> timestep.StepChoice:
         big = max(range(self.n_bodies), key=lambda k: self._nd_dt[k])
         c = self.choices[big]
-        return timestep.StepChoice(float(self._nd_dt[big]), c.limited_by, c.band_slope_ratio, None)
+        return timestep.StepChoice(float(self._nd_dt[big]), c.limited_by, c.band_slope_ratio, None,
+                                   network_pending=pending)
+
+    def _network_bound(self, choice: timestep.StepChoice) -> timestep.StepChoice:
+        """Each body's pending network bound from the shared lists (built), in its units."""
+        for b, c in enumerate(self.choices):
+            if c.network_pending:
+                d = self.member_drags[b]
+                own_drag = 0.0 if d is None else float(d) / self.member_units[b].omega0
+                self.choices[b] = timestep.with_network(c, network.network_damping_rate(self, member=b) + own_drag)
+                self._nd_dt[b] = self.choices[b].dt
+        self._upload_dt()
+        return self._whole_choice()
 
     def _member_of_particle(self) -> np.ndarray:
         return np.concatenate([np.full(b.n, k, np.int32) for k, b in enumerate(self.members)])

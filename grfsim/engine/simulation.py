@@ -127,7 +127,7 @@ class Simulation:
         t0 = time.perf_counter()
         if choice.network_pending:  # the dashpot network's bound from the lists (network.applies)
             self.lists.build(self.state, 0)
-            choice = timestep.with_network(choice, network.network_damping_rate(self) + self.drag)
+            choice = self._network_bound(choice)
         self.dt_limited_by, self.band_slope_ratio = choice.limited_by, choice.band_slope_ratio
         self.network_damping_rate, self.damping_refreshes, self._refresh_pairs = choice.network_damping_rate, 0, None
         integrator = self.spec.integrator
@@ -157,6 +157,10 @@ class Simulation:
         """(the network's bound, where due, left for the lists where ``network.applies``)"""
         return timestep.choose_dt(body, self.force, self.units, walls, self.steps_per_period, self.drag,
                                   defer_network=network.applies(self))
+
+    def _network_bound(self, choice: timestep.StepChoice) -> timestep.StepChoice:
+        """``choice`` with the dashpot network's bound taken from the lists (built)."""
+        return timestep.with_network(choice, network.network_damping_rate(self) + self.drag)
 
     def _attach_bodies(self) -> None:
         """(An Ensemble's bodies on the device.)"""
