@@ -24,6 +24,10 @@ from .body import series
 from .kernels.spec import CONTACT_WIDTHS  # band widths 1 / beta_ij beyond contact that still count as contact
 from .pairs import contact_pairs
 SAMPLE_LIMIT = 1_000_000  # particles counted on the host; a larger body is counted on its central part
+# from this many particles a GPU, where there is one, lists the candidate pairs (the host's cell
+# list took most of the isotropy stage's 57-80 s at 1000x the thesis's body, H100)
+DEVICE_PAIRS_FROM = 200_000
+PAIR_DEVICE = "cuda:0"  # the device that lists them (None: the host always)
 
 
 def gap_tolerance(body, i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -37,11 +41,45 @@ def _pairs_within(body, reach: np.ndarray, extra: np.ndarray) -> tuple[np.ndarra
     """Pairs with D < reach_i + reach_j + their gap tolerance; ``extra`` bounds it per particle."""
     x = np.asarray(body.position, dtype=np.float64)
     cell = getattr(body, "cell", None)
-    i, j = contact_pairs(x, reach + extra, cell)
+    dev = _pair_device(body)
+    i, j = contact_pairs(x, reach + extra, cell) if dev is None else _device_candidates(body, dev)
     d = x[j] - x[i] if cell is None else cell.separation(x[j] - x[i])
     D = np.linalg.norm(d, axis=1)
     keep = D < reach[i] + reach[j] + gap_tolerance(body, i, j)
     return i[keep], j[keep]
+
+
+def _pair_device(body) -> str | None:
+    """The device that lists a body's candidate pairs: PAIR_DEVICE for a body in free space of
+    DEVICE_PAIRS_FROM particles or more where that device exists, else None (the host)."""
+    if PAIR_DEVICE is None or body.n < DEVICE_PAIRS_FROM or getattr(body, "cell", None) is not None:
+        return None
+    import warp as wp
+
+    wp.init()
+    return PAIR_DEVICE if PAIR_DEVICE.split(":")[0] != "cuda" or wp.is_cuda_available() else None
+
+
+def _device_candidates(body, device: str) -> tuple[np.ndarray, np.ndarray]:
+    """Every pair (i < j) with D < max(R, r)_i + max(R, r)_j + BAND_TAIL / beta_ij (beta the
+    contact rule's), sorted by (i, j): a superset of both rules' pairs (BAND_TAIL >=
+    CONTACT_WIDTHS), listed on ``device`` by ``linear.pairs.pair_list``; the rules' exact test
+    is the host's, on these."""
+    import warp as wp
+
+    from .linear.pairs import pair_list
+
+    d0 = 2.0 * float(np.min(body.radius))
+    vec = wp.types.vector(body.dim, wp.float64)
+    r = np.asarray(body.radius, dtype=np.float64) / d0
+    R = np.maximum(np.asarray(body.attraction_radii(), dtype=np.float64) / d0, r)
+    beta = np.ascontiguousarray(laws.of(body).contact_beta(body), dtype=np.float64)
+    arr = lambda a, t=wp.float64: wp.array(np.ascontiguousarray(a), dtype=t, device=device)  # noqa: E731
+    pi, pj = pair_list(arr(np.asarray(body.position, dtype=np.float64) / d0, vec), arr(r), arr(R), arr(beta),
+                       ("attraction", 1.0), device)
+    i, j = pi.numpy().astype(np.int64), pj.numpy().astype(np.int64)
+    order = np.lexsort((j, i))
+    return i[order], j[order]
 
 
 def _widest(body) -> np.ndarray:

@@ -146,3 +146,26 @@ def test_bare_fabric_call_takes_the_body_not_the_rounding_rule():
         isotropy.fabric_tensor(body.position)
     with pytest.raises(InputError, match="pairs.*radius"):
         isotropy.fabric_tensor(body.position, body.radius)
+
+
+def test_device_candidate_pairs_give_the_hosts_pairs(monkeypatch):
+    """A large body's candidate pairs listed on a device (here the CPU through Warp, as a GPU
+    would) give the host's contacts and bonds: the same pairs, sorted by (i, j), and the
+    same fabric tensors to rounding."""
+    from grfsim import contacts, isotropy
+    from conftest import random_body_arrays
+
+    x, r = random_body_arrays(600, seed=4, packing=0.8)
+    body = Body(position=x * 3.0, radius=r * 3.0, mass=r**2, k_c=1.0, k_t=0.5, beta=50.0,
+                       attraction_ratio=1.3)
+    host = [contacts.touching_pairs(body), contacts.bonded_pairs(body)]
+    F_host = [isotropy.fabric_tensor(body, rule=rule)[0] for rule in ("contacts", "bonds")]
+    monkeypatch.setattr(contacts, "DEVICE_PAIRS_FROM", 0)
+    monkeypatch.setattr(contacts, "PAIR_DEVICE", "cpu")
+    assert contacts._pair_device(body) == "cpu"
+    dev = [contacts.touching_pairs(body), contacts.bonded_pairs(body)]
+    for (hi, hj), (di, dj) in zip(host, dev):
+        assert hi.size > 0 and sorted(zip(hi.tolist(), hj.tolist())) == list(zip(di.tolist(), dj.tolist()))
+    assert dev[1][0].size > dev[0][0].size  # (the bonds reach further)
+    for F, rule in zip(F_host, ("contacts", "bonds")):
+        np.testing.assert_allclose(isotropy.fabric_tensor(body, rule=rule)[0], F, rtol=0, atol=1e-14)
