@@ -24,8 +24,8 @@ from .body import series
 from .kernels.spec import CONTACT_WIDTHS  # band widths 1 / beta_ij beyond contact that still count as contact
 from .pairs import contact_pairs
 SAMPLE_LIMIT = 1_000_000  # particles counted on the host; a larger body is counted on its central part
-# from this many particles a GPU, where there is one, lists the candidate pairs (the host's cell
-# list took most of the isotropy stage's 57-80 s at 1000x the thesis's body, H100)
+# from this many particles a GPU, where there is one, lists the candidate pairs (at 1000x the
+# thesis's body the isotropy stage, this search among its work, took 57-80 s on an H100)
 DEVICE_PAIRS_FROM = 200_000
 PAIR_DEVICE = "cuda:0"  # the device that lists them (None: the host always)
 
