@@ -18,6 +18,7 @@ import numpy as np
 import warp as wp
 
 from .. import laws
+from ..errors import InstabilityError
 from ..kernels.network import DAMPING, STIFFNESS
 from ..kernels.spec import BAND_TAIL
 
@@ -68,7 +69,11 @@ def top_eigenvalue(sim, weight: int, iterations: int = ITERATIONS, member: int |
         wp.launch(k.network_apply, n, inputs=[st.x, sim.lists.struct, st.mat, W, k.scalar(1.0 / norm), tail,
                                               weight, Y], device=sim.device)
         lam = math.sqrt(max(float(wp.utils.array_inner(Y, Y)), 0.0))
-        if not lam > 0:
+        if not math.isfinite(lam):  # (a NaN would otherwise read as no network at all)
+            raise InstabilityError(sim.step_count if hasattr(sim, "step_count") else 0,
+                                   "the pair network's step bound came out non-finite",
+                                   "Check the body's positions and material for NaN or inf values.")
+        if lam == 0.0:  # no pair within reach
             return 0.0
         W, Y, norm = Y, W, lam
     return lam

@@ -21,10 +21,11 @@ class HostBuffer:
     def __init__(self, shape, dtype, device):
         self.device = wp.get_device(device)
         self.shape = tuple(shape) if isinstance(shape, (tuple, list)) else (int(shape),)
+        self.dtype = dtype
         self.host = None if self.device.is_cpu else wp.empty(self.shape, dtype=dtype, device="cpu", pinned=True)
 
     def fits(self, src: wp.array) -> bool:
-        return tuple(src.shape) == self.shape and src.device == self.device
+        return tuple(src.shape) == self.shape and src.dtype == self.dtype and src.device == self.device
 
     def read(self, src: wp.array) -> np.ndarray:
         if self.host is None:

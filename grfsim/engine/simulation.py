@@ -145,6 +145,8 @@ class Simulation:
         self.guard = Guard(body, self.force, u, self.walls, self.steps_per_period, energy_growth_tolerance)
         self._zero_v = self._partial = None  # elastic_residual's buffers
         self.skin_checks, self.rebuild_seconds = 0, 0.0  # the stepping loop's own work (loop_counts)
+        # (where the network's bound built the lists already, on a GPU, this builds them again at
+        # the same positions: one build more in the counts, the same lists)
         self.rebuild()
         self.integrator.prime(self.state, self.lists, self.wall_set.struct, self.clock)
         self.wall_set.reset()  # (priming evaluated the walls' force)

@@ -267,7 +267,7 @@ class DirichletSolver:
         except _NonFinite as e:
             raise NotConverged(f"CG's residual became non-finite after {e.args[0]} iterations: the stiffness "
                                "matrix or its block-Jacobi preconditioner is singular (check that the body is "
-                               "connected and at a stable balance: the soft-spot check names soft particles)")
+                               "connected and at a stable balance: the soft-spot check names soft particles)") from e
         self._check(before + int(iters), float(rnorm) / nb)
         return xw.numpy().reshape(-1, self.system.dim), before + int(iters)
 
@@ -300,7 +300,8 @@ class DirichletSolver:
             if not float(np.linalg.norm(r_trial)) < nr:
                 return self._float64_instead(b, x, nb, iters, "left the residual no smaller")
             x, r = trial, r_trial
-        self._check(iters, float(np.linalg.norm(r)) / nb)
+        if not float(np.linalg.norm(r)) <= self.tol * 10 * nb:  # (float32's refinements used up)
+            return self._float64_instead(b, x, nb, iters, "did not reach the tolerance")
         return x, iters
 
     def _float64_instead(self, b: np.ndarray, x: np.ndarray, nb: float, iters: int, why: str):
