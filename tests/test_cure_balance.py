@@ -221,3 +221,30 @@ def test_cure_precision_rises_to_float64_where_float32_cannot_hold_balance():
     assert cure_precision(body_at(400.0), Cure(), "float32") == "float64"
     assert cure_precision(body_at(400.0), Cure(precision="float32"), "float32") == "float32"
     assert cure_precision(body_at(40.0), Cure(), "float64") == "float64"
+
+
+def test_fire_looks_ahead_with_its_own_step(disk, monkeypatch):
+    """The skin rule's look-ahead takes FIRE's step as it stands, growing by f_inc a step up
+    to dt_max, not dt_max throughout: fewer looks at the motion, and the lists rebuilt at the
+    same steps (the first step that moves a particle half the skin), so the same cure bit
+    for bit."""
+    from grfsim.engine.integrators import fire as fire_module
+
+    spec = Cure(method="fire")
+    new_body, new = stages.cure(disk, spec, device="cpu", precision="float64")
+    monkeypatch.setattr(fire_module.Fire, "look_ahead", lambda self, dt, device_dt: (self.dt_max, 1.0, None))
+    old_body, old = stages.cure(disk, spec, device="cpu", precision="float64")
+    assert new.loop["rebuilds"] == old.loop["rebuilds"] and new.steps == old.steps
+    np.testing.assert_array_equal(new_body.position, old_body.position)
+    assert new.loop["skin_checks"] < old.loop["skin_checks"], (new.loop, old.loop)  # (87 against 99 as written)
+
+
+def test_steps_within_a_growing_step():
+    """steps_within: the geometric steps dt g^k up to the cap, then the cap a step."""
+    from grfsim.engine.neighbors import steps_within
+
+    dt, g, cap = 0.1, 1.1, 1.0
+    for K in (1, 5, 20, 24, 30, 60):
+        T = sum(min(cap, dt * g**k) for k in range(K))
+        assert steps_within(T, dt, g, cap) == pytest.approx(K, abs=0.35)
+    assert steps_within(0.0, dt, g, cap) == 0.0

@@ -23,7 +23,7 @@ from .. import laws
 from ..body import Body
 from ..cell import FREE_LENGTH
 from ..errors import InstabilityError
-from ..kernels.spec import MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, N_MAXIMA
+from ..kernels.spec import MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, MAX_STEP, N_MAXIMA
 from ..units import Units
 from . import readback
 from .state import State, column
@@ -81,6 +81,16 @@ def set_seam_bands(state: State, cell, band: float) -> None:
         seam_lo[a], seam_hi[a] = lo[a] + band, lo[a] + L[a] - band
     v3 = wp.types.vector(3, state.k.scalar)
     state.mat.seam_lo, state.mat.seam_hi = v3(*seam_lo), v3(*seam_hi)
+
+
+def steps_within(T: float, dt: float, growth: float, cap: float) -> float:
+    """How many steps, from ``dt`` growing by ``growth`` a step up to ``cap``, fit in time
+    ``T`` (fractional): the geometric steps dt g^k up to the cap, then the cap a step."""
+    k_cap = math.log(cap / dt) / math.log(growth)  # steps until the step reaches the cap
+    t_cap = dt * (growth ** k_cap - 1.0) / (growth - 1.0)
+    if T <= t_cap:
+        return math.log(1.0 + T * (growth - 1.0) / dt) / math.log(growth)
+    return k_cap + (T - t_cap) / cap
 
 
 class NeighborList:
@@ -258,24 +268,38 @@ class NeighborList:
             return False
         return True
 
-    def motion(self, state: State) -> tuple[float, float, float]:
-        """(largest displacement since the last build, speed, acceleration), non-dimensional;
-        ``state.a1`` holds the last step's accelerations."""
+    def motion(self, state: State) -> tuple[float, float, float, float]:
+        """(largest displacement since the last build, speed, acceleration, the step on the
+        device: FIRE's, else 0), non-dimensional; ``state.a1`` holds the last step's
+        accelerations.  One launch and one read."""
         self.maxima.zero_()
-        wp.launch(self.k.motion_maxima, self.n, inputs=[state.x, self.x_build, state.v, state.a1, self.maxima],
-                  device=self.device)
+        wp.launch(self.k.motion_maxima, self.n, inputs=[state.x, self.x_build, state.v, state.a1, state.mat.body_dt,
+                                                        self.maxima], device=self.device)
         mx = readback.read(self, "_host_maxima", self.maxima).max(axis=1)
-        return (math.sqrt(mx[MAX_DISPLACEMENT]), math.sqrt(mx[MAX_SPEED]), math.sqrt(mx[MAX_ACCELERATION]))
+        return (math.sqrt(mx[MAX_DISPLACEMENT]), math.sqrt(mx[MAX_SPEED]), math.sqrt(mx[MAX_ACCELERATION]),
+                float(mx[MAX_STEP]))
 
-    def schedule(self, disp: float, vmax: float, amax: float, dt: float) -> None:
-        """Steps until the next look: the largest K with vmax K dt + amax (K dt)^2 / 2 within
-        half the margin left, so a particle at the largest speed and acceleration seen cannot
-        cover half the skin before it."""
+    def schedule(self, disp: float, vmax: float, amax: float, dt: float, growth: float = 1.0,
+                 cap: float | None = None) -> None:
+        """Steps until the next look: the largest K with vmax T + amax T^2 / 2 within half the
+        margin left, T the time K steps can cover, so a particle at the largest speed and
+        acceleration seen cannot cover half the skin before it.  T = K dt; a step that may
+        grow (FIRE's: by ``growth`` a step, up to ``cap``) covers at most dt (g^K - 1) / (g - 1)
+        until it reaches the cap, then the cap a step."""
         margin = 0.5 * (0.5 * self.skin - disp)
-        if amax > 0:
-            K = (-vmax + math.sqrt(vmax * vmax + 2 * amax * margin)) / (amax * dt)
+        if growth > 1.0 and cap is not None and not 0.0 < dt < cap:
+            dt = max(dt, cap)  # (at the cap, or no step known yet: the cap, as a fixed step)
+        if growth <= 1.0 or cap is None or dt >= cap:
+            if amax > 0:
+                K = (-vmax + math.sqrt(vmax * vmax + 2 * amax * margin)) / (amax * dt)
+            else:
+                K = margin / (vmax * dt) if vmax > 0 else 1e9
         else:
-            K = margin / (vmax * dt) if vmax > 0 else 1e9
+            if amax > 0:
+                T = (-vmax + math.sqrt(vmax * vmax + 2 * amax * margin)) / amax
+            else:
+                T = margin / vmax if vmax > 0 else 1e9 * cap
+            K = steps_within(T, dt, growth, cap) - 1  # (one step spare: FIRE 2.0's half step back)
         self.steps_to_check = int(max(0, min(K - 1, MAX_CHECK_GAP)))
 
     def arrays(self) -> list:

@@ -207,13 +207,13 @@ class Simulation:
         if not self.lists.due():
             return
         self.skin_checks += 1
-        disp, vmax, amax = self.lists.motion(self.state)
+        disp, vmax, amax, device_dt = self.lists.motion(self.state)
         if not all(map(math.isfinite, (disp, vmax, amax))):
             self.guard.unstable("positions or velocities became non-finite", self.step_count, self._dt)
         if disp > 0.5 * self.skin:
             self.rebuild()
             disp = 0.0
-        self.lists.schedule(disp, vmax, amax, self.integrator.max_dt(self._dt))
+        self.lists.schedule(disp, vmax, amax, *self.integrator.look_ahead(self._dt, device_dt))
 
     def rebuild(self) -> None:
         """Re-sort the state by cell and rebuild the lists now; bound the damping again if

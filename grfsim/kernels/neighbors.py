@@ -3,7 +3,8 @@ the skin rule reads (SPEC section 3)."""
 import warp as wp
 
 from .pair import PairLaw
-from .spec import MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, KernelSpec, lists_struct, material_struct
+from .spec import (MAX_ACCELERATION, MAX_DISPLACEMENT, MAX_SLOTS, MAX_SPEED, MAX_STEP, KernelSpec, lists_struct,
+                   material_struct)
 
 
 def list_funcs(spec: KernelSpec, law: PairLaw):
@@ -175,9 +176,11 @@ def order_kernels(spec: KernelSpec, kernel) -> dict:
 
     @kernel
     def motion_maxima(X: wp.array(dtype=vec), X0: wp.array(dtype=vec), V: wp.array(dtype=vec),
-                      A: wp.array(dtype=vec), out: wp.array(dtype=s, ndim=2)):
+                      A: wp.array(dtype=vec), body_dt: wp.array(dtype=wp.float64), out: wp.array(dtype=s, ndim=2)):
         i = wp.tid()
         slot = i % wp.static(MAX_SLOTS)
+        if i == 0:
+            out[wp.static(MAX_STEP), 0] = s(body_dt[0])
         wp.atomic_max(out, wp.static(MAX_DISPLACEMENT), slot, wp.length_sq(X[i] - X0[i]))
         wp.atomic_max(out, wp.static(MAX_SPEED), slot, wp.length_sq(V[i]))
         wp.atomic_max(out, wp.static(MAX_ACCELERATION), slot, wp.length_sq(A[i]))

@@ -19,7 +19,8 @@ CONTACT_WIDTHS = 1.0
 MAX_SLOTS = 1024
 # Rows of the motion maxima (each a squared length): since the last build, speed, acceleration
 MAX_DISPLACEMENT, MAX_SPEED, MAX_ACCELERATION = 0, 1, 2
-N_MAXIMA = 3
+MAX_STEP = 3  # (not a maximum: the step on the device, m.body_dt[0], FIRE's, read with the maxima)
+N_MAXIMA = 4
 # The diagnostics kernel's float64 sums
 SUM_KINETIC, SUM_ELASTIC_PAIRS, SUM_ELASTIC_WALLS, SUM_CONTACTS = 0, 1, 2, 3
 N_SUMS = 4

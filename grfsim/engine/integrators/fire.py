@@ -118,8 +118,10 @@ class Fire(Stepper):
     def minimiser_state(self) -> dict:
         return self.fire_state()
 
-    def max_dt(self, dt: float) -> float:
-        return self.dt_max
+    def look_ahead(self, dt: float, device_dt: float) -> tuple:
+        """FIRE's step now, growing by at most f_inc a step up to dt_max (it was dt_max at every
+        look: FIRE starts at the dynamic step, a tenth of it, and halves it on each restart)."""
+        return device_dt, self.p.f_inc, self.dt_max
 
     def capture(self) -> tuple[dict, dict]:
         return {"fire_state": self.state.numpy()}, {"dt_max": self.dt_max, "dt_min": self.dt_min}

@@ -15,7 +15,7 @@ GRAPH_SIZES = 6  # captured runs of 2^6 = 64, 32, ..., 1 steps
 class Stepper:
     """A method's host stepper: ``advance(m, state, lists, walls, clock, dt) -> dts`` (the
     steps' dts for the host's clock; empty where the clock advances on the device),
-    ``prime``, ``accelerations``, ``max_dt`` (the largest step it may take: the skin rule's
+    ``prime``, ``accelerations``, ``look_ahead`` (the steps it may take: the skin rule's
     look-ahead), ``minimiser_state`` and the checkpoint's ``capture`` / ``restore`` of what
     it keeps on the device.  ``stages``: force evaluations a step that sum into the walls'
     force rows; ``keeps_acceleration``: a1 carries the accelerations from step to step (it
@@ -40,8 +40,10 @@ class Stepper:
     def prime(self, state, lists, walls, clock) -> None:
         pass
 
-    def max_dt(self, dt: float) -> float:
-        return dt
+    def look_ahead(self, dt: float, device_dt: float) -> tuple:
+        """(step, growth a step, cap) for the skin rule's look-ahead (``NeighborList.schedule``):
+        a fixed ``dt`` here; ``device_dt``: the step on the device now (FIRE's)."""
+        return dt, 1.0, None
 
     def minimiser_state(self) -> dict | None:
         """A minimiser's state now (FIRE's: ``Fire.fire_state``); None for the dynamics."""
