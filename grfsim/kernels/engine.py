@@ -4,7 +4,8 @@ Everything the scene does not use is decided in Python at code-generation time t
 ``wp.static``: 2D or 3D, float32 or float64, the band list, damping, walls, and whether each
 material constant is one scalar for all particles or an array.  No kernel branches per pair
 on a feature the scene lacks.  The kernels of a spec share one Warp module (they compile
-together and land in Warp's kernel cache).
+together and land in Warp's kernel cache); the network operator of the step rule's bounds has
+a module of its own, compiled only where it runs (a GPU's simulations).
 """
 import dataclasses
 import functools
@@ -88,9 +89,13 @@ def engine_kernels(spec: KernelSpec) -> EngineKernels:
     module = module_name(spec)
     if spec.module_options:
         wp.set_module_options(dict(spec.module_options), module=module)
+        wp.set_module_options(dict(spec.module_options), module=module + "_network")
 
     def kernel(f):
         return wp.kernel(f, module=module, enable_backward=False)
+
+    def network_kernel(f):  # (its own module: compiled only where a GPU's step rule asks for it)
+        return wp.kernel(f, module=module + "_network", enable_backward=False)
 
     law = pair_law(spec)
     walls = wall_law(spec)
@@ -102,6 +107,6 @@ def engine_kernels(spec: KernelSpec) -> EngineKernels:
     shared.update(reduction_kernels(spec, law, kernel))
     return EngineKernels(**shared, steps=steps, diagnostics=diagnostics_kernel(spec, law, walls, kernel),
                          **neighbor_kernels(spec, law, kernel), **order_kernels(spec, kernel), **permute_kernels(spec, kernel),
-                         **layer_kernels(spec, kernel), **network_kernels(spec, law, kernel),
+                         **layer_kernels(spec, kernel), **network_kernels(spec, law, network_kernel),
                          Material=material_struct(spec.dtype), Walls=walls_struct(spec.dim, spec.dtype),
                          Lists=lists_struct(), vec=spec.vec, scalar=spec.scalar)
