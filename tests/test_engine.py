@@ -357,10 +357,11 @@ def test_diagnostics_split_over_lanes_give_the_same_sums(monkeypatch):
 
 def test_diagnostic_lanes_by_particle_count(monkeypatch):
     """On a GPU the diagnostics take as many lanes a particle as bring the threads to about
-    LANE_THREADS (a power of two up to MAX_LANES); the CPU always takes one."""
+    LANE_THREADS (a power of two up to MAX_LANES), one from ONE_LANE_FROM particles; the CPU
+    always takes one."""
     from grfsim.engine import diagnostics as dg
 
-    assert [dg.lanes_for("cuda:0", n) for n in (1, 10_000, 50_000, 100_000, 200_000, 5_000_000)] == [16, 8, 2, 1, 1, 1]
+    assert [dg.lanes_for("cuda:0", n) for n in (1, 10_000, 50_000, 99_999, 100_000, 5_000_000)] == [16, 16, 4, 2, 1, 1]
     assert dg.lanes_for("cpu", 10) == 1
     monkeypatch.setattr(dg, "DIAGNOSTIC_LANES", 4)
     assert dg.lanes_for("cuda:0", 5_000_000) == 4 and dg.lanes_for("cpu", 10) == 1

@@ -51,21 +51,26 @@ DIAGNOSTIC_SLOTS = 256  # columns the diagnostics' atomics spread over on a GPU 
 # threads a particle's pairs are split over on a GPU: their float64 energies are a long serial
 # chain, so a small body's kernel is latency-bound, a large one's throughput-bound.  H100,
 # 2afb525 (bench/samples.py --lanes, ms a sample): 1e4 particles 0.54 (1 lane), 0.20 (8),
-# 0.19 (16); 5e4: 0.56, 0.40 (4); 2e5: 0.64, 0.81 (2); 5e5: 1.07, 1.62 (2).  So as many lanes
-# as bring the threads to about LANE_THREADS, a power of two up to MAX_LANES.
-LANE_THREADS = 150_000  # (at 1e5 particles one lane: 2e5 threads ran slower than 1 lane at 2e5)
+# 0.19 (16); 5e4: 0.56, 0.40 (4); 2e5: 0.64, 0.81 (2); 5e5: 1.07, 1.62 (2); a second run
+# (352baf9) the same order: 1e4 0.53, 0.20 (8), 0.19 (16); 5e4 0.46, 0.36 (2), 0.33 (4).  So as
+# many lanes as bring the threads to about LANE_THREADS, a power of two up to MAX_LANES, and
+# one lane from ONE_LANE_FROM particles (1e5 is not measured: 2 lanes cost at 2e5).
+LANE_THREADS = 250_000
 MAX_LANES = 16
+ONE_LANE_FROM = 100_000
 DIAGNOSTIC_LANES = None  # None: by the particle count, as above; an int: that many (benchmarks)
 
 
 def lanes_for(device, n: int) -> int:
     """Threads a particle of the diagnostics kernel: one on the CPU (its sums in the order
     they always had); on a GPU DIAGNOSTIC_LANES, or by default the largest power of two
-    within LANE_THREADS / n and MAX_LANES (1 from LANE_THREADS / 2 particles)."""
+    within LANE_THREADS / n and MAX_LANES (1 from ONE_LANE_FROM particles)."""
     if str(device).startswith("cpu"):
         return 1
     if DIAGNOSTIC_LANES is not None:
         return int(DIAGNOSTIC_LANES)
+    if n >= ONE_LANE_FROM:
+        return 1
     lanes = 1
     while lanes < MAX_LANES and 2 * lanes * max(int(n), 1) <= LANE_THREADS:
         lanes *= 2
