@@ -62,9 +62,11 @@ export GRFSIM_COMMIT=${GRFSIM_COMMIT:-$(git rev-parse --short HEAD 2>/dev/null |
 export PYTHONUNBUFFERED=1
 quiet() { grep -v "^Module\|^Warp"; }
 nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null
-iso() {  # scale seeds protocol timeout [bodies]: the size study's records, CP first
+iso() {  # scale seeds protocol timeout [bodies]: the size study's records, CP first; each cured
+  # body stashed in $WORK/stash (not packed): a body cut short goes on after its cure in the
+  # next call on the same machine (calls back to back keep it)
   timeout "$4" python3 bench/isotropy_size.py --scale "$1" --seeds $2 --protocol "$3" --bodies ${5:-cp grf} \
-    --device cuda:0 --out "$W/bodies" --json "$W/size_cuda.json" 2>&1 | quiet
+    --device cuda:0 --out "$W/bodies" --json "$W/size_cuda.json" --stash "$WORK/stash" 2>&1 | quiet
 }
 paper() {  # scale seeds protocol timeout jobs together|no-together name
   timeout "$4" python3 bench/paper.py --scale "$1" --seeds "$2" --protocol "$3" --device cuda:0 --jobs "$5" \

@@ -6,7 +6,7 @@ a rerun skips them).
 
     python bench/isotropy_size.py --scale 1 [--seeds 0 1 2 3 4] [--bodies grf cp] (in that order)
         [--protocol quasi_static|thesis|both|none] [--device cpu|cuda:0]
-        --out DIR [--json PATH] [--redo]
+        --out DIR [--json PATH] [--redo] [--stash STASH]
 
 Each record (DIR/<name>.json, schema "grfsim-size-body/1"): date, device (the CPU model or
 the card), device_kind, commit, command, scale, name, body ("GRF" | "CP"), seed, n; cure
@@ -17,10 +17,15 @@ delta by angle, its mean, the strain windows, on the 20%-particle and the wall s
 kinetic checks); seconds; load (the machine's load average at start and end).
 --json collects every record of DIR at this scale into one file (schema "grfsim-size/1"),
 which bench/delta_size.py reads.
+--stash STASH keeps each cured body there (an .npz and the cure's figures) as soon as its cure
+ends, and a rerun starts from it: a body whose stages outlast one device call (1000x: ~450 s
+and more) goes on after its cure in the next call on the same machine.  The cut and the
+linear stage start from the cured body either way, so a resumed record equals an unbroken one.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import glob
 import json
@@ -28,11 +33,13 @@ import os
 import sys
 import time
 
+import numpy as np
+
 import common  # noqa: F401  (grfsim on the path)
 from bodystats import body_figures, cure_summary, linear_summary
 from common import commit, device_name, write_json
 
-from grfsim import Scene, isotropy, resolve_device, stages
+from grfsim import Body, Scene, isotropy, resolve_device, stages
 from grfsim.experiments.paper import scenes
 from grfsim.experiments.paper_periodic import periodic_scenes
 from grfsim.pipeline import run
@@ -52,17 +59,64 @@ def protocol_summary(test, iso) -> dict:
             "dt_limited_by": test.dt_limited_by, "particle_steps_per_s": test.particle_steps_per_s}
 
 
-def body_record(doc: dict, name: str, protocols: list[str], device: str) -> dict:
-    """Fill, cure, cut and the linear stage (as grfsim paper runs a body), then each protocol."""
+def save_body(path: str, body: Body) -> None:
+    """``body`` as an .npz (its arrays and scalars; meta as JSON), written to a temporary file
+    and renamed (no h5py on the GPU machines); a body in a periodic cell is refused."""
+    if body.cell is not None:
+        raise ValueError("save_body: a periodic body is not stashed")
+    out = {"meta_json": np.array(json.dumps(body.meta, default=lambda o: o.tolist() if hasattr(o, "tolist")
+                                            else str(o)))}
+    for f in dataclasses.fields(Body):
+        v = getattr(body, f.name)
+        if f.name not in ("meta", "cell") and v is not None:
+            out[f.name] = np.asarray(v)
+    tmp = path + ".tmp.npz"
+    np.savez(tmp, **out)
+    os.replace(tmp, path)
+
+
+def load_body(path: str) -> Body:
+    with np.load(path, allow_pickle=False) as z:
+        kw = {k: (z[k] if z[k].ndim else z[k].item()) for k in z.files if k != "meta_json"}
+        kw["meta"] = json.loads(str(z["meta_json"]))
+    return Body(**kw)
+
+
+def cured_body(doc: dict, device: str, stash: str | None):
+    """(the cured body, the cure's summary, the fill's and the cure's seconds): the scene's
+    fill and cure, or, with ``stash`` (a path prefix) where an earlier run left them, the
+    body and figures it stashed there (so a body whose stages outlast one device call
+    resumes after its cure)."""
+    paths = (stash + "_cured.npz", stash + "_cure.json") if stash else None
+    if paths and all(os.path.exists(p) for p in paths):
+        with open(paths[1]) as f:
+            kept = json.load(f)
+        print(f"  cured body from {paths[0]}", flush=True)
+        return load_body(paths[0]), kept["cure"], kept["seconds"]
+    first = run(Scene.from_dict({k: v for k, v in doc.items() if k not in ("test", "cut")}), device=device)
+    seconds = {k: v for k, v in first.seconds.items() if k in ("fill", "cure")}
+    summary = cure_summary(first.cure)
+    if paths:
+        save_body(paths[0], first.body)
+        write_json(paths[1], {"cure": summary, "seconds": seconds})
+    return first.body, summary, seconds
+
+
+def body_record(doc: dict, name: str, protocols: list[str], device: str, stash: str | None = None) -> dict:
+    """Fill, cure, cut and the linear stage (as grfsim paper runs a body), then each protocol.
+    The fill and cure run first (``cured_body``); the cut and the linear stage then start
+    from the cured body."""
     load0, t0 = os.getloadavg()[0], time.perf_counter()
-    base = run(Scene.from_dict({**{k: v for k, v in doc.items() if k != "test"}, "linear": {}}), device=device)
+    body, cure, seconds = cured_body(doc, device, stash)
+    base = run(Scene.from_dict({**{k: v for k, v in doc.items() if k not in ("test", "cure")}, "linear": {}}),
+               device=device, body=body)
     rec = {"schema": SCHEMA, "date": datetime.date.today().isoformat(), "device": device_name(device),
            "device_kind": device, "commit": commit(), "command": "python " + " ".join(sys.argv),
            "name": name, "body": "GRF" if doc["fill"]["method"] == "grf" else "CP", "seed": doc["seed"],
            "periodic": doc["fill"]["region"]["shape"] == "periodic_box",
-           "n": base.body.n, "cure": cure_summary(base.cure), "figures": body_figures(base.body),
+           "n": base.body.n, "cure": cure, "figures": body_figures(base.body),
            "specimen_n": [s.n for s in base.specimens], "linear": linear_summary(base.linear),
-           "protocols": {}, "seconds": dict(base.seconds)}
+           "protocols": {}, "seconds": {**{k: v for k, v in base.seconds.items() if k != "fill"}, **seconds}}
     for p in protocols:
         scene = Scene.from_dict({**doc, "test": {**doc["test"], "protocol": p}})
         t = time.perf_counter()
@@ -98,6 +152,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, help="one record per body, written as it ends")
     ap.add_argument("--json", help="collect the folder's records at this scale into one file")
     ap.add_argument("--redo", action="store_true", help="run bodies whose record exists")
+    ap.add_argument("--stash", metavar="STASH",
+                    help="keep each cured body in this folder (<record>_cured.npz, _cure.json) and resume from "
+                         "it: a body whose stages outlast one device call goes on after its cure in the next")
     ap.add_argument("--periodic", action="store_true",
                     help="the bodies as periodic cells (grfsim paper --periodic's): GRF in a square cell of the "
                          "disk's area, CP in its lattice's cell; records periodic_<name>")
@@ -128,7 +185,10 @@ def main(argv=None) -> int:
         if os.path.exists(path) and not a.redo:
             print(f"{name}: kept {path}")
             continue
-        rec = body_record(doc, name, protocols, device) | {"scale": a.scale, "protocols_asked": protocols}
+        stash = os.path.join(a.stash, f"s{a.scale:g}_{name}") if a.stash and not a.periodic else None
+        if stash:
+            os.makedirs(a.stash, exist_ok=True)
+        rec = body_record(doc, name, protocols, device, stash) | {"scale": a.scale, "protocols_asked": protocols}
         write_json(path, rec)
         lin, dyn = rec["linear"], {p: round(v["mean"], 3) for p, v in rec["protocols"].items()}
         print(f"{name}: n {rec['n']}, cure {rec['cure']['steps']} steps ({rec['cure']['reason']}), linear delta "
