@@ -7,9 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
-from . import readback
-
 from ..kernels.spec import N_SUMS, SUM_CONTACTS, SUM_ELASTIC_PAIRS, SUM_ELASTIC_WALLS, SUM_KINETIC
+from . import readback
 
 
 @dataclass

@@ -287,9 +287,10 @@ class NeighborList:
         grow (FIRE's: by ``growth`` a step, up to ``cap``) covers at most dt (g^K - 1) / (g - 1)
         until it reaches the cap, then the cap a step."""
         margin = 0.5 * (0.5 * self.skin - disp)
-        if growth > 1.0 and cap is not None and not 0.0 < dt < cap:
-            dt = max(dt, cap)  # (at the cap, or no step known yet: the cap, as a fixed step)
-        if growth <= 1.0 or cap is None or dt >= cap:
+        growing = growth > 1.0 and cap is not None
+        if not growing or not 0.0 < dt < cap:
+            if growing:
+                dt = max(dt, cap)  # (at the cap, or no step known yet: the cap, as a fixed step)
             if amax > 0:
                 K = (-vmax + math.sqrt(vmax * vmax + 2 * amax * margin)) / (amax * dt)
             else:

@@ -21,6 +21,7 @@ from .. import laws
 from ..errors import InstabilityError
 from ..kernels.network import DAMPING, STIFFNESS
 from ..kernels.spec import BAND_TAIL
+from . import timestep
 
 ON_DEVICES = ("cuda",)  # device name prefixes whose simulations take the bounds from their lists
 ITERATIONS = 60  # as the host's
@@ -43,9 +44,7 @@ def _start(sim, member) -> np.ndarray:
     order; for an ensemble's body ``member``, on its particles only (0 elsewhere: no pair
     joins two bodies, so the iteration stays on that body)."""
     ids, dim = sim.state.ids.numpy(), sim.dim
-    if member is None:
-        return np.random.default_rng(12345).standard_normal(sim.n * dim).reshape(sim.n, dim)[ids]
-    lo, hi = int(sim.offsets[member]), int(sim.offsets[member + 1])
+    lo, hi = (0, sim.n) if member is None else (int(sim.offsets[member]), int(sim.offsets[member + 1]))
     w = np.random.default_rng(12345).standard_normal((hi - lo) * dim).reshape(hi - lo, dim)
     out = np.zeros((sim.n, dim))
     mine = (ids >= lo) & (ids < hi)
@@ -70,7 +69,7 @@ def top_eigenvalue(sim, weight: int, iterations: int = ITERATIONS, member: int |
                                               weight, Y], device=sim.device)
         lam = math.sqrt(max(float(wp.utils.array_inner(Y, Y)), 0.0))
         if not math.isfinite(lam):  # (a NaN would otherwise read as no network at all)
-            raise InstabilityError(sim.step_count if hasattr(sim, "step_count") else 0,
+            raise InstabilityError(getattr(sim, "step_count", 0),
                                    "the pair network's step bound came out non-finite",
                                    "Check the body's positions and material for NaN or inf values.")
         if lam == 0.0:  # no pair within reach
@@ -92,8 +91,5 @@ def network_damping_rate(sim, member: int | None = None) -> float:
         body, u, walls = sim.body, sim.units, sim.walls
     else:
         body, u, walls = sim.members[member], sim.member_units[member], sim.member_walls[member]
-    wall = 0.0
-    if walls:
-        c = np.asarray(body.material("c_c"), np.float64) / u.damping
-        wall = float(np.max(c)) / float(np.min(body.masses() / u.m0))
-    return 1.05 * top_eigenvalue(sim, DAMPING, member=member) + wall
+    return 1.05 * top_eigenvalue(sim, DAMPING, member=member) + timestep.wall_damping_rate(body, u, walls,
+                                                                                          body.masses() / u.m0)

@@ -77,11 +77,9 @@ def choose_dt(body: Body, force: BandedForce, units: Units, walls=(), steps_per_
 def with_network(choice: StepChoice, network: float) -> StepChoice:
     """``choice`` with the dashpot network's bound ``network`` (drag included): rate * dt
     within NETWORK_RATE_DT."""
-    dt, limited_by = choice.dt, choice.limited_by
-    if network * dt > NETWORK_RATE_DT:
-        dt, limited_by = NETWORK_RATE_DT / network, "damping"
-    return StepChoice(dt=dt, limited_by=limited_by, band_slope_ratio=choice.band_slope_ratio,
-                      network_damping_rate=network)
+    dt, _, shortened = shortened_for(network, choice.dt, network)
+    return StepChoice(dt=dt, limited_by="damping" if shortened else choice.limited_by,
+                      band_slope_ratio=choice.band_slope_ratio, network_damping_rate=network)
 
 
 def refreshed_damping(body: Body, force: BandedForce, units: Units, walls, drag: float, dt: float,
@@ -170,13 +168,19 @@ def network_damping_rate(body: Body, units: Units, force: BandedForce, walls, it
     the banded operator), found by power iteration; plus a wall contact's c / m.  O(n z)."""
     x, m, keep, i, j, d = _network_pairs(body, units)
     cmax = _series_max(body, keep, i, j, [f for f in ("c_c", "c_t") if f in force.fields], units.damping)
-    wall = 0.0
-    if walls:
-        c = np.asarray(body.material("c_c"), np.float64) / units.damping
-        wall = float(np.max(c)) / float(np.min(m))
+    wall = wall_damping_rate(body, units, walls, m)
     if i.size == 0:
         return wall
     return 1.05 * _top_eigenvalue(x, m, i, j, d, cmax, iterations) + wall  # power iteration approaches from below
+
+
+def wall_damping_rate(body: Body, units: Units, walls, masses: np.ndarray) -> float:
+    """A wall contact's decay rate c / m (non-dimensional; 0 without walls): the largest c_c
+    over the least of ``masses`` (non-dimensional: the particles the bound looks at)."""
+    if not walls:
+        return 0.0
+    c = np.asarray(body.material("c_c"), np.float64) / units.damping
+    return float(np.max(c)) / float(np.min(masses))
 
 
 def network_frequency(body: Body, units: Units, force: BandedForce, iterations: int = 60) -> float:

@@ -165,7 +165,7 @@ class DirichletSolver:
         self.system, self.method, self.preconditioner, self.tol = system, method, preconditioner, float(tol)
         self.springs = np.zeros(self.free.shape) if springs is None else np.asarray(springs, dtype=np.float64)
         self.maxiter = maxiter or default_maxiter(int(self.free.sum()))
-        self.float64_fallbacks = 0  # float32 solves that went non-finite and were done in float64
+        self.float64_fallbacks = 0  # float32 solves that failed and were done in float64 (_float64_instead)
         t0 = time.perf_counter()
         if method == "warp":
             self.A = assemble(system, self.free, self.springs)
@@ -306,8 +306,8 @@ class DirichletSolver:
 
     def _float64_instead(self, b: np.ndarray, x: np.ndarray, nb: float, iters: int, why: str):
         """The float32 CG failed (went non-finite: a near-singular block of the preconditioner
-        can overflow in float32; or left the true residual no smaller): the solve goes on in
-        float64 from the refinement's x so far."""
+        can overflow in float32; left the true residual no smaller; or ran out of refinements
+        above the tolerance): the solve goes on in float64 from the refinement's x so far."""
         vec = vec_type(self.system.dim)
         self.float64_fallbacks += 1
         log.warning("linear: float32 CG %s after %d iterations; solving in float64 instead", why, iters)
