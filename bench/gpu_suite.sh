@@ -17,6 +17,11 @@
 #             again and one body after another (--no-together)
 #   paper10   the same at scale 10, together only
 #   paper4    the bodies in 4 processes sharing the GPU (--jobs 4 --no-together)
+#   lanes     a small body's step, two-sided sums against each pair once with its pair pass over
+#             1 to 8 threads a particle (bench/step.py --pair-lanes), 1e4 to 2e5 particles, RK2
+#   paperonce the thesis experiment (bodies together) with two-sided sums and with each pair
+#             once (bench/paper.py --pair-once-below), each cold then warm
+#   paper10once scale 10 the same two ways
 #   linear    the linear response's cost against size to 1e6 (bench/linear.py), Warp's CG in
 #             float64 and in float32 refined in float64
 #   delta1    the size study's bodies (bench/isotropy_size.py, one record per body) at the
@@ -68,9 +73,9 @@ iso() {  # scale seeds protocol timeout [bodies]: the size study's records, CP f
   timeout "$4" python3 bench/isotropy_size.py --scale "$1" --seeds $2 --protocol "$3" --bodies ${5:-cp grf} \
     --device cuda:0 --out "$W/bodies" --json "$W/size_cuda.json" --stash "$WORK/stash" 2>&1 | quiet
 }
-paper() {  # scale seeds protocol timeout jobs together|no-together name
+paper() {  # scale seeds protocol timeout jobs together|no-together name [bench/paper.py's options]
   timeout "$4" python3 bench/paper.py --scale "$1" --seeds "$2" --protocol "$3" --device cuda:0 --jobs "$5" \
-    --"$6" --out "$W/bodies_$7" --json "$W/paper_$7_cuda.json" 2>&1 | quiet
+    --"$6" --out "$W/bodies_$7" --json "$W/paper_$7_cuda.json" "${@:8}" 2>&1 | quiet
 }
 
 part() {
@@ -93,6 +98,17 @@ part() {
       paper thesis 3 both 120 1 no-together apart ;;
     paper10) paper 10 3 both 300 1 together scale10 ;;
     paper4) paper thesis 3 both 240 4 no-together jobs4 ;;
+    lanes)
+      timeout 240 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 10000 50000 100000 200000 \
+        --method rk2 --pair-once both --pair-lanes 1 2 4 8 --steps 2000 --json "$W/step_lanes.json" 2>&1 | quiet ;;
+    paperonce)  # the thesis experiment, two-sided sums then each pair once (every simulation under 1e6)
+      paper thesis 3 both 150 1 together two_sided_cold --pair-once-below 0
+      paper thesis 3 both 100 1 together two_sided_warm --pair-once-below 0
+      paper thesis 3 both 150 1 together once_cold --pair-once-below 1000000
+      paper thesis 3 both 100 1 together once_warm --pair-once-below 1000000 ;;
+    paper10once)  # scale 10 the same two ways, in one call
+      paper 10 3 both 200 1 together two_sided --pair-once-below 0
+      paper 10 3 both 200 1 together once --pair-once-below 1000000 ;;
     linear)
       timeout 300 python3 bench/linear.py --device cuda:0 --sizes 1e4 1e5 1e6 --matvecs float64 float32 \
         --json "$W/linear_cuda.json" 2>&1 | quiet ;;
@@ -165,7 +181,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n "2,53p" "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n "2,61p" "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"

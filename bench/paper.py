@@ -2,7 +2,7 @@
 
     python bench/paper.py [--scale small|thesis|large|FACTOR] [--device cpu|cuda:0] [--seeds 3]
                           [--protocol quasi_static|thesis|both] [--jobs N] [--together|--no-together]
-                          [--json PATH] [--profile PATH]
+                          [--json PATH] [--profile PATH] [--pair-once-below N]
 
 Prints a table and writes JSON ({"results": [{"device", "scale", "body", "n", "stage",
 "seconds", "particle_steps_per_s"}, ...]}).  Only paper.json is written (no HDF5 or plots),
@@ -22,6 +22,7 @@ import common  # noqa: E402,F401  (grfsim on the path)
 
 from grfsim.experiments.paper import paper  # noqa: E402
 from grfsim import resolve_device  # noqa: E402
+from grfsim.engine import simulation  # noqa: E402
 from common import commit, device_name  # noqa: E402
 
 
@@ -38,7 +39,12 @@ def main() -> int:
     ap.add_argument("--out", help="keep each body's summary JSON here as it ends (default: a temporary folder)")
     ap.add_argument("--json")
     ap.add_argument("--profile", help="write a cProfile summary (text) here")
+    ap.add_argument("--pair-once-below", type=int, default=None,
+                    help="on CUDA, each pair once below this many particles a simulation (default: the "
+                         "engine's, simulation.PAIR_ONCE_CUDA_BELOW; 0: never)")
     a = ap.parse_args()
+    if a.pair_once_below is not None:
+        simulation.PAIR_ONCE_CUDA_BELOW = a.pair_once_below
     device = resolve_device(a.device)
     protocols = {"both": ["quasi_static", "thesis"], "none": []}.get(a.protocol, [a.protocol])
     prof = cProfile.Profile() if a.profile else None

@@ -40,6 +40,7 @@ import warp as wp  # noqa: E402
 
 from common import commit, device_name  # noqa: E402
 from grfsim import Simulation  # noqa: E402
+from grfsim.engine import neighbors  # noqa: E402
 from grfsim.synthetic import dense_random_body  # noqa: E402
 
 
@@ -151,6 +152,7 @@ def measure(device, dim, n, scene, steps, warmup, precision="float32", body_kind
            "bytes_per_particle": sim.bytes_per_particle(), "body_seconds": t_body, "setup_seconds": t_setup,
            "settle_steps": settle, "settle_seconds": t_settle, "erf_tails": sim.spec.erf_tails,
            "kernel_options": dict(sim.spec.module_options), "method": method, "pair_once": bool(sim.lists.pair_once),
+           "pair_lanes": getattr(sim.lists, "pair_lanes", None),
            "cured": bool(cured), "beta_D0": beta,
            "commit": commit()}
     if profile and device.startswith("cuda"):
@@ -208,7 +210,8 @@ def minimum_image_cost(sim, device, repeats=5):
     st, nl, k = sim.state, sim.lists, sim.k
     if nl.pair_once:
         def pair_pass():
-            wp.launch(k.pair_forces, st.n, inputs=[st.x, st.v, nl.half, st.mat, nl.pair_buffer], device=device)
+            wp.launch(k.pair_forces, (st.n, nl.pair_lanes),
+                      inputs=[st.x, st.v, nl.half, st.mat, nl.pair_lanes, nl.pair_buffer], device=device)
     else:
         def pair_pass():
             wp.launch(k.steps.rk2_stage1, st.n, inputs=[st.x, st.v, nl.struct, st.mat, sim.wall_set.struct,
@@ -440,6 +443,9 @@ def main(argv=None):
     p.add_argument("--pair-once", choices=["auto", "off", "on", "both"], default="auto",
                    help="each pair evaluated once (a pair buffer) instead of from both sides of full lists "
                         "(auto: the engine's choice for the device and the band's sharpness)")
+    p.add_argument("--pair-lanes", type=int, nargs="+", default=[None],
+                   help="threads a particle of each pair once's pair pass (default: the engine's by the particle "
+                        "count, neighbors.pair_lanes_for); several: measure each")
     p.add_argument("--cured", action="store_true", help="cure the body (the default cure) before timing it")
     p.add_argument("--beta", type=float, nargs="+", default=[None],
                    help="band sharpness beta D0 of the GRF body (default the material's, 50); several: measure each "
@@ -489,8 +495,11 @@ def main(argv=None):
                 modes = {"auto": [None], "on": [True], "off": [False], "both": [False, True]}[a.graphs]
                 lists = {"auto": [None], "one-pass": [True], "two-pass": [False], "both": [False, True]}[a.lists]
                 once = {"auto": [None], "off": [False], "on": [True], "both": [False, True]}[a.pair_once]
-                for g, op, et, ko, me, po, be in itertools.product(modes, lists, a.erf_tails, a.kernel_options,
-                                                                   a.method, once, a.beta):
+                runs = [(*c, pl) for c in itertools.product(modes, lists, a.erf_tails, a.kernel_options, a.method,
+                                                            once, a.beta)
+                        for pl in (a.pair_lanes if c[5] is not False else [None])]
+                for g, op, et, ko, me, po, be, pl in runs:
+                    neighbors.PAIR_LANES = pl
                     r = measure(a.device, dim, n, scene, steps, a.warmup, a.precision, a.body, a.skin, g,
                                 a.profile, a.attraction_ratio, op, et, a.settle, ko, me, po, a.cured, be)
                     results.append(r)
@@ -499,7 +508,7 @@ def main(argv=None):
                           f"{r['rebuild_seconds']:>9.4f} {r['neighbours_per_particle']:>5.1f} "
                           f"{r['bytes_per_particle']:>10.1f} graphs={r['graphs']} one_pass={r['one_pass']} "
                           f"erf_tails={r['erf_tails']} settle={r['settle_steps']} {r['method']} "
-                          f"pair_once={r['pair_once']} beta_D0={r['beta_D0'] or 'material'} {r['kernel_options'] or ''}",
+                          f"pair_once={r['pair_once']} lanes={r['pair_lanes']} beta_D0={r['beta_D0'] or 'material'} {r['kernel_options'] or ''}",
                           flush=True)
                     if "profile" in r:
                         print("   ms/step:", r["profile"]["ms_per_step"], flush=True)

@@ -127,11 +127,13 @@ def test_velocity_verlet_chain_stress_matches_its_springs():
 
 
 @pytest.mark.parametrize("method", ["rk2", "velocity_verlet"])
-def test_each_pair_once_gives_the_two_sided_sums_bit_for_bit(method):
+def test_each_pair_once_gives_the_two_sided_sums_bit_for_bit(method, monkeypatch):
     """A pair's force written once and gathered with its sign is exactly what each particle
     computed from its own side (the pair vector, distance and law are antisymmetric or
     symmetric in IEEE arithmetic), summed in the same order: the same steps bit for bit,
-    with rebuilds, a moving wall and captured graphs."""
+    with rebuilds, a moving wall and captured graphs, and with the pair pass spread over 3
+    threads a particle (a GPU's small bodies)."""
+    from grfsim.engine import neighbors
     from grfsim import Wall
     x, r = random_body_arrays(300, seed=7, packing=0.7)
     v = np.random.default_rng(1).normal(0, 0.05, x.shape)
@@ -139,8 +141,10 @@ def test_each_pair_once_gives_the_two_sided_sums_bit_for_bit(method):
                 beta=50.0)
     walls = [Wall(point=(0.0, float(np.max(x[:, 1] + r))), normal=(0.0, -1.0), velocity=(0.0, -0.01))]
     runs = []
-    for once, graphs in ((False, False), (True, False), (True, True)):
+    for once, graphs, lanes in ((False, False, None), (True, False, None), (True, True, None), (True, True, 3)):
+        monkeypatch.setattr(neighbors, "PAIR_LANES", lanes)
         sim = Simulation(body, walls=walls, device="cpu", method=method, pair_once=once, graphs=graphs)
+        assert not once or sim.lists.pair_lanes == (lanes or 1)
         sim.step(150)
         d = sim.diagnostics()
         runs.append((sim.positions(), sim.velocities(), d.wall_forces, d.elastic, sim.rebuilds, sim.forces()))
@@ -149,15 +153,23 @@ def test_each_pair_once_gives_the_two_sided_sums_bit_for_bit(method):
     assert runs[0][4] > 2 and abs(runs[0][2][0][1]) > 0
 
 
-def test_each_pair_once_is_chosen_by_device_and_edge_sharpness():
+def test_each_pair_once_is_chosen_by_device_size_and_edge_sharpness(monkeypatch):
     """On the CPU each pair once, except where every edge is sharp (erf cut to +-1 for nearly
-    every pair: cheap pairs, the two-sided sums faster) unless the erf is not cut; never on
-    CUDA."""
+    every pair: cheap pairs, the two-sided sums faster) unless the erf is not cut; on CUDA
+    only below PAIR_ONCE_CUDA_BELOW particles, its pair pass over more threads the fewer the
+    particles (one on the CPU)."""
+    from grfsim.engine import neighbors, simulation
     from grfsim.engine.simulation import SHARP_EDGES_BETA_D0, pair_once_default
     assert pair_once_default("cpu", 50.0) and pair_once_default("cpu")
     assert not pair_once_default("cpu", SHARP_EDGES_BETA_D0)
     assert pair_once_default("cpu", 1e7, erf_tails="none") and pair_once_default("cpu", 1e7, erf_tails="zero")
-    assert not pair_once_default("cuda:0", 50.0) and not pair_once_default("cuda:0", 1e7)
+    monkeypatch.setattr(simulation, "PAIR_ONCE_CUDA_BELOW", 100_000)
+    assert pair_once_default("cuda:0", 50.0, n=20_000) and not pair_once_default("cuda:0", 50.0, n=100_000)
+    assert not pair_once_default("cuda:0", 50.0) and not pair_once_default("cuda:0", 1e7, n=10**7)
+    monkeypatch.setattr(simulation, "PAIR_ONCE_CUDA_BELOW", 0)
+    assert not pair_once_default("cuda:0", 50.0, n=10)
+    lanes = [neighbors.pair_lanes_for("cuda:0", n) for n in (10, 10_000, 30_000, 60_000, 100_000, 10**6)]
+    assert lanes == [8, 8, 8, 4, 2, 1] and neighbors.pair_lanes_for("cpu", 10) == 1
     body = Body(position=np.array([[0.0, 0.0], [1.9, 0.0]]), velocity=np.zeros((2, 2)), radius=np.ones(2), mass=1.0,
                 k_c=62.8, k_t=0.0, c_c=0.0, c_t=0.0, beta=1e7)
     assert not Simulation(body, device="cpu").lists.pair_once

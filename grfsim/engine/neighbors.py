@@ -30,6 +30,26 @@ from .state import State, column
 
 MAX_CHECK_GAP = 1000  # steps between two looks at the motion, at most
 
+# threads a particle's pairs are spread over in each pair once's pair pass on a GPU: a small
+# body's kernel is a chain of band chains a thread (latency-bound), a large one's throughput-
+# bound.  A power of two up to MAX_PAIR_LANES bringing the threads to about PAIR_LANE_THREADS;
+# one on the CPU (its pairs in the order they always had).
+PAIR_LANE_THREADS = 250_000
+MAX_PAIR_LANES = 8
+PAIR_LANES = None  # None: by the particle count, as above; an int: that many (benchmarks)
+
+
+def pair_lanes_for(device, n: int) -> int:
+    """Threads a particle of the pair pass (each entry's value is the same whatever the count)."""
+    if PAIR_LANES is not None:
+        return int(PAIR_LANES)
+    if str(device).startswith("cpu"):
+        return 1
+    lanes = 1
+    while lanes < MAX_PAIR_LANES and 2 * lanes * max(int(n), 1) <= PAIR_LANE_THREADS:
+        lanes *= 2
+    return lanes
+
 
 def reach_cutoff(body: Body, force, units: Units, skin: float) -> float:
     """The largest pair reach (last band edge + the band's tail) plus the skin, in D0."""
@@ -146,6 +166,7 @@ class NeighborList:
             self.half = half
             self.slots = wp.zeros(1, dtype=wp.int32, device=dev)
             self.pair_buffer = wp.zeros(1, dtype=k.vec, device=dev)
+            self.pair_lanes = pair_lanes_for(dev, n)
         self.builds = self.one_pass_builds = self.overflows = 0
         self.reallocated = False  # the last build moved ``nbr``: captured steps must go
         self.steps_to_check = 0

@@ -30,9 +30,14 @@ from .walls import Wall, WallSet
 
 # each pair's band chain evaluated once a force evaluation (kernels/pair_once.py): the same
 # forces bit for bit as the full lists' two-sided sums, chosen per device by measurement
-# (bench/RESULTS.md): 1.3-1.5x the particle-steps on the CPU, 0.75x on an H100 (there the
-# pair buffer's ~130 bytes per particle cost more than the arithmetic they save)
+# (bench/RESULTS.md): 1.3-1.5x the particle-steps on the CPU, 0.75x on an H100 at 1.6e7
+# particles (there the pair buffer's ~130 bytes per particle cost more than the arithmetic
+# they save)
 PAIR_ONCE = {"cpu": True, "cuda": False}
+# ... except a small body on a GPU, under this many particles: its two-sided sums are a chain
+# of band chains a thread with the GPU mostly idle, where each pair once spreads a particle's
+# pairs over several threads (neighbors.pair_lanes_for)
+PAIR_ONCE_CUDA_BELOW = 0
 # steps replayed from captured graphs where a simulation does not say: None, on CUDA only;
 # True everywhere (Warp records CPU graphs too: the tests run whole jobs through them)
 GRAPHS: bool | None = None
@@ -45,12 +50,13 @@ GRAPHS: bool | None = None
 SHARP_EDGES_BETA_D0 = 1e5
 
 
-def pair_once_default(device: str, beta_d0_min: float | None = None, erf_tails: str | None = None) -> bool:
+def pair_once_default(device: str, beta_d0_min: float | None = None, erf_tails: str | None = None,
+                      n: int | None = None) -> bool:
     """Whether a Simulation on ``device`` evaluates each pair once when not told
     (``beta_d0_min``: the body's least band sharpness, per D0; ``erf_tails``: as given to
-    the Simulation, the sharp edges' erf cut unless 'none' or 'zero')."""
+    the Simulation, the sharp edges' erf cut unless 'none' or 'zero'; ``n``: its particles)."""
     if str(device).startswith("cuda"):
-        return PAIR_ONCE["cuda"]
+        return PAIR_ONCE["cuda"] or (n is not None and n < PAIR_ONCE_CUDA_BELOW)
     sharp = beta_d0_min is not None and beta_d0_min >= SHARP_EDGES_BETA_D0 and erf_tails in (None, "all")
     return PAIR_ONCE["cpu"] and not sharp
 
@@ -109,7 +115,7 @@ class Simulation:
         step_choice = time.perf_counter() - t0
         self.method = method
         if pair_once is None:
-            pair_once = pair_once_default(self.device, body.least_beta(), erf_tails)
+            pair_once = pair_once_default(self.device, body.least_beta(), erf_tails, body.n)
         pu = self._particle_units()
         self.spec = setup.kernel_spec(body, self.force, pu, self.precision, walls, self.wall_groups is not None,
                                       self.drag > 0, erf_tails, self.kernel_options, self.device, method,

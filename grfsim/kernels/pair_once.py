@@ -94,15 +94,18 @@ def pair_once_kernels(spec: KernelSpec, law, pair_term, external, kernel) -> dic
     step_of, time_of = time_funcs(spec)
 
     @kernel
-    def pair_forces(X: wp.array(dtype=vec), V: wp.array(dtype=vec), half: Lists, m: Material,
+    def pair_forces(X: wp.array(dtype=vec), V: wp.array(dtype=vec), half: Lists, m: Material, lanes: int,
                     P: wp.array(dtype=vec)):
-        i = wp.tid()
+        """Thread (i, lane) writes i's half-list entries lane, lane + lanes, ...: a small
+        body's particles spread their pairs over several threads (each entry's value is the
+        same whatever the lanes)."""
+        i, lane = wp.tid()
         xi = X[i]
         vi = V[i]
         ri = m.radius[i]
         near = wp.static(law.seam)(m, xi)
         q0 = half.start[i]
-        for q in range(q0, q0 + half.count[i]):
+        for q in range(q0 + lane, q0 + half.count[i], lanes):
             P[q] = pair_term(i, half.nbr[q], near, xi, vi, ri, X, V, m)
 
     accel = gather_funcs(spec, external)

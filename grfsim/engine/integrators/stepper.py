@@ -111,8 +111,10 @@ class Stepper:
 
 
 def pair_pass(stepper: Stepper, state, X, V, lists) -> None:
-    """The pair pass of ``pair_once``: each pair's force into the pair buffer."""
-    stepper.launch(stepper.k.pair_forces, state.n, [X, V, lists.half, state.mat, lists.pair_buffer])
+    """The pair pass of ``pair_once``: each pair's force into the pair buffer, a particle's
+    pairs over ``lists.pair_lanes`` threads."""
+    stepper.launch(stepper.k.pair_forces, (state.n, lists.pair_lanes),
+                   [X, V, lists.half, state.mat, lists.pair_lanes, lists.pair_buffer])
 
 
 def gathered_accelerations(stepper: Stepper, state, lists, walls, clock, out, V) -> wp.array:
