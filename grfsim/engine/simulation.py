@@ -34,10 +34,14 @@ from .walls import Wall, WallSet
 # particles (there the pair buffer's ~130 bytes per particle cost more than the arithmetic
 # they save)
 PAIR_ONCE = {"cpu": True, "cuda": False}
-# ... except a small body on a GPU, under this many particles: its two-sided sums are a chain
-# of band chains a thread with the GPU mostly idle, where each pair once spreads a particle's
-# pairs over several threads (neighbors.pair_lanes_for)
-PAIR_ONCE_CUDA_BELOW = 0
+# ... except a small simulation on a GPU, under this many particles: its two-sided sums are a
+# chain of band chains a thread with the GPU mostly idle, where each pair once spreads a
+# particle's pairs over several threads (neighbors.pair_lanes_for).  H100, fb5ce89, one call:
+# the thesis experiment together (simulations of 1.9e4-2.4e4 particles, 8 lanes) 12.1 s warm
+# with two-sided sums, 9.9 s with each pair once (the tests' plain rate 3.4e8 -> 5.6e8
+# particle-steps/s); scale 10 (its tests 2.4e5 particles, 1 lane) 54.0 s against 65.4 s;
+# bench/step.py, RK2 step only: 1.1e4 particles 1.17x (4 lanes), 5.3e4 0.90x, 2.1e5 0.85x.
+PAIR_ONCE_CUDA_BELOW = 40_000
 # steps replayed from captured graphs where a simulation does not say: None, on CUDA only;
 # True everywhere (Warp records CPU graphs too: the tests run whole jobs through them)
 GRAPHS: bool | None = None
