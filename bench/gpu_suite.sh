@@ -22,6 +22,8 @@
 #   paperonce the thesis experiment (bodies together) with two-sided sums and with each pair
 #             once (bench/paper.py --pair-once-below), each cold then warm
 #   paper10once scale 10 the same two ways
+#   stepprof  a cured body's RK2 step kernel by kernel (CUDA timing), 2.4e4 and 2.4e5 particles,
+#             two-sided and each pair once (bench/step.py --cured --profile)
 #   linear    the linear response's cost against size to 1e6 (bench/linear.py), Warp's CG in
 #             float64 and in float32 refined in float64
 #   delta1    the size study's bodies (bench/isotropy_size.py, one record per body) at the
@@ -106,6 +108,9 @@ part() {
       paper thesis 3 both 100 1 together two_sided_warm --pair-once-below 0
       paper thesis 3 both 150 1 together once_cold --pair-once-below 1000000
       paper thesis 3 both 100 1 together once_warm --pair-once-below 1000000 ;;
+    stepprof)  # a cured body's RK2 step, kernel by kernel, at the thesis's test size and scale 10's
+      timeout 200 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 24000 240000 --cured \
+        --method rk2 --pair-once both --profile --steps 2000 --json "$W/step_profile.json" 2>&1 | quiet | grep -v '^{' ;;
     paper10once)  # scale 10 the same two ways, in one call
       paper 10 3 both 200 1 together two_sided --pair-once-below 0
       paper 10 3 both 200 1 together once --pair-once-below 1000000 ;;
@@ -181,7 +186,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n "2,61p" "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n "2,63p" "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"
