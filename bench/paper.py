@@ -3,7 +3,6 @@
     python bench/paper.py [--scale small|thesis|large|FACTOR] [--device cpu|cuda:0] [--seeds 3]
                           [--protocol quasi_static|thesis|both] [--jobs N] [--together|--no-together]
                           [--json PATH] [--profile PATH] [--pair-once-below N]
-                          [--early-rebuild F|none]
 
 Prints a table and writes JSON ({"results": [{"device", "scale", "body", "n", "stage",
 "seconds", "particle_steps_per_s"}, ...]}).  Only paper.json is written (no HDF5 or plots),
@@ -23,7 +22,7 @@ import common  # noqa: E402,F401  (grfsim on the path)
 
 from grfsim.experiments.paper import paper  # noqa: E402
 from grfsim import resolve_device  # noqa: E402
-from grfsim.engine import neighbors, simulation  # noqa: E402
+from grfsim.engine import simulation  # noqa: E402
 from common import commit, device_name  # noqa: E402
 
 
@@ -43,14 +42,9 @@ def main() -> int:
     ap.add_argument("--pair-once-below", type=int, default=None,
                     help="on CUDA, each pair once below this many particles a simulation (default: the "
                          "engine's, simulation.PAIR_ONCE_CUDA_BELOW; 0: never)")
-    ap.add_argument("--early-rebuild", default=None,
-                    help="the dynamics' early rebuild (neighbors.EARLY_REBUILD: a fraction of the lists' age, or "
-                         "'none'; default the engine's)")
     a = ap.parse_args()
     if a.pair_once_below is not None:
         simulation.PAIR_ONCE_CUDA_BELOW = a.pair_once_below
-    if a.early_rebuild is not None:
-        neighbors.EARLY_REBUILD = None if a.early_rebuild == "none" else float(a.early_rebuild)
     device = resolve_device(a.device)
     protocols = {"both": ["quasi_static", "thesis"], "none": []}.get(a.protocol, [a.protocol])
     prof = cProfile.Profile() if a.profile else None

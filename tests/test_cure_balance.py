@@ -239,27 +239,6 @@ def test_fire_looks_ahead_with_its_own_step(disk, monkeypatch):
     assert new.loop["skin_checks"] < old.loop["skin_checks"], (new.loop, old.loop)  # (87 against 99 as written)
 
 
-def test_dynamics_rebuild_their_lists_before_the_looks_crowd(disk, monkeypatch):
-    """In the dynamics a look whose next would come within EARLY_REBUILD of the lists' age
-    rebuilds them (the looks would otherwise come ever closer as a particle nears half the
-    skin): the damped cure of the test disk looks fewer times for a few more builds, and
-    reaches the same balance; FIRE keeps the rule that waits for half the skin."""
-    from grfsim.engine import neighbors
-
-    spec = Cure()
-    early_body, early = stages.cure(disk, spec, device="cpu", precision="float64")
-    fire_early = stages.cure(disk, Cure(method="fire"), device="cpu", precision="float64")[1]
-    monkeypatch.setattr(neighbors, "EARLY_REBUILD", None)
-    late_body, late = stages.cure(disk, spec, device="cpu", precision="float64")
-    fire_late = stages.cure(disk, Cure(method="fire"), device="cpu", precision="float64")[1]
-    assert early.loop["skin_checks"] < 0.8 * late.loop["skin_checks"], (early.loop, late.loop)  # (43 against 71)
-    assert late.loop["rebuilds"] < early.loop["rebuilds"] <= 2 * late.loop["rebuilds"]  # (8 against 6)
-    assert early.cured and late.cured and early.steps == late.steps
-    assert early.max_force < spec.force_tolerance and late.max_force < spec.force_tolerance
-    np.testing.assert_allclose(early_body.position, late_body.position, rtol=0, atol=1e-6)
-    assert fire_early.loop == fire_late.loop and fire_early.steps == fire_late.steps
-
-
 def test_steps_within_a_growing_step():
     """steps_within: the geometric steps dt g^k up to the cap, then the cap a step."""
     from grfsim.engine.neighbors import steps_within

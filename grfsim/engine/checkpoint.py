@@ -17,7 +17,7 @@ import warp as wp
 
 from .diagnostics import Diagnostics
 
-LIST_COUNTS = ("builds", "one_pass_builds", "overflows", "steps_to_check", "age")
+LIST_COUNTS = ("builds", "one_pass_builds", "overflows", "steps_to_check")
 
 
 def capture(sim) -> tuple[dict, dict]:
@@ -85,7 +85,7 @@ def restore(sim, arrays: dict, scalars: dict) -> None:
     sim._min_gap = scalars["min_gap"]
     L._counts_known = bool(scalars["counts_known"])
     for k in LIST_COUNTS:
-        setattr(L, k, int(scalars.get(k, 0)))  # (a checkpoint from before the lists' age had none)
+        setattr(L, k, int(scalars[k]))
     g = scalars["guard"]
     sim.guard.wall_work, sim.guard.min_gap, sim.guard.last = g["wall_work"], g["min_gap"], Diagnostics(**g["last"])
     sim.integrator.invalidate()  # recorded steps point at the arrays as they were

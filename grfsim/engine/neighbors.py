@@ -29,13 +29,6 @@ from . import readback
 from .state import State, column
 
 MAX_CHECK_GAP = 1000  # steps between two looks at the motion, at most
-# each look lets the fastest particle cover half the margin left, so as the displacement nears
-# half the skin the looks come ever closer (a look every step at the end); in the dynamics
-# (not FIRE: Simulation._skin_rule) a look whose next would come within this fraction of the
-# steps the lists have lasted rebuilds them now instead (None: only once a particle has moved
-# half the skin).  The thesis's quasi-static test at 0.1 scale (CPU): 978 looks and 75 builds
-# with None; 456 / 89 at 1/16, 378 / 97 at 1/8, 318 / 114 at 1/4.
-EARLY_REBUILD = 0.125
 
 # threads a particle's pairs are spread over in each pair once's pair pass on a GPU: a small
 # body's kernel is a chain of band chains a thread (latency-bound), a large one's throughput-
@@ -175,7 +168,6 @@ class NeighborList:
             self.pair_buffer = wp.zeros(1, dtype=k.vec, device=dev)
             self.pair_lanes = pair_lanes_for(dev, n)
         self.builds = self.one_pass_builds = self.overflows = 0
-        self.age = 0  # steps since the last build
         self.reallocated = False  # the last build moved ``nbr``: captured steps must go
         self.steps_to_check = 0
 
@@ -219,7 +211,7 @@ class NeighborList:
             self._half_lists()
         wp.copy(self.x_build, state.x)
         self.builds += 1
-        self.steps_to_check = self.age = 0
+        self.steps_to_check = 0
 
     def _fill(self, state: State, step: int) -> bool:
         """List every particle's neighbours into room ``counts`` (CSR starts from its prefix
@@ -310,23 +302,11 @@ class NeighborList:
 
     def schedule(self, disp: float, vmax: float, amax: float, dt: float, growth: float = 1.0,
                  cap: float | None = None) -> None:
-        """Steps until the next look (``steps_ahead``)."""
-        self.steps_to_check = int(max(0, min(self.steps_ahead(disp, vmax, amax, dt, growth, cap) - 1, MAX_CHECK_GAP)))
-
-    def ends_early(self, disp: float, vmax: float, amax: float, dt: float, growth: float = 1.0,
-                   cap: float | None = None) -> bool:
-        """Whether to rebuild at this look though no particle has moved half the skin: its
-        next look would come within EARLY_REBUILD of the steps the lists have lasted."""
-        return EARLY_REBUILD is not None and disp > 0 and \
-            self.steps_ahead(disp, vmax, amax, dt, growth, cap) < EARLY_REBUILD * self.age
-
-    def steps_ahead(self, disp: float, vmax: float, amax: float, dt: float, growth: float = 1.0,
-                    cap: float | None = None) -> float:
-        """The largest K with vmax T + amax T^2 / 2 within half the margin left, T the time K
-        steps can cover, so a particle at the largest speed and acceleration seen cannot cover
-        half the skin before it.  T = K dt; a step that may grow (FIRE's: by ``growth`` a
-        step, up to ``cap``) covers at most dt (g^K - 1) / (g - 1) until it reaches the cap,
-        then the cap a step."""
+        """Steps until the next look: the largest K with vmax T + amax T^2 / 2 within half the
+        margin left, T the time K steps can cover, so a particle at the largest speed and
+        acceleration seen cannot cover half the skin before it.  T = K dt; a step that may
+        grow (FIRE's: by ``growth`` a step, up to ``cap``) covers at most dt (g^K - 1) / (g - 1)
+        until it reaches the cap, then the cap a step."""
         margin = 0.5 * (0.5 * self.skin - disp)
         growing = growth > 1.0 and cap is not None
         if not growing or not 0.0 < dt < cap:
@@ -342,7 +322,7 @@ class NeighborList:
             else:
                 T = margin / vmax if vmax > 0 else 1e9 * cap
             K = steps_within(T, dt, growth, cap) - 1  # (one step spare: FIRE 2.0's half step back)
-        return K
+        self.steps_to_check = int(max(0, min(K - 1, MAX_CHECK_GAP)))
 
     def arrays(self) -> list:
         out = [self.x_build, self.grid_points, self.counts, self.struct.start, self.struct.nbr, self.perm,

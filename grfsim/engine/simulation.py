@@ -210,7 +210,6 @@ class Simulation:
             self.step_count += m
             remaining -= m
             self.lists.steps_to_check -= m - 1
-            self.lists.age += m
             self._skin_rule()  # after the step: a1 then holds this step's accelerations
         self.wall_set.accumulate(n_steps)
 
@@ -221,15 +220,10 @@ class Simulation:
         disp, vmax, amax, device_dt = self.lists.motion(self.state)
         if not all(map(math.isfinite, (disp, vmax, amax))):
             self.guard.unstable("positions or velocities became non-finite", self.step_count, self._dt)
-        ahead = self.integrator.look_ahead(self._dt, device_dt)
-        # (early only in the dynamics: a minimiser's motion speeds up and slows down, so the
-        # rule would cut its lists' lives short, where a large body's build costs more than
-        # the looks it saves)
-        if disp > 0.5 * self.skin or (not self.spec.integrator.minimiser
-                                      and self.lists.ends_early(disp, vmax, amax, *ahead)):
+        if disp > 0.5 * self.skin:
             self.rebuild()
             disp = 0.0
-        self.lists.schedule(disp, vmax, amax, *ahead)
+        self.lists.schedule(disp, vmax, amax, *self.integrator.look_ahead(self._dt, device_dt))
 
     def rebuild(self) -> None:
         """Re-sort the state by cell and rebuild the lists now; bound the damping again if
