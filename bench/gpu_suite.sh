@@ -22,6 +22,7 @@
 #   paperonce the thesis experiment (bodies together) with two-sided sums and with each pair
 #             once (bench/paper.py --pair-once-below), each cold then warm
 #   paper10once scale 10 the same two ways
+#   stepopts  a cured body's RK2 step, erf_tails all / none by fast_math off / on, 2.4e4 and 2.4e5
 #   stepprof  a cured body's RK2 step kernel by kernel (CUDA timing), 2.4e4 and 2.4e5 particles,
 #             two-sided and each pair once (bench/step.py --cured --profile)
 #   linear    the linear response's cost against size to 1e6 (bench/linear.py), Warp's CG in
@@ -108,6 +109,11 @@ part() {
       paper thesis 3 both 100 1 together two_sided_warm --pair-once-below 0
       paper thesis 3 both 150 1 together once_cold --pair-once-below 1000000
       paper thesis 3 both 100 1 together once_warm --pair-once-below 1000000 ;;
+    stepopts)  # a cured body's step with the erf cut where it rounds to +-1 (the CPU's default) or not
+      # (CUDA's), and with fast math, at the thesis's test size and scale 10's
+      timeout 300 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 24000 240000 --cured \
+        --method rk2 --erf-tails all none --kernel-options '{}' '{"fast_math": true}' --steps 3000 \
+        --json "$W/step_opts.json" 2>&1 | quiet | grep -v '^{' ;;
     stepprof)  # a cured body's RK2 step, kernel by kernel, at the thesis's test size and scale 10's
       timeout 200 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 24000 240000 --cured \
         --method rk2 --pair-once both --profile --steps 2000 --json "$W/step_profile.json" 2>&1 | quiet | grep -v '^{' ;;
@@ -186,7 +192,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n "2,63p" "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n "2,64p" "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"
