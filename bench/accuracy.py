@@ -1,7 +1,8 @@
 """Error against run time of the integrators (RK2, velocity Verlet), float32 and float64, at
 several steps per period: the work-precision plot of docs/accuracy.md.
 
-    python bench/accuracy.py [--spp 10 20 35 50 100 200 400] [--methods rk2 velocity_verlet]
+    python bench/accuracy.py [--spp 10 20 35 50 100 200 400] [--methods rk2 velocity_verlet] [--device cuda:0]
+                             [--precision float32 float32_fast float64]
                              [--json PATH] [--plot docs/accuracy.png]
 
 (a) Two equal particles colliding head on (compression band only, linear spring-dashpot,
@@ -29,6 +30,7 @@ import common  # noqa: E402,F401  (grfsim on the path)
 import numpy as np  # noqa: E402
 
 from grfsim import Body, Scene, Simulation, stages  # noqa: E402
+from grfsim.engine import simulation  # noqa: E402
 from grfsim.scene import Cure, Cut  # noqa: E402
 from grfsim.scene import Test as TestSpec  # noqa: E402
 from common import commit, device_name  # noqa: E402
@@ -36,6 +38,14 @@ from common import commit, device_name  # noqa: E402
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 ZETA, V0, K, MU = 0.1, 0.05, 1.0, 0.5
 REF_SPP = 800
+DEVICE = "cpu"  # --device
+FAST = "_fast"  # a precision named float32_fast: float32 with Warp's fast math (simulation.KERNEL_OPTIONS)
+
+
+def precision_of(name: str) -> str:
+    """The engine's precision of ``name``, with the module options it names set."""
+    simulation.KERNEL_OPTIONS = {"fast_math": True} if name.endswith(FAST) else None
+    return name.removesuffix(FAST)
 
 
 EVALUATIONS = {"rk2": 2, "velocity_verlet": 1}  # force evaluations a step: the cost that scales with N
@@ -48,7 +58,7 @@ def pair(spp: float, precision: str, method: str = "rk2"):
     v = np.array([[V0 / 2, 0.0], [-V0 / 2, 0.0]])
     body = Body(position=x, velocity=v, radius=0.5, mass=1.0, k_c=2 * K, k_t=0.0, c_c=2 * c, c_t=0.0, beta=50.0,
                 attraction_ratio=1.0)
-    sim = Simulation(body, device="cpu", precision=precision, steps_per_period=spp, method=method)
+    sim = Simulation(body, device=DEVICE, precision=precision_of(precision), steps_per_period=spp, method=method)
     wn = math.sqrt(K / MU)
     t_end = 0.01 / V0 + math.pi / (wn * math.sqrt(1 - ZETA**2)) + 0.02 / V0  # approach, contact, leave
     steps = int(math.ceil(t_end / sim.dt * sim.units.omega0))
@@ -95,7 +105,7 @@ def collision_table(spps, precisions, methods=("rk2",)):
 def body_specimens():
     scene = Scene.from_file(os.path.join(ROOT, "examples", "tiny.toml"))
     _, body = stages.fill(scene, device="cpu")
-    cured, _ = stages.cure(body, Cure(max_steps=40_000, ke_tolerance=1e-12, speed_tolerance=1e-7), device="cpu",
+    cured, _ = stages.cure(body, Cure(max_steps=40_000, ke_tolerance=1e-12, speed_tolerance=1e-7), device=DEVICE,
                            precision="float64")
     return stages.cut(cured, Cut(angles=[0, 90], width=10.0, height=20.0))
 
@@ -105,8 +115,8 @@ def body_curve(specimens, spp, precision, method="rk2"):
 
     t0 = time.perf_counter()
     res = stages.compression_test(specimens, TestSpec(strain=0.01, samples=200, settle=False),
-                                  integrator=Integrator(steps_per_period=spp, method=method), device="cpu",
-                                  precision=precision)
+                                  integrator=Integrator(steps_per_period=spp, method=method), device=DEVICE,
+                                  precision=precision_of(precision))
     return res, time.perf_counter() - t0
 
 
@@ -146,14 +156,18 @@ def order(rows, key, lo=20, hi=200):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--spp", type=float, nargs="+", default=[10, 20, 35, 50, 100, 200, 400])
-    ap.add_argument("--precision", nargs="+", default=["float32", "float64"])
+    ap.add_argument("--precision", nargs="+", default=["float32", "float64"],
+                    help="float32, float64, or float32_fast (float32 with Warp's fast math)")
+    ap.add_argument("--device", default="cpu")
     ap.add_argument("--methods", nargs="+", default=["rk2", "velocity_verlet"])
     ap.add_argument("--json")
     ap.add_argument("--plot")
     a = ap.parse_args()
+    global DEVICE
+    DEVICE = a.device
     col, ref_err = collision_table(a.spp, a.precision, a.methods)
     body = body_table(a.spp, a.precision, a.methods)
-    out = {"device": device_name("cpu"), "commit": commit(), "date": datetime.date.today().isoformat(),
+    out = {"device": device_name(DEVICE), "commit": commit(), "date": datetime.date.today().isoformat(),
            "load_average": os.getloadavg(), "reference_steps_per_period": REF_SPP,
            "reference_method": "rk2 float64",
            "reference_model_error": ref_err, "results": col + body, "orders": {}}

@@ -22,6 +22,8 @@
 #   paperonce the thesis experiment (bodies together) with two-sided sums and with each pair
 #             once (bench/paper.py --pair-once-below), each cold then warm
 #   paper10once scale 10 the same two ways
+#   fastmath  float32 with fast math: bench/accuracy.py's errors beside plain float32's, and scale
+#             10 with it (bench/paper.py --kernel-options), cold then warm
 #   stepopts  a cured body's RK2 step, erf_tails all / none by fast_math off / on, 2.4e4 and 2.4e5
 #   stepprof  a cured body's RK2 step kernel by kernel (CUDA timing), 2.4e4 and 2.4e5 particles,
 #             two-sided and each pair once (bench/step.py --cured --profile)
@@ -109,6 +111,12 @@ part() {
       paper thesis 3 both 100 1 together two_sided_warm --pair-once-below 0
       paper thesis 3 both 150 1 together once_cold --pair-once-below 1000000
       paper thesis 3 both 100 1 together once_warm --pair-once-below 1000000 ;;
+    fastmath)  # float32 with Warp's fast math: its errors beside plain float32's (bench/accuracy.py), and
+      # scale 10 with it, cold then warm
+      timeout 240 python3 bench/accuracy.py --device cuda:0 --spp 20 50 100 --methods rk2 \
+        --precision float32 float32_fast float64 --json "$W/accuracy_cuda.json" 2>&1 | quiet
+      paper 10 3 both 200 1 together scale10_fast_cold --kernel-options '{"fast_math": true}'
+      paper 10 3 both 150 1 together scale10_fast --kernel-options '{"fast_math": true}' ;;
     stepopts)  # a cured body's step with the erf cut where it rounds to +-1 (the CPU's default) or not
       # (CUDA's), and with fast math, at the thesis's test size and scale 10's
       timeout 300 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 24000 240000 --cured \
@@ -192,7 +200,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n "2,64p" "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n "2,66p" "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"

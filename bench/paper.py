@@ -2,7 +2,7 @@
 
     python bench/paper.py [--scale small|thesis|large|FACTOR] [--device cpu|cuda:0] [--seeds 3]
                           [--protocol quasi_static|thesis|both] [--jobs N] [--together|--no-together]
-                          [--json PATH] [--profile PATH] [--pair-once-below N]
+                          [--json PATH] [--profile PATH] [--pair-once-below N] [--kernel-options JSON]
 
 Prints a table and writes JSON ({"results": [{"device", "scale", "body", "n", "stage",
 "seconds", "particle_steps_per_s"}, ...]}).  Only paper.json is written (no HDF5 or plots),
@@ -42,7 +42,12 @@ def main() -> int:
     ap.add_argument("--pair-once-below", type=int, default=None,
                     help="on CUDA, each pair once below this many particles a simulation (default: the "
                          "engine's, simulation.PAIR_ONCE_CUDA_BELOW; 0: never)")
+    ap.add_argument("--kernel-options", type=json.loads, default=None,
+                    help='Warp module options of every simulation\'s kernels as JSON, e.g. \'{"fast_math": true}\' '
+                         "(simulation.KERNEL_OPTIONS)")
     a = ap.parse_args()
+    if a.kernel_options is not None:
+        simulation.KERNEL_OPTIONS = a.kernel_options
     if a.pair_once_below is not None:
         simulation.PAIR_ONCE_CUDA_BELOW = a.pair_once_below
     device = resolve_device(a.device)

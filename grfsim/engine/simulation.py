@@ -52,6 +52,9 @@ GRAPHS: bool | None = None
 # 1e7; each pair once 1.03-1.11x at 50 and 1e3, where a body at rest holds its contacts
 # within the erf's width of the edge; bench/RESULTS.md)
 SHARP_EDGES_BETA_D0 = 1e5
+# Warp module options of the engine's kernels where a Simulation does not say (benchmarks:
+# e.g. {"fast_math": True}, bench/accuracy.py --precision float32_fast)
+KERNEL_OPTIONS: dict | None = None
 
 
 def pair_once_default(device: str, beta_d0_min: float | None = None, erf_tails: str | None = None,
@@ -109,6 +112,8 @@ class Simulation:
         self.body, self.dim, self.precision = body, body.dim, precision
         self.steps_per_period, self.skin = float(steps_per_period), float(skin)
         self.device = resolve_device(device)
+        if kernel_options is None:
+            kernel_options = KERNEL_OPTIONS
         self.erf_tails, self.kernel_options = erf_tails, tuple(sorted((kernel_options or {}).items()))
         self.wall_groups = setup.wall_groups(wall_groups, body.n, len(walls))
         self.force = force or setup.default_force(body)
