@@ -104,7 +104,7 @@ def collision_table(spps, precisions, methods=("rk2",)):
 
 def body_specimens():
     scene = Scene.from_file(os.path.join(ROOT, "examples", "tiny.toml"))
-    _, body = stages.fill(scene, device="cpu")
+    _, body = stages.fill(scene, device=DEVICE)
     cured, _ = stages.cure(body, Cure(max_steps=40_000, ke_tolerance=1e-12, speed_tolerance=1e-7), device=DEVICE,
                            precision="float64")
     return stages.cut(cured, Cut(angles=[0, 90], width=10.0, height=20.0))

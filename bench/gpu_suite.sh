@@ -117,6 +117,11 @@ part() {
         --precision float32 float32_fast float64 --json "$W/accuracy_cuda.json" 2>&1 | quiet
       paper 10 3 both 200 1 together scale10_fast_cold --kernel-options '{"fast_math": true}'
       paper 10 3 both 150 1 together scale10_fast --kernel-options '{"fast_math": true}' ;;
+    fastmath2)  # the fastmath part's accuracy, then scale 10 without fast math, cold then warm (a call's pair)
+      timeout 240 python3 bench/accuracy.py --device cuda:0 --spp 20 50 100 --methods rk2 \
+        --precision float32 float32_fast float64 --json "$W/accuracy_cuda.json" 2>&1 | quiet
+      paper 10 3 both 200 1 together scale10_cold
+      paper 10 3 both 150 1 together scale10 ;;
     stepopts)  # a cured body's step with the erf cut where it rounds to +-1 (the CPU's default) or not
       # (CUDA's), and with fast math, at the thesis's test size and scale 10's
       timeout 300 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 24000 240000 --cured \
