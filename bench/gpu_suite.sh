@@ -24,6 +24,8 @@
 #   paper10once scale 10 the same two ways
 #   fastmath  float32 with fast math: bench/accuracy.py's errors beside plain float32's, and scale
 #             10 with it (bench/paper.py --kernel-options), cold then warm
+#   fastmath2 the fastmath part's accuracy run, then scale 10 without fast math, cold then warm
+#             (run at once after fastmath, on the same machine: one comparison)
 #   stepopts  a cured body's RK2 step, erf_tails all / none by fast_math off / on, 2.4e4 and 2.4e5
 #   stepprof  a cured body's RK2 step kernel by kernel (CUDA timing), 2.4e4 and 2.4e5 particles,
 #             two-sided and each pair once (bench/step.py --cured --profile)
@@ -205,7 +207,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n "2,66p" "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n "2,68p" "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"
