@@ -91,14 +91,14 @@ class Simulation:
     in one grid query where the last counts allow; default on); ``erf_tails`` (which band
     edges skip erf where it rounds to +-1: 'all', 'zero' (the edge at D = 0) or 'none';
     default 'all' on the CPU, 'none' on CUDA, where a branch per edge diverges between
-    threads); ``kernel_options`` (Warp module options for the engine's kernels, e.g.
-    ``{"fast_math": True}``: tuning); ``method`` (a registered integrator,
-    ``grfsim.engine.integrators``: 'rk2', the default and the thesis's; 'velocity_verlet';
-    'fire', the minimiser); ``pair_once`` (each pair evaluated once a
-    force evaluation into a pair buffer; default by device, ``PAIR_ONCE``: on the CPU, not
-    on CUDA, nor where every band edge is sharp, ``SHARP_EDGES_BETA_D0``; False: from both
-    sides of the full lists); ``fire`` (FIRE's rules, ``FireParameters``: Bitzek et al.'s by
-    default).
+    threads and the cut measured no faster); ``kernel_options`` (Warp module options for
+    the engine's kernels, e.g. ``{"fast_math": True}``: tuning; default ``KERNEL_OPTIONS``);
+    ``method`` (a registered integrator, ``grfsim.engine.integrators``: 'rk2', the default
+    and the thesis's; 'velocity_verlet'; 'fire', the minimiser); ``pair_once`` (each pair
+    evaluated once a force evaluation into a pair buffer; default by device, ``PAIR_ONCE``:
+    on the CPU, on CUDA only under ``PAIR_ONCE_CUDA_BELOW`` particles, nor where every band
+    edge is sharp, ``SHARP_EDGES_BETA_D0``; False: from both sides of the full lists);
+    ``fire`` (FIRE's rules, ``FireParameters``: Bitzek et al.'s by default).
     """
 
     def __init__(self, body: Body, *, force: BandedForce | None = None, walls: list[Wall] = (),
