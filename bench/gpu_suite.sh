@@ -26,6 +26,8 @@
 #             10 with it (bench/paper.py --kernel-options), cold then warm
 #   fastmath2 the fastmath part's accuracy run, then scale 10 without fast math, cold then warm
 #             (run at once after fastmath, on the same machine: one comparison)
+#   warmcold  on a fresh machine, `grfsim warmup`, then the thesis experiment and scale 10 as the
+#             first runs after it (bodies together)
 #   stepopts  a cured body's RK2 step, erf_tails all / none by fast_math off / on, 2.4e4 and 2.4e5
 #   stepprof  a cured body's RK2 step kernel by kernel (CUDA timing), 2.4e4 and 2.4e5 particles,
 #             two-sided and each pair once (bench/step.py --cured --profile)
@@ -124,6 +126,10 @@ part() {
         --precision float32 float32_fast float64 --json "$W/accuracy_cuda.json" 2>&1 | quiet
       paper 10 3 both 200 1 together scale10_cold
       paper 10 3 both 150 1 together scale10 ;;
+    warmcold)  # on a fresh machine: grfsim warmup, then the thesis experiment and scale 10 as a first run
+      timeout 200 python3 -m grfsim.cli warmup --device cuda:0 2>&1 | quiet | tail -2
+      paper thesis 3 both 100 1 together after_warmup
+      paper 10 3 both 200 1 together scale10_after_warmup ;;
     stepopts)  # a cured body's step with the erf cut where it rounds to +-1 (the CPU's default) or not
       # (CUDA's), and with fast math, at the thesis's test size and scale 10's
       timeout 300 python3 bench/step.py --device cuda:0 --dimension 2 --scene banded --n 24000 240000 --cured \
@@ -207,7 +213,7 @@ part() {
   tar czf "$OUT/$1.tgz" -C "$WORK" "$1"
 }
 
-[ $# -gt 0 ] || { sed -n "2,68p" "$0"; exit 2; }
+[ $# -gt 0 ] || { sed -n "2,70p" "$0"; exit 2; }
 for p in "$@"; do
   echo "== $p $(date +%T)"
   part "$p"

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 import time
 from pathlib import Path
 
@@ -100,7 +101,9 @@ class StageFiles:
             if self.run.on_resume is not None:
                 self.run.on_resume(self.key, host["done"])
         if self.traces:
-            Trajectory(self.run.trajectory_path, self.key).truncate(step)
+            trajectory = Trajectory(self.run.trajectory_path, self.key)
+            trajectory.truncate(step)
+            trajectory.keep()
         return host
 
     def begin(self, d=None) -> None:
@@ -221,19 +224,41 @@ class Trajectory:
                 ds[k] = a
         self.write_xdmf()
 
+    @property
+    def kept_path(self) -> Path:
+        return self.path.with_name(f"{self.path.name}.kept")
+
+    def keep(self) -> None:
+        """A copy of the file as it stands (temporary file, then rename), taken as a stage
+        starts: the frames of the stages before it, which a kill in one of its own appends
+        cannot then take with the file."""
+        if self.path.exists():
+            with atomic_path(self.kept_path) as tmp:
+                shutil.copyfile(self.path, tmp)
+
     def truncate(self, step: int | None) -> None:
-        """Keep the frames up to ``step`` (None: none) and the XDMF to match."""
+        """Keep the frames up to ``step`` (None: none) and the XDMF to match.  A file damaged
+        by a kill while it appended is put aside and the copy ``keep`` took at the stage's
+        start put back (this stage's frames before the kill are lost with the damaged file;
+        the earlier stages' are not)."""
         if not self.path.exists():
             return
         try:
             self._truncate(step)
-        except OSError:  # a run killed while it appended: keep the damaged file aside, start anew
+        except OSError:
             self.path.rename(self.path.with_name(f"{self.path.name}.damaged-{int(time.time())}"))
-            return
-        if step is None:
+            if not self.kept_path.exists():
+                return
+            shutil.copyfile(self.kept_path, self.path)
+            self._truncate(step)
+        if step is None or not self._has_frames():
             self.xdmf_path.unlink(missing_ok=True)
         else:
             self.write_xdmf()
+
+    def _has_frames(self) -> bool:
+        with h5py.File(self.path, "r") as f:
+            return self.key in f and "step" in f[self.key] and f[self.key]["step"].shape[0] > 0
 
     def _truncate(self, step: int | None) -> None:
         with h5py.File(self.path, "a") as f:

@@ -131,6 +131,34 @@ def _kill_mid(proc, ckpt: Path, rng) -> int:
     return host["done"]
 
 
+def test_a_trajectory_damaged_in_a_stage_keeps_the_stages_before(tmp_path):
+    """A kill in the middle of an append can leave the HDF5 file unreadable: the stage's
+    truncate puts it aside and puts back the copy kept as the stage began, so the earlier
+    stages' frames survive (before, the whole file went aside)."""
+    from grfsim.runfiles import Trajectory
+
+    path = tmp_path / "trajectory.h5"
+    frame = {"position": np.zeros((3, 2)), "velocity": np.ones((3, 2)), "force": np.zeros((3, 2))}
+    cure = Trajectory(path, "cure")
+    for step in (0, 500, 1000):
+        cure.append(step, 0.1 * step, frame, radius=np.ones(3))
+    test = Trajectory(path, "test")
+    test.truncate(None)
+    test.keep()
+    for step in (0, 500):
+        test.append(step, 0.1 * step, frame, radius=np.ones(3))
+    with open(path, "r+b") as f:  # the superblock's signature gone: h5py cannot open it
+        f.write(b"\0" * 8)
+    test.truncate(500)
+    assert list(tmp_path.glob("trajectory.h5.damaged-*"))
+    with h5py.File(path, "r") as f:
+        assert f["cure"]["step"][()].tolist() == [0, 500, 1000] and "test" not in f
+    assert not test.xdmf_path.exists() and cure.xdmf_path.exists()
+    test.append(600, 60.0, frame, radius=np.ones(3))  # the stage goes on from its checkpoint
+    with h5py.File(path, "r") as f:
+        assert f["test"]["step"][()].tolist() == [600]
+
+
 def test_a_cure_and_a_test_killed_at_random_steps_resume_bit_for_bit(tmp_path):
     d = tiny(output={"every": 500, "checkpoint_every": 600})
     # (tolerances it never meets: the cure runs to its step limit)
