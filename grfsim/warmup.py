@@ -40,8 +40,11 @@ def warmup(device: str = "auto", log=print) -> dict:
 def _common_jobs(device: str, suffix: str) -> dict:
     seconds = {}
     t0 = time.perf_counter()
+    # (on a GPU the bodies share one simulation a stage, whose kernels are specialised to its
+    # walls' count: the default experiment's three GRF seeds and CP, not fewer)
+    seeds = (0, 1, 2) if device.startswith("cuda") else (0,)
     with tempfile.TemporaryDirectory() as tmp:
-        paper(scale=WARMUP_SCALE, seeds=(0,), protocols=("quasi_static", "thesis"), device=device, out=tmp,
+        paper(scale=WARMUP_SCALE, seeds=seeds, protocols=("quasi_static", "thesis"), device=device, out=tmp,
               log=lambda *a: None, files=False)
     seconds["experiment" + suffix] = time.perf_counter() - t0
     doc = scenes(WARMUP_SCALE, seeds=[0], device=device)["grf"][0]
