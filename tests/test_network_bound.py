@@ -42,6 +42,7 @@ def test_fire_takes_its_stability_bound_from_its_lists(monkeypatch):
     monkeypatch.setattr(network, "ON_DEVICES", ("cpu",))
     dev = Simulation(body, force=force, device="cpu", precision="float64", method="fire")
     assert dev.integrator.dt_max == pytest.approx(host.integrator.dt_max, rel=1e-9)
+    assert dev.rebuilds == host.rebuilds == 1  # (the lists the bound built are the set-up's)
     dev.step(50)
     host.step(50)
     assert np.allclose(dev.positions(), host.positions(), rtol=0, atol=1e-6)
@@ -78,6 +79,8 @@ def test_a_damped_simulation_takes_its_first_bound_from_its_lists(monkeypatch):
     assert host.network_damping_rate is not None and host.dt_limited_by == dev.dt_limited_by == "damping"
     assert dev.network_damping_rate == pytest.approx(host.network_damping_rate, rel=1e-9)
     assert dev.dt == pytest.approx(host.dt, rel=1e-9)
+    # the lists built for the bound are the set-up's: built once, the refresh's threshold set
+    assert dev.rebuilds == host.rebuilds == 1 and dev._refresh_pairs == host._refresh_pairs > 0
 
 
 def test_an_ensembles_bodies_each_get_their_own_bound(monkeypatch):
@@ -120,3 +123,4 @@ def test_an_ensembles_first_bounds_come_from_its_lists(monkeypatch):
         assert d.dt == pytest.approx(h.dt, rel=1e-9) and d.limited_by == h.limited_by
     assert host.choices[0].limited_by == "damping"
     assert np.allclose(dev.body_dt, host.body_dt, rtol=1e-9, atol=0)
+    assert dev.rebuilds == host.rebuilds == 1 and dev._pairs_bound == host._pairs_bound

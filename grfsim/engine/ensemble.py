@@ -193,10 +193,10 @@ class Ensemble(Simulation):
         return self._times / np.array([u.omega0 for u in self.member_units])
 
     # ---- the damping bound, per body ---------------------------------------------------------------
-    def rebuild(self) -> None:
-        """Rebuild the lists; bound each damped body's damping again where its own listed
+    def _lists_built(self) -> None:
+        """After a build: each damped body's damping bound taken again where its own listed
         pairs have grown by ``timestep.DAMPING_REFRESH_GROWTH`` (as its solo run does)."""
-        super().rebuild()
+        super()._lists_built()
         pairs = self._member_pairs()
         for b, c in enumerate(self.choices):
             if c.network_damping_rate is None or self.held[b]:

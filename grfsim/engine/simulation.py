@@ -160,9 +160,10 @@ class Simulation:
         self.guard = Guard(body, self.force, u, self.walls, self.steps_per_period, energy_growth_tolerance)
         self._zero_v = self._partial = None  # elastic_residual's buffers
         self.skin_checks, self.rebuild_seconds = 0, 0.0  # the stepping loop's own work (loop_counts)
-        # (where the network's bound built the lists already, on a GPU, this builds them again at
-        # the same positions: one build more in the counts, the same lists)
-        self.rebuild()
+        if self.lists.builds == 0:
+            self.rebuild()
+        else:  # (the network's bound built them at these positions, on a GPU: not again)
+            self._lists_built()
         self.integrator.prime(self.state, self.lists, self.wall_set.struct, self.clock)
         self.wall_set.reset()  # (priming evaluated the walls' force)
         d = self.diagnostics()
@@ -241,6 +242,10 @@ class Simulation:
         # queues after that, the half lists' fill and the copy of the positions, is not
         # waited for, and lands in the steps' seconds)
         self.rebuild_seconds += time.perf_counter() - t0
+        self._lists_built()
+
+    def _lists_built(self) -> None:
+        """After a build: the damping bound taken again where the listed pairs have grown."""
         if self.network_damping_rate is None:
             return
         pairs = self.n_pairs_listed
